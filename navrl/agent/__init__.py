@@ -1,0 +1,1 @@
+"""The learner: a hand-written MLP, Eq. 4 Q-learning, policies. Arrays in, arrays out."""
