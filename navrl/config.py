@@ -8,8 +8,22 @@ every level, and ``--set a.b=value`` validated exactly like the YAML.
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
+import math
+import os
+import re
+import types
+import typing
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
+
+import numpy as np
+import yaml
+
+from navrl import geometry
+from navrl.errors import WorldError
 
 Point = tuple[float, float]
 
@@ -234,3 +248,587 @@ class World:
     def levels(self) -> int:
         """N, the number of distance levels: round(d_bou / q)."""
         return max(1, round(self.sensors.range / self.thresholds.level_width))
+
+
+# =========================================================================== the loader
+# Everything below turns YAML (or ``--set key=value``) into the dataclasses above, generically:
+# it walks the fields with their type hints and metadata, so a new field needs no loader code.
+
+MAX_FILE_BYTES = 10 * 1024 * 1024
+OVERRIDE_FILE = "--set"
+
+# A list of dataclasses written in YAML as a mapping: {name: value} -> Cls(name, value).
+_MAPPED = {Mission: ("name", "waypoints")}
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses aliases (no alias bombs) and duplicate keys."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.MarkedYAMLError(
+                None, None, "aliases (*name) are not supported; write the value out",
+                event.start_mark)
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                hash(key)
+            except TypeError:
+                continue  # the base class reports unhashable keys
+            line = key_node.start_mark.line + 1
+            if key in seen:
+                raise yaml.MarkedYAMLError(
+                    None, None, f"duplicate key {key!r} (first at line {seen[key]})",
+                    key_node.start_mark)
+            seen[key] = line
+        return super().construct_mapping(node, deep=deep)
+
+
+# YAML 1.1 reads 1e-3 as a string; accept the exponent form people actually write.
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
+
+
+def _yaml_message(exc: yaml.YAMLError) -> str:
+    """One line: where in the text, and what went wrong."""
+    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc)
+    problem = " ".join(str(problem).split())
+    if mark is None:
+        return f"YAML syntax error: {problem}"
+    return f"YAML syntax error at line {mark.line + 1}, column {mark.column + 1}: {problem}"
+
+
+def _parse_yaml(text: str, file: str, key: str = "") -> Any:
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        raise WorldError(file, key, _yaml_message(exc)) from None
+
+
+def load_world(path: str | os.PathLike[str]) -> World:
+    """Read, parse and validate a world file; errors name the file and the dotted key."""
+    file = str(path)
+    p = Path(path)
+    if not p.exists():
+        raise WorldError(file, "", "no such file")
+    if p.is_dir():
+        raise WorldError(file, "", "is a directory, not a world file")
+    try:
+        size = p.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise WorldError(file, "", f"file is {size} bytes; world files are limited to "
+                                       f"{MAX_FILE_BYTES} bytes")
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise WorldError(file, "", f"cannot read: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise WorldError(file, "", f"not UTF-8 text (bad byte at offset {exc.start})") from None
+    if not text.strip():
+        raise WorldError(file, "", "empty file (a world needs at least 'missions')")
+    return parse_world(_parse_yaml(text, file), file)
+
+
+def parse_world(data: Any, source: str) -> World:
+    """Validate already-parsed YAML data (a mapping) into a World whose source is ``source``."""
+    world = _to_world(data, source)
+    return dataclasses.replace(world, source=source)
+
+
+def _to_world(data: Any, file: str) -> World:
+    if not isinstance(data, dict):
+        raise WorldError(file, "", f"the top level must be a mapping of sections "
+                                   f"(got {_kind(data)})")
+    world = _convert_dataclass(World, data, "", file)
+    _check_world(world, file)
+    return world
+
+
+def apply_overrides(world: World, assignments: list[str]) -> World:
+    """Apply ``dotted.key=value`` assignments (value in YAML syntax), validated like the file.
+
+    Keys may index lists (``obstacles[0].radius=0.5``); missions are keyed by name
+    (``missions.A=[[1, 1], [5, 5]]``). Errors are reported against the file ``--set``.
+    """
+    if not assignments:
+        return world
+    data = world_to_dict(world)
+    for assignment in assignments:
+        key, sep, text = assignment.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise WorldError(OVERRIDE_FILE, assignment, "expected dotted.key=value")
+        _set_path(data, key, _parse_yaml(text, OVERRIDE_FILE, key))
+    new = _to_world(data, OVERRIDE_FILE)
+    return dataclasses.replace(new, source=world.source)
+
+
+_PART = re.compile(r"([^.\[\]]+)((?:\[\d+\])*)")
+
+
+def _set_path(data: dict[str, Any], key: str, value: Any) -> None:
+    steps: list[str | int] = []
+    for part in key.split("."):
+        m = _PART.fullmatch(part)
+        if m is None:
+            raise WorldError(OVERRIDE_FILE, key, "malformed key (expected a.b[0].c=value)")
+        steps.append(m.group(1))
+        steps.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
+    node: Any = data
+    where = ""
+    for step, nxt in zip(steps, steps[1:] + [None]):
+        last = nxt is None
+        if isinstance(step, int):
+            where += f"[{step}]"
+            if not isinstance(node, list):
+                raise WorldError(OVERRIDE_FILE, where, "is not a list")
+            if step >= len(node):
+                raise WorldError(OVERRIDE_FILE, where,
+                                 f"index out of range (the list has {len(node)} entries)")
+        else:
+            where += f".{step}" if where else step
+            if not isinstance(node, dict):
+                raise WorldError(OVERRIDE_FILE, where.rpartition(".")[0] or where,
+                                 "is not a section")
+            if not last and step not in node:
+                node[step] = [] if isinstance(nxt, int) else {}
+        if last:
+            node[step] = value
+        else:
+            node = node[step]
+
+
+def world_to_dict(world: World) -> dict[str, Any]:
+    """Plain YAML/JSON-serialisable data that parse_world turns back into an equal World."""
+    return _unconvert(world)
+
+
+def _unconvert(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        out: dict[str, Any] = {}
+        for fl in dataclasses.fields(value):
+            if fl.metadata.get("internal"):
+                continue
+            item = getattr(value, fl.name)
+            if isinstance(item, tuple) and item and type(item[0]) in _MAPPED:
+                name_field, value_field = _MAPPED[type(item[0])]
+                out[fl.name] = {getattr(x, name_field): _unconvert(getattr(x, value_field))
+                                for x in item}
+            else:
+                out[fl.name] = _unconvert(item)
+        return out
+    if isinstance(value, tuple):
+        return [_unconvert(x) for x in value]
+    return value
+
+
+# --------------------------------------------------------------------------- conversion
+def _show(value: Any, limit: int = 60) -> str:
+    """A value as the user wrote it, YAML-ish and short."""
+    if isinstance(value, bool):
+        text = "true" if value else "false"
+    elif value is None:
+        text = "null"
+    elif isinstance(value, str):
+        text = repr(value)
+    elif isinstance(value, float):
+        text = "nan" if math.isnan(value) else repr(value)
+    elif isinstance(value, (list, tuple)):
+        text = "[" + ", ".join(_show(v, limit) for v in value) + "]"
+    elif isinstance(value, dict):
+        text = "{" + ", ".join(f"{_show(k)}: {_show(v, limit)}" for k, v in value.items()) + "}"
+    else:
+        text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _kind(value: Any) -> str:
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, list):
+        return "a list"
+    return _show(value)
+
+
+def _join(key: str, name: str) -> str:
+    return f"{key}.{name}" if key else name
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _convert_dataclass(cls: type, data: Any, key: str, file: str) -> Any:
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise WorldError(file, key, f"must be a mapping of keys to values (got {_kind(data)})")
+    hints = typing.get_type_hints(cls)
+    fields = {fl.name: fl for fl in dataclasses.fields(cls) if not fl.metadata.get("internal")}
+    for name in data:
+        if name not in fields:
+            allowed = list(fields)
+            close = difflib.get_close_matches(str(name), allowed, n=1)
+            hint = (f"did you mean {close[0]!r}?" if close
+                    else "allowed: " + ", ".join(allowed))
+            raise WorldError(file, _join(key, str(name)), f"unknown key ({hint})")
+    kwargs = {}
+    for name, fl in fields.items():
+        sub = _join(key, name)
+        if name in data:
+            kwargs[name] = _convert(data[name], hints[name], fl.metadata, sub, file)
+        elif fl.default is REQUIRED:
+            raise WorldError(file, sub, "missing required key")
+    return cls(**kwargs)
+
+
+def _convert(value: Any, tp: Any, meta: Any, key: str, file: str) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        (inner,) = [a for a in args if a is not type(None)]
+        return _convert(value, inner, meta, key, file)
+    if dataclasses.is_dataclass(tp):
+        return _convert_dataclass(tp, value, key, file)
+    if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
+        return _convert_sequence(value, args[0], meta, key, file)
+    if tp == Point:
+        return _convert_point(value, key, file)
+    if tp is float or tp is int:
+        return _check_bounds(_convert_number(value, tp, key, file), meta, key, file)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise WorldError(file, key, f"must be true or false (got {_show(value)})")
+        return value
+    if tp is str:
+        return _convert_str(value, meta, key, file)
+    raise TypeError(f"config type {tp!r} at {key} has no loader")  # a programming error
+
+
+def _convert_number(value: Any, tp: type, key: str, file: str) -> float | int:
+    what = "an integer" if tp is int else "a number"
+    if not _is_number(value):
+        raise WorldError(file, key, f"must be {what} (got {_show(value)})")
+    if not math.isfinite(value):
+        raise WorldError(file, key, f"must be a finite number (got {_show(value)})")
+    if tp is int:
+        if isinstance(value, float):
+            if not value.is_integer():
+                raise WorldError(file, key, f"must be an integer (got {_show(value)})")
+            value = int(value)
+        return value
+    return float(value)
+
+
+def _check_bounds(value: float | int, meta: Any, key: str, file: str) -> float | int:
+    for name, op, ok in (("gt", ">", lambda v, b: v > b), ("ge", ">=", lambda v, b: v >= b),
+                         ("lt", "<", lambda v, b: v < b), ("le", "<=", lambda v, b: v <= b)):
+        if name in meta and not ok(value, meta[name]):
+            raise WorldError(file, key, f"must be {op} {meta[name]} (got {_show(value)})")
+    return value
+
+
+def _convert_str(value: Any, meta: Any, key: str, file: str) -> str:
+    choices = meta.get("choices")
+    if not isinstance(value, str):
+        if choices:
+            raise WorldError(file, key, f"must be one of {', '.join(choices)} "
+                                        f"(got {_show(value)})")
+        raise WorldError(file, key, f"must be a string (got {_show(value)})")
+    if choices and value not in choices:
+        raise WorldError(file, key, f"must be one of {', '.join(choices)} (got {value!r})")
+    return value
+
+
+def _convert_point(value: Any, key: str, file: str) -> Point:
+    if (not isinstance(value, (list, tuple)) or len(value) != 2
+            or not all(_is_number(v) for v in value)):
+        raise WorldError(file, key, f"must be a list of 2 numbers [x, y] (got {_show(value)})")
+    if not all(math.isfinite(v) for v in value):
+        raise WorldError(file, key, f"must be a list of 2 finite numbers (got {_show(value)})")
+    return (float(value[0]), float(value[1]))
+
+
+def _convert_sequence(value: Any, elem: Any, meta: Any, key: str, file: str) -> tuple:
+    if value is None:
+        value = []
+    if elem in _MAPPED:
+        value = _unmap(elem, value, key, file)
+        keys = [_join(key, str(v[_MAPPED[elem][0]])) for v in value]
+    else:
+        if not isinstance(value, (list, tuple)):
+            raise WorldError(file, key, f"must be a list (got {_kind(value)})")
+        keys = [f"{key}[{i}]" for i in range(len(value))]
+    if "min_len" in meta and len(value) < meta["min_len"]:
+        raise WorldError(file, key, f"must have at least {meta['min_len']} "
+                                    f"entr{'y' if meta['min_len'] == 1 else 'ies'} "
+                                    f"(got {len(value)})")
+    if "max_len" in meta and len(value) > meta["max_len"]:
+        raise WorldError(file, key, f"must have at most {meta['max_len']} entries "
+                                    f"(got {len(value)})")
+    elem_meta = {"choices": meta["choices"]} if "choices" in meta else {}
+    if elem in _MAPPED:
+        # errors inside a mapped entry are reported at missions.A, missions.A[3]
+        name_field, value_field = _MAPPED[elem]
+        hints = typing.get_type_hints(elem)
+        fields = {fl.name: fl for fl in dataclasses.fields(elem)}
+        return tuple(elem(**{name_field: v[name_field],
+                             value_field: _convert(v[value_field], hints[value_field],
+                                                   fields[value_field].metadata, k, file)})
+                     for v, k in zip(value, keys))
+    return tuple(_convert(v, elem, elem_meta, k, file) for v, k in zip(value, keys))
+
+
+def _unmap(elem: type, value: Any, key: str, file: str) -> list[dict[str, Any]]:
+    name_field, value_field = _MAPPED[elem]
+    if not isinstance(value, dict):
+        raise WorldError(file, key, f"must be a mapping of {name_field} to {value_field}, "
+                                    f"e.g. {{A: [[2, 2], [18, 2]]}} (got {_kind(value)})")
+    out = []
+    for name, item in value.items():
+        if not isinstance(name, str) or not name:
+            raise WorldError(file, _join(key, str(name)),
+                             f"{name_field} must be a non-empty string (got {_show(name)}); "
+                             f"quote it")
+        out.append({name_field: name, value_field: item})
+    return out
+
+
+# --------------------------------------------------------------------------- cross-field checks
+@dataclass(frozen=True)
+class StaticGeometry:
+    """The world's static shapes as arrays: walls (boundary first, when on), cylinders, boxes.
+
+    ``wall_a, wall_b (S, 2)``; ``circle_centers (M, 2), circle_radii (M,)``;
+    ``box_centers (N, 2), box_half (N, 2)`` (half-length along heading, half-width),
+    ``box_headings (N,)`` [rad]. ``*_keys`` name each shape's dotted key.
+    """
+
+    wall_a: Any
+    wall_b: Any
+    wall_keys: tuple[str, ...]
+    circle_centers: Any
+    circle_radii: Any
+    circle_keys: tuple[str, ...]
+    box_centers: Any
+    box_half: Any
+    box_headings: Any
+    box_keys: tuple[str, ...]
+
+
+def static_geometry(world: World) -> StaticGeometry:
+    """Arrays of the static walls (with the arena boundary when on) and static obstacles."""
+    w, h = world.arena.width, world.arena.height
+    a: list[Point] = []
+    b: list[Point] = []
+    wkeys: list[str] = []
+    if world.arena.boundary_walls:
+        corners = [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)]
+        for i in range(4):
+            a.append(corners[i])
+            b.append(corners[(i + 1) % 4])
+            wkeys.append("arena.boundary_walls")
+    for i, wall in enumerate(world.walls):
+        a.append(wall.start)
+        b.append(wall.end)
+        wkeys.append(f"walls[{i}]")
+    cyl = [(i, o) for i, o in enumerate(world.obstacles) if o.shape == "cylinder"]
+    box = [(i, o) for i, o in enumerate(world.obstacles) if o.shape == "box"]
+    return StaticGeometry(
+        wall_a=np.array(a, dtype=float).reshape(-1, 2),
+        wall_b=np.array(b, dtype=float).reshape(-1, 2),
+        wall_keys=tuple(wkeys),
+        circle_centers=np.array([o.center for _, o in cyl], dtype=float).reshape(-1, 2),
+        circle_radii=np.array([o.radius for _, o in cyl], dtype=float),
+        circle_keys=tuple(f"obstacles[{i}]" for i, _ in cyl),
+        box_centers=np.array([o.center for _, o in box], dtype=float).reshape(-1, 2),
+        box_half=np.array([o.size for _, o in box], dtype=float).reshape(-1, 2) / 2,
+        box_headings=np.radians(np.array([o.heading_deg for _, o in box], dtype=float)),
+        box_keys=tuple(f"obstacles[{i}]" for i, _ in box),
+    )
+
+
+def _clearances(geo: StaticGeometry, point: Point) -> list[tuple[float, str]]:
+    """Distance from ``point`` to each static shape's surface (negative inside), with its key."""
+    p = np.array([point], dtype=float)
+    out: list[tuple[float, str]] = []
+    if len(geo.wall_keys):
+        d = geometry.point_segments(p, geo.wall_a[None], geo.wall_b[None])[0]
+        out += list(zip(d.tolist(), geo.wall_keys))
+    if len(geo.circle_keys):
+        d = geometry.point_circles(p, geo.circle_centers[None], geo.circle_radii[None])[0]
+        out += list(zip(d.tolist(), geo.circle_keys))
+    if len(geo.box_keys):
+        d = geometry.point_boxes(p, geo.box_centers[None], geo.box_half[None],
+                                 geo.box_headings[None])[0]
+        out += list(zip(d.tolist(), geo.box_keys))
+    return out
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+def _check_world(world: World, file: str) -> None:
+    """Relations between fields that no single field's metadata can express."""
+    tol = 1e-9
+    W, H = world.arena.width, world.arena.height
+    th, robot = world.thresholds, world.robot
+
+    def fail(key: str, message: str) -> None:
+        raise WorldError(file, key, message)
+
+    def in_arena(p: Point, margin: float = 0.0) -> bool:
+        return (margin - tol <= p[0] <= W - margin + tol
+                and margin - tol <= p[1] <= H - margin + tol)
+
+    arena_text = f"[0, {_fmt(W)}] x [0, {_fmt(H)}]"
+
+    # distance thresholds: d_col < d_warn < d_cozy < d_bou, and the robot disc fits in d_col
+    chain = [("thresholds.d_col", th.d_col), ("thresholds.d_warn", th.d_warn),
+             ("thresholds.d_cozy", th.d_cozy), ("sensors.range", world.sensors.range)]
+    for (ka, va), (kb, vb) in zip(chain, chain[1:]):
+        if not va < vb:
+            fail(ka, f"must be < {kb} = {_fmt(vb)} (got {_fmt(va)})")
+    if th.d_col < robot.radius:
+        fail("thresholds.d_col", f"must be >= robot.radius = {_fmt(robot.radius)} "
+                                 f"(got {_fmt(th.d_col)})")
+    ratio = world.sensors.range / th.level_width
+    if abs(ratio - round(ratio)) > tol * max(1.0, ratio) or round(ratio) < 1:
+        fail("thresholds.level_width", f"sensors.range / thresholds.level_width must be a "
+                                       f"whole number of levels (got {_fmt(world.sensors.range)}"
+                                       f" / {_fmt(th.level_width)} = {_fmt(ratio)})")
+
+    # walls
+    for i, wall in enumerate(world.walls):
+        if math.dist(wall.start, wall.end) <= tol:
+            fail(f"walls[{i}]", f"has zero length (start = end = {_show(wall.start)})")
+        for end in ("start", "end"):
+            p = getattr(wall, end)
+            if not in_arena(p):
+                fail(f"walls[{i}].{end}", f"must lie inside the arena {arena_text} "
+                                          f"(got {_show(p)})")
+
+    # obstacles
+    def check_obstacle(o: Obstacle, key: str) -> None:
+        if not in_arena(o.center):
+            fail(f"{key}.center", f"must lie inside the arena {arena_text} "
+                                  f"(got {_show(o.center)})")
+        if o.shape == "box" and not (o.size[0] > 0 and o.size[1] > 0):
+            fail(f"{key}.size", f"both entries must be > 0 (got {_show(o.size)})")
+
+    for i, o in enumerate(world.obstacles):
+        key = f"obstacles[{i}]"
+        check_obstacle(o, key)
+        if o.motion.kind != "static":
+            fail(f"{key}.motion.kind", f"must be static here; list moving obstacles under "
+                                       f"dynamic.obstacles (got {o.motion.kind!r})")
+    for i, o in enumerate(world.dynamic.obstacles):
+        key = f"dynamic.obstacles[{i}]"
+        check_obstacle(o, key)
+        m = o.motion
+        if m.kind == "static":
+            fail(f"{key}.motion.kind", "must be bounce, wander or patrol for a dynamic "
+                                       "obstacle; list static ones under obstacles "
+                                       "(got 'static')")
+        if m.speed <= 0:
+            fail(f"{key}.motion.speed", f"must be > 0 for a {m.kind} obstacle "
+                                        f"(got {_fmt(m.speed)})")
+        if m.kind == "patrol":
+            if len(m.points) < 2:
+                fail(f"{key}.motion.points", f"patrol needs at least 2 points "
+                                             f"(got {len(m.points)})")
+            for j, p in enumerate(m.points):
+                if not in_arena(p):
+                    fail(f"{key}.motion.points[{j}]", f"must lie inside the arena "
+                                                      f"{arena_text} (got {_show(p)})")
+
+    # random obstacles: ranges, and room to place the largest one
+    rnd = world.dynamic.random
+    for name in ("radius", "length", "width", "speed"):
+        low, high = getattr(rnd, name)
+        key = f"dynamic.random.{name}"
+        if name == "speed":
+            if low < 0:
+                fail(key, f"low must be >= 0 (got {_show((low, high))})")
+        elif low <= 0:
+            fail(key, f"low must be > 0 (got {_show((low, high))})")
+        if low > high:
+            fail(key, f"must be (low, high) with low <= high (got {_show((low, high))})")
+    if rnd.count > 0:
+        if rnd.motion != "static" and rnd.speed[0] <= 0:
+            fail("dynamic.random.speed", f"low must be > 0 for {rnd.motion} obstacles "
+                                         f"(got {_show(rnd.speed)})")
+        bound = max(rnd.radius[1] if "cylinder" in rnd.shapes else 0.0,
+                    math.hypot(rnd.length[1], rnd.width[1]) / 2 if "box" in rnd.shapes
+                    else 0.0)
+        if 2 * (bound + rnd.clearance) >= min(W, H):
+            fail("dynamic.random", f"the largest obstacle (bounding radius {_fmt(bound)} m) "
+                                   f"plus clearance {_fmt(rnd.clearance)} m does not fit in "
+                                   f"the {_fmt(W)} x {_fmt(H)} m arena")
+
+    # no tunnelling: one step of the robot plus one of the fastest obstacle stays under 2 d_col
+    speeds = [(o.motion.speed, f"dynamic.obstacles[{i}].motion.speed")
+              for i, o in enumerate(world.dynamic.obstacles)]
+    if rnd.count > 0 and rnd.motion != "static":
+        speeds.append((rnd.speed[1], "dynamic.random.speed"))
+    vmax, vkey = max(speeds, default=(0.0, ""))
+    dt = world.episode.dt
+    reach = robot.step_length + vmax * dt
+    if reach >= 2 * th.d_col:
+        key = "robot.step_length" if robot.step_length >= 2 * th.d_col or not vkey else vkey
+        fail(key, f"robot.step_length + max obstacle speed x episode.dt = "
+                  f"{_fmt(robot.step_length)} + {_fmt(vmax)} x {_fmt(dt)} = {_fmt(reach)} m "
+                  f"must be < 2 x thresholds.d_col = {_fmt(2 * th.d_col)} m, else the robot "
+                  f"or an obstacle could pass through a wall between two steps")
+
+    # robot start and waypoints against the static geometry
+    geo = static_geometry(world)
+    start = (robot.start.x, robot.start.y)
+    if not in_arena(start):
+        fail("robot.start", f"must lie inside the arena {arena_text} (got {_show(start)})")
+    for dist, what in _clearances(geo, start):
+        if dist <= th.d_col:
+            where = "inside" if dist < 0 else f"{_fmt(dist)} m from"
+            fail("robot.start", f"{_show(start)} is {where} {what}; the clearance must be > "
+                                f"thresholds.d_col = {_fmt(th.d_col)} m")
+    names: list[str] = []
+    for mission in world.missions:
+        mkey = f"missions.{mission.name}"
+        if mission.name in names:
+            fail(mkey, "duplicate mission name")
+        names.append(mission.name)
+        for j, p in enumerate(mission.waypoints):
+            if not in_arena(p, robot.radius):
+                fail(f"{mkey}[{j}]", f"must lie inside the arena at least robot.radius = "
+                                     f"{_fmt(robot.radius)} m from its edge (got {_show(p)})")
+            for dist, what in _clearances(geo, p):
+                if dist < 0 and not what.startswith(("walls", "arena")):
+                    fail(f"{mkey}[{j}]", f"{_show(p)} is inside {what}")
+
+    # the training schedule
+    previous = 0
+    for i, entry in enumerate(world.train.schedule):
+        key = f"train.schedule[{i}]"
+        if entry.mission not in names:
+            close = difflib.get_close_matches(entry.mission, names, n=1)
+            hint = f"did you mean {close[0]!r}?" if close else "missions: " + ", ".join(names)
+            fail(f"{key}.mission", f"unknown mission {entry.mission!r} ({hint})")
+        if i == 0 and entry.from_episode != 1:
+            fail(f"{key}.from_episode", f"the first entry must start at episode 1 "
+                                        f"(got {entry.from_episode})")
+        if entry.from_episode <= previous:
+            fail(f"{key}.from_episode", f"must be > the previous entry's from_episode "
+                                        f"{previous} (got {entry.from_episode})")
+        previous = entry.from_episode
