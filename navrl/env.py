@@ -1,0 +1,288 @@
+"""The batched environment: B worlds stepped at once, missions, autoreset by row mask.
+
+``VecEnv.step(actions)`` moves every robot (one of the six actions, or GOAL for the Safe-State
+rule), then the obstacles, senses after everything has moved, classifies, rewards, advances
+missions, and restarts finished worlds on the next episode index. World b's episode e depends
+only on (run seed, e): see ``navrl.rng``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from navrl import rng as crng
+from navrl import tour
+from navrl.config import World
+from navrl.perception import (distance_levels, observation_size, state_class, state_vector,
+                              target_region, zone)
+from navrl.reward import TERMS, reward_terms
+from navrl.sensors import Scan, Scanner
+from navrl.sim import Layout, Sim, build_layout
+from navrl.spaces import COLLISION, FS, SUCCESS, TIMEOUT, WS
+
+
+@dataclass
+class Episodes:
+    """Episodes that ended in one step, one entry each (E,)."""
+
+    rows: np.ndarray  # world index
+    episode: np.ndarray  # episode index (0-based)
+    mission: np.ndarray  # mission index into VecEnv.mission_names
+    outcome: np.ndarray  # SUCCESS / COLLISION / TIMEOUT
+    total_reward: np.ndarray
+    terms: dict[str, np.ndarray]
+    steps: np.ndarray
+    waypoints_reached: np.ndarray
+    path_length: np.ndarray  # [m]
+    optimal_length: np.ndarray  # [m]
+    min_clearance: np.ndarray  # [m], exact, over the episode
+    near_miss_steps: np.ndarray  # steps with clearance < d_warn
+
+    def __len__(self) -> int:
+        return int(self.rows.size)
+
+
+@dataclass
+class StepResult:
+    """What one batched step returns (B worlds, D observation width)."""
+
+    obs: np.ndarray  # (B, D) observation to act on next (a new episode's first, where reset)
+    final_obs: np.ndarray  # (B, D) observation of the state reached, before any reset
+    reward: np.ndarray  # (B,)
+    terms: dict[str, np.ndarray]  # name -> (B,)
+    terminated: np.ndarray  # (B,) collision or tour done: no bootstrap
+    truncated: np.ndarray  # (B,) step cap: bootstrap through it
+    state_class: np.ndarray  # (B,) FS / WS / SS / CS / DS of the state reached
+    zone: np.ndarray  # (B,) SS / CS / DS of ``obs`` (what the hybrid rule looks at)
+    episodes: Episodes | None = None  # finished this step (active worlds only)
+    info: dict = field(default_factory=dict)
+
+
+class VecEnv:
+    """B worlds of one world file.
+
+    ``schedule`` lists (first_episode, mission_name) pairs, 0-based; default: the world's
+    ``train.schedule`` when ``mission`` is None, else that mission throughout. Episodes at or
+    beyond ``episode_limit`` are not started: their world turns inactive (``self.active``).
+    """
+
+    def __init__(self, world: World, num_worlds: int = 1, seed: int = 0,
+                 mission: str | None = None, schedule: list[tuple[int, str]] | None = None,
+                 episode_limit: int | None = None, autoreset: bool = True):
+        self.world = world
+        self.num_worlds = b = int(num_worlds)
+        self.seed = int(seed)
+        self.layout: Layout = build_layout(world)
+        self.sim = Sim(world, self.layout, b)
+        self.scanner = Scanner(world.sensors, self.layout.wall_a, self.layout.wall_b,
+                               self.layout.circles, self.layout.boxes)
+        self.world_key = crng.run_keys(seed)[crng.WORLD_STREAM]
+        th = world.thresholds
+        self.n_levels = world.levels
+        self.encoding = world.perception.encoding
+        self.obs_size = observation_size(self.encoding)
+        self.autoreset = autoreset
+        self.episode_limit = episode_limit
+
+        self.mission_names = [m.name for m in world.missions]
+        w_max = max(len(m.waypoints) for m in world.missions)
+        self.waypoints = np.zeros((len(world.missions), w_max, 2))
+        self.n_waypoints = np.zeros(len(world.missions), np.int64)
+        self.optimal = np.zeros(len(world.missions))
+        self.step_cap = np.zeros(len(world.missions), np.int64)
+        for i, m in enumerate(world.missions):
+            self.waypoints[i, : len(m.waypoints)] = m.waypoints
+            self.n_waypoints[i] = len(m.waypoints)
+            self.optimal[i] = tour.tour_length(world, m.name)
+            cap = world.episode.step_cap or math.ceil(
+                world.episode.step_cap_factor * self.optimal[i] / world.robot.step_length)
+            self.step_cap[i] = cap
+        if schedule is None:
+            if mission is not None:
+                schedule = [(0, mission)]
+            elif world.train.schedule:
+                schedule = [(e.from_episode - 1, e.mission) for e in world.train.schedule]
+            else:
+                schedule = [(0, self.mission_names[0])]
+        self._sched_start = np.array([s for s, _ in schedule], np.int64)
+        self._sched_mission = np.array([self.mission_names.index(n) for _, n in schedule])
+
+        self._th = th
+        self._d_bou = world.sensors.range
+        self.episode = np.zeros(b, np.int64)
+        self.mission = np.zeros(b, np.int64)
+        self.wp = np.zeros(b, np.int64)
+        self.steps = np.zeros(b, np.int64)
+        self.active = np.ones(b, bool)
+        self.done = np.zeros(b, bool)
+        self.next_episode = 0
+        self.obs = np.zeros((b, self.obs_size))
+        self.zone = np.zeros(b, np.int64)
+        self.level = np.zeros(b, np.int64)
+        self.dmin = np.zeros(b)
+        self.clearance = np.zeros(b)
+        self.last_scan: Scan | None = None
+        self._ret = np.zeros(b)
+        self._terms = {t: np.zeros(b) for t in TERMS}
+        self._min_clear = np.zeros(b)
+        self._near = np.zeros(b, np.int64)
+
+    # ------------------------------------------------------------------ helpers
+    def mission_of(self, episodes: np.ndarray) -> np.ndarray:
+        """Mission index of each (0-based) episode index, from the schedule."""
+        return self._sched_mission[np.searchsorted(self._sched_start, episodes, "right") - 1]
+
+    def targets(self) -> np.ndarray:
+        """(B, 2) current waypoint of every world."""
+        wp = np.minimum(self.wp, self.n_waypoints[self.mission] - 1)
+        return self.waypoints[self.mission, wp]
+
+    def episode_keys(self) -> np.ndarray:
+        return self.sim.keys
+
+    def _sense(self, rows) -> tuple[np.ndarray, ...]:
+        """Scan worlds ``rows`` (a slice or index array) toward their current waypoints."""
+        s = self.sim
+        scan = self.scanner.scan(s.pose[rows], s.center[rows], s.radius[rows], s.half[rows],
+                                 s.heading[rows], self.targets()[rows], s.keys[rows],
+                                 self.steps[rows])
+        d_min = scan.sector_range.min(-1)
+        return scan, d_min, distance_levels(d_min, self._th.level_width, self.n_levels)
+
+    def _observe(self, scan: Scan) -> np.ndarray:
+        q, n = self._th.level_width, self.n_levels
+        danger = n - distance_levels(scan.sector_range, q, n)
+        region = target_region(scan.target_bearing, self.world.perception.target_regions)
+        detected = scan.target_distance <= self._d_bou
+        if self.world.perception.target_detection == "line_of_sight":
+            detected &= scan.target_visible
+        return state_vector(danger, n, region, detected, scan.wall, self.encoding)
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, episodes: np.ndarray | None = None) -> np.ndarray:
+        """Start every world: world b on ``episodes[b]`` (default b). Returns obs (B, D)."""
+        if episodes is None:
+            episodes = np.arange(self.num_worlds)
+        episodes = np.asarray(episodes, np.int64)
+        self.next_episode = int(episodes.max()) + 1
+        self.active[:] = True
+        if self.episode_limit is not None:
+            self.active[:] = episodes < self.episode_limit
+        self._start(np.arange(self.num_worlds), episodes)
+        return self.obs
+
+    def reset_rows(self, rows: np.ndarray, episodes: np.ndarray) -> None:
+        """Start episodes ``episodes`` (R,) in worlds ``rows`` (R,)."""
+        rows = np.asarray(rows, np.int64)
+        self.active[rows] = True
+        self._start(rows, np.asarray(episodes, np.int64))
+
+    def _start(self, rows: np.ndarray, episodes: np.ndarray) -> None:
+        self.episode[rows] = episodes
+        self.mission[rows] = self.mission_of(episodes)
+        self.wp[rows] = 0
+        self.steps[rows] = 0
+        self.done[rows] = False
+        self.sim.reset_rows(rows, crng.episode_keys(self.world_key, episodes))
+        scan, d_min, level = self._sense(rows)
+        self.obs[rows] = self._observe(scan)
+        self.dmin[rows] = d_min
+        self.level[rows] = level
+        self.zone[rows] = zone(d_min, self._d_bou, self._th.d_cozy)
+        clear = self.sim.clearance()[rows]
+        self.clearance[rows] = clear
+        self._ret[rows] = 0.0
+        for v in self._terms.values():
+            v[rows] = 0.0
+        self._min_clear[rows] = clear
+        self._near[rows] = 0
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Apply actions (B,) (0..5, or GOAL = 6) to every world; see StepResult."""
+        th, sim = self._th, self.sim
+        actions = np.asarray(actions)
+        target = self.targets()
+        prev_dist = np.hypot(*(target - sim.pose[:, :2]).T)
+
+        # act, then the world moves; sense after everything has moved
+        sim.move_robot(actions, target)
+        sim.move_obstacles()
+        clear = sim.clearance()
+        scan, d_min, level = self._sense(slice(None))
+        z = zone(d_min, self._d_bou, th.d_cozy)
+        cls = state_class(clear, scan.target_distance, z, th.d_col, th.d_win)
+
+        # reward (Table 1 as named terms)
+        terms = reward_terms(self.zone, cls, z, self.level, level, self.dmin, d_min,
+                             prev_dist - scan.target_distance, th, self.world.reward)
+        reward = sum(terms.values())
+
+        # missions and episode ends
+        self.steps += 1
+        win = cls == WS
+        self.wp += win
+        n_wp = self.n_waypoints[self.mission]
+        success = win & (self.wp >= n_wp)
+        collision = cls == FS
+        terminated = success | collision
+        truncated = ~terminated & (self.steps >= self.step_cap[self.mission])
+
+        # observation of the state reached (the next waypoint where one was just reached)
+        advanced = np.flatnonzero(win & ~success)
+        if advanced.size:
+            scan2, _, _ = self._sense(advanced)
+            scan.target_distance[advanced] = scan2.target_distance
+            scan.target_bearing[advanced] = scan2.target_bearing
+            scan.target_visible[advanced] = scan2.target_visible
+        obs = self._observe(scan)
+        self.obs, self.zone, self.level, self.dmin, self.clearance = obs, z, level, d_min, clear
+        self.last_scan = scan
+
+        # episode statistics
+        self._ret += reward
+        for k, v in terms.items():
+            self._terms[k] += v
+        np.minimum(self._min_clear, clear, out=self._min_clear)
+        self._near += clear < th.d_warn
+
+        done = (terminated | truncated) & self.active & ~self.done
+        result = StepResult(obs, obs, reward, terms, terminated, truncated, cls, z)
+        if done.any():
+            rows = np.flatnonzero(done)
+            result.episodes = self._records(rows, success, collision)
+            if self.autoreset:
+                result.final_obs = obs.copy()
+                self._autoreset(rows)
+                result.obs = self.obs
+                result.zone = self.zone
+            else:
+                self.done[rows] = True
+        return result
+
+    def _records(self, rows: np.ndarray, success: np.ndarray, collision: np.ndarray) -> Episodes:
+        outcome = np.where(success[rows], SUCCESS, np.where(collision[rows], COLLISION, TIMEOUT))
+        mission = self.mission[rows]
+        wp_reached = np.minimum(self.wp[rows], self.n_waypoints[mission])
+        return Episodes(
+            rows=rows, episode=self.episode[rows].copy(), mission=mission.copy(),
+            outcome=outcome, total_reward=self._ret[rows].copy(),
+            terms={k: v[rows].copy() for k, v in self._terms.items()},
+            steps=self.steps[rows].copy(), waypoints_reached=wp_reached,
+            path_length=self.steps[rows] * self.world.robot.step_length,
+            optimal_length=self.optimal[mission], min_clearance=self._min_clear[rows].copy(),
+            near_miss_steps=self._near[rows].copy())
+
+    def _autoreset(self, rows: np.ndarray) -> None:
+        episodes = self.next_episode + np.arange(rows.size)
+        self.next_episode += rows.size
+        if self.episode_limit is not None:
+            keep = episodes < self.episode_limit
+            self.active[rows[~keep]] = False
+            self.done[rows[~keep]] = True
+            rows, episodes = rows[keep], episodes[keep]
+        if rows.size:
+            self._start(rows, episodes)

@@ -1,0 +1,95 @@
+"""The seven range sensors: ray casts against the same geometry contact uses.
+
+Sector i (0..6) is centred at -90 + 30 i deg from the heading (right to left) and casts
+``rays_per_sector`` rays spread evenly across its width; it reports the nearest hit within
+range d_bou, and whether that hit is static wall geometry (the paper's U). One more ray,
+toward the current waypoint, tells whether the waypoint is in line of sight.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from navrl import geometry as geo
+from navrl import rng as crng
+from navrl.config import Sensors
+
+
+@dataclass
+class Scan:
+    """One sensing pass over B worlds (K = 7 x rays_per_sector rays)."""
+
+    ray_range: np.ndarray  # (B, K) range per ray, clipped to d_bou [m]
+    sector_range: np.ndarray  # (B, 7) nearest hit per sector [m]; d_bou = nothing seen
+    wall: np.ndarray  # (B, 7) bool: that nearest hit is a wall
+    target_visible: np.ndarray  # (B,) bool: nothing blocks the straight line to the waypoint
+    target_distance: np.ndarray  # (B,) [m]
+    target_bearing: np.ndarray  # (B,) relative to the heading [rad]
+
+
+def ray_offsets(cfg: Sensors) -> np.ndarray:
+    """(K,) ray angles relative to the heading [rad], sector by sector, right to left."""
+    width = cfg.sector_width_deg
+    centres = -90.0 + 30.0 * np.arange(cfg.sectors)
+    k = cfg.rays_per_sector
+    within = -width / 2 + width * (np.arange(k) + 0.5) / k
+    return np.radians((centres[:, None] + within[None]).ravel())
+
+
+class Scanner:
+    """Casts every sensor ray of B worlds in one batch."""
+
+    def __init__(self, cfg: Sensors, wall_a: np.ndarray, wall_b: np.ndarray,
+                 circles: np.ndarray, boxes: np.ndarray):
+        self.cfg = cfg
+        self.offsets = ray_offsets(cfg)
+        self.n_rays = self.offsets.size
+        self.wall_a, self.wall_b = wall_a, wall_b
+        self.ci, self.bi = circles, boxes
+        self.range = cfg.range
+
+    def scan(self, pose: np.ndarray, center: np.ndarray, radius: np.ndarray, half: np.ndarray,
+             heading: np.ndarray, target: np.ndarray, keys: np.ndarray | None = None,
+             step: np.ndarray | None = None) -> Scan:
+        """pose (B, 3), obstacle arrays (B, M, ...), target (B, 2) -> Scan.
+
+        ``keys`` (B,) and ``step`` (B,) seed the range noise when ``noise_std`` > 0.
+        """
+        b, k = pose.shape[0], self.n_rays
+        origin = pose[:, :2]
+        to_t = target - origin
+        t_dist = np.hypot(to_t[:, 0], to_t[:, 1])
+        t_angle = np.arctan2(to_t[:, 1], to_t[:, 0])
+        angles = np.empty((b, k + 1))
+        angles[:, :k] = pose[:, 2:3] + self.offsets
+        angles[:, k] = t_angle
+        dirs = np.stack([np.cos(angles), np.sin(angles)], -1)  # (B, K+1, 2)
+
+        wall_hit = np.full((b, k + 1), np.inf)
+        if self.wall_a.size:
+            wall_hit = geo.ray_segments(origin, dirs, self.wall_a, self.wall_b).min(-1)
+        obst_hit = np.full((b, k + 1), np.inf)
+        if self.ci.size:
+            obst_hit = geo.ray_circles(origin, dirs, center[:, self.ci], radius[:, self.ci]).min(-1)
+        if self.bi.size:
+            obst_hit = np.minimum(obst_hit, geo.ray_boxes(
+                origin, dirs, center[:, self.bi], half[:, self.bi], heading[:, self.bi]).min(-1))
+        hit = np.minimum(wall_hit, obst_hit)
+        visible = hit[:, k] >= t_dist
+
+        rays = hit[:, :k]
+        if self.cfg.noise_std > 0 and keys is not None:
+            ctr = step.astype(np.uint64)[:, None] * np.uint64(k) + np.arange(k, dtype=np.uint64)
+            noise = self.cfg.noise_std * crng.normal(keys, crng.NOISE, ctr)
+            rays = np.where(np.isfinite(rays), np.maximum(rays + noise, 0.0), rays)
+        rays = np.minimum(rays, self.range)
+        per = rays.reshape(b, self.cfg.sectors, self.cfg.rays_per_sector)
+        j = per.argmin(-1)
+        sector = np.take_along_axis(per, j[..., None], -1)[..., 0]
+        wall_of_ray = (wall_hit[:, :k] <= obst_hit[:, :k]).reshape(per.shape)
+        wall = np.take_along_axis(wall_of_ray, j[..., None], -1)[..., 0] & (sector < self.range)
+        bearing = (t_angle - pose[:, 2] + math.pi) % (2 * math.pi) - math.pi
+        return Scan(rays, sector, wall, visible, t_dist, bearing)

@@ -1,0 +1,352 @@
+"""Batched physical state of B worlds: robot arcs, obstacle motion, placement, exact contact.
+
+Every array carries a leading axis of B worlds. Obstacles occupy M fixed slots per world: the
+static obstacles, then the listed dynamic ones, then the randomly drawn ones; slot i's shape
+(cylinder or box) and motion model are the same in every world, so circles and boxes are two
+fixed index sets and no step needs a Python loop over worlds, rays or obstacles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from navrl import geometry as geo
+from navrl import rng as crng
+from navrl.config import World
+from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG, GOAL
+
+STATIC, BOUNCE, WANDER, PATROL = 0, 1, 2, 3
+_MOTION_IDS = {"static": STATIC, "bounce": BOUNCE, "wander": WANDER, "patrol": PATROL}
+_PLACEMENT_CANDIDATES = 16  # layouts drawn per world per round; the first valid one is used
+_PLACEMENT_ROUNDS = 64
+
+
+@dataclass(frozen=True)
+class Layout:
+    """What a world file fixes for every world and episode (no B axis)."""
+
+    wall_a: np.ndarray  # (S, 2) wall segment starts [m]
+    wall_b: np.ndarray  # (S, 2) wall segment ends [m]
+    arena: tuple[float, float]  # (width, height) [m]
+    is_circle: np.ndarray  # (M,) bool, slot shape
+    motion: np.ndarray  # (M,) int, STATIC / BOUNCE / WANDER / PATROL
+    random: np.ndarray  # (M,) bool, drawn anew each episode
+    center0: np.ndarray  # (M, 2) start centres of the non-random slots
+    radius0: np.ndarray  # (M,) cylinder radii of the non-random slots
+    half0: np.ndarray  # (M, 2) box half extents of the non-random slots
+    heading0: np.ndarray  # (M,) box headings [rad]
+    speed0: np.ndarray  # (M,) speeds [m/s]
+    bounce_heading0: np.ndarray  # (M,) bounce direction [rad]; nan = draw at random
+    patrol_points: np.ndarray  # (M, P, 2) patrol loops, padded
+    patrol_count: np.ndarray  # (M,) points per loop (0 = none)
+    start: np.ndarray  # (3,) robot start pose x, y, heading [m, m, rad]
+    keepout: np.ndarray  # (Q, 2) points random obstacles keep clear of (start, waypoints)
+
+    @property
+    def circles(self) -> np.ndarray:
+        return np.flatnonzero(self.is_circle)
+
+    @property
+    def boxes(self) -> np.ndarray:
+        return np.flatnonzero(~self.is_circle)
+
+
+def build_layout(world: World) -> Layout:
+    """Flatten a World into the fixed arrays every batched step uses."""
+    w, h = world.arena.width, world.arena.height
+    segs = [(wl.start, wl.end) for wl in world.walls]
+    if world.arena.boundary_walls:
+        corners = [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)]
+        segs += [(corners[i], corners[(i + 1) % 4]) for i in range(4)]
+    wall_a = np.array([s[0] for s in segs], dtype=float).reshape(-1, 2)
+    wall_b = np.array([s[1] for s in segs], dtype=float).reshape(-1, 2)
+
+    listed = list(world.obstacles) + list(world.dynamic.obstacles)
+    rnd = world.dynamic.random
+    n_fixed, n_rand = len(listed), rnd.count
+    m = n_fixed + n_rand
+    is_circle = np.zeros(m, bool)
+    motion = np.zeros(m, int)
+    center0 = np.zeros((m, 2))
+    radius0 = np.zeros(m)
+    half0 = np.zeros((m, 2))
+    heading0 = np.zeros(m)
+    speed0 = np.zeros(m)
+    bounce0 = np.full(m, np.nan)
+    p_max = max([len(o.motion.points) for o in listed] + [1])
+    patrol_points = np.zeros((m, p_max, 2))
+    patrol_count = np.zeros(m, int)
+    for i, o in enumerate(listed):
+        is_circle[i] = o.shape == "cylinder"
+        motion[i] = _MOTION_IDS[o.motion.kind]
+        center0[i] = o.center
+        radius0[i] = o.radius
+        half0[i] = (o.size[0] / 2, o.size[1] / 2)
+        heading0[i] = math.radians(o.heading_deg)
+        speed0[i] = o.motion.speed
+        if o.motion.heading_deg is not None:
+            bounce0[i] = math.radians(o.motion.heading_deg)
+        if o.motion.points:
+            patrol_count[i] = len(o.motion.points)
+            patrol_points[i, : len(o.motion.points)] = o.motion.points
+    for j in range(n_rand):
+        i = n_fixed + j
+        is_circle[i] = rnd.shapes[j % len(rnd.shapes)] == "cylinder"
+        motion[i] = _MOTION_IDS[rnd.motion]
+    random = np.arange(m) >= n_fixed
+    s = world.robot.start
+    start = np.array([s.x, s.y, math.radians(s.heading_deg)])
+    keep = [start[:2]] + [np.asarray(p, float) for ms in world.missions for p in ms.waypoints]
+    return Layout(wall_a, wall_b, (w, h), is_circle, motion, random, center0, radius0, half0,
+                  heading0, speed0, bounce0, patrol_points, patrol_count, start,
+                  np.array(keep).reshape(-1, 2))
+
+
+class Sim:
+    """Physical state of B worlds.
+
+    Arrays (B worlds, M obstacle slots): ``pose (B, 3)``; ``center (B, M, 2)``, ``velocity
+    (B, M, 2)``, ``speed (B, M)``, ``bound (B, M)`` (bounding radius used for obstacle-obstacle
+    and obstacle-wall motion), ``radius (B, M)`` (cylinders), ``half (B, M, 2)`` and ``heading
+    (B, M)`` (boxes), ``goal (B, M, 2)`` (wander / patrol target), ``goal_count (B, M)``,
+    ``patrol_index (B, M)``.
+    """
+
+    def __init__(self, world: World, layout: Layout, num_worlds: int):
+        self.world = world
+        self.layout = layout
+        self.num_worlds = b = num_worlds
+        m = layout.is_circle.size
+        self.dt = world.episode.dt
+        self.step_length = world.robot.step_length
+        self.pose = np.zeros((b, 3))
+        self.center = np.zeros((b, m, 2))
+        self.velocity = np.zeros((b, m, 2))
+        self.speed = np.zeros((b, m))
+        self.bound = np.zeros((b, m))
+        self.radius = np.zeros((b, m))
+        self.half = np.zeros((b, m, 2))
+        self.heading = np.zeros((b, m))
+        self.goal = np.zeros((b, m, 2))
+        self.goal_count = np.zeros((b, m), np.int64)
+        self.patrol_index = np.zeros((b, m), np.int64)
+        self.keys = np.zeros(b, np.uint64)
+        self._ci = layout.circles
+        self._bi = layout.boxes
+        self._moving = layout.motion != STATIC
+        self._any_moving = bool(self._moving.any())
+        self._turn = np.radians(ACTION_TURN_DEG)
+        self._travel = ACTION_TRAVEL * self.step_length
+        self._eye = np.eye(m, dtype=bool)
+
+    # ------------------------------------------------------------------ reset
+    def reset_rows(self, rows: np.ndarray, keys: np.ndarray) -> None:
+        """Start new episodes in worlds ``rows`` (R,), drawing with episode ``keys`` (R,)."""
+        lay = self.layout
+        self.keys[rows] = keys
+        self.pose[rows] = lay.start
+        r = rows.size
+        self.center[rows] = lay.center0
+        self.radius[rows] = lay.radius0
+        self.half[rows] = lay.half0
+        self.heading[rows] = lay.heading0
+        self.speed[rows] = lay.speed0
+        self.goal_count[rows] = 0
+        self.patrol_index[rows] = 0
+        if lay.random.any():
+            self._place_random(rows, keys)
+        bound = np.where(lay.is_circle, self.radius[rows], np.hypot(*np.moveaxis(self.half[rows], -1, 0)))
+        self.bound[rows] = bound
+        # initial velocities and goals
+        u = crng.uniform(keys, crng.HEADING, np.arange(lay.motion.size)[None])
+        direction = np.where(np.isnan(lay.bounce_heading0), 2 * np.pi * u, lay.bounce_heading0)
+        vel = self.speed[rows][..., None] * np.stack([np.cos(direction), np.sin(direction)], -1)
+        vel[:, lay.motion != BOUNCE] = 0.0
+        self.velocity[rows] = vel
+        goal = np.broadcast_to(lay.patrol_points[:, 0], (r,) + lay.patrol_points[:, 0].shape).copy()
+        wander = lay.motion == WANDER
+        if wander.any():
+            goal[:, wander] = self._wander_goals(keys, np.zeros((r, wander.sum()), np.int64),
+                                                 np.flatnonzero(wander), bound[:, wander])
+        self.goal[rows] = goal
+
+    def _wander_goals(self, keys: np.ndarray, counts: np.ndarray, slots: np.ndarray,
+                      bound: np.ndarray) -> np.ndarray:
+        """A fresh random-waypoint target per (world, slot): (R, n) -> (R, n, 2)."""
+        w, h = self.layout.arena
+        ctr = (counts.astype(np.uint64) << np.uint64(20)) + slots.astype(np.uint64)
+        ux = crng.uniform(keys, crng.WANDER, ctr * np.uint64(2))
+        uy = crng.uniform(keys, crng.WANDER, ctr * np.uint64(2) + np.uint64(1))
+        return np.stack([bound + ux * (w - 2 * bound), bound + uy * (h - 2 * bound)], -1)
+
+    def _place_random(self, rows: np.ndarray, keys: np.ndarray) -> None:
+        """Draw sizes, speeds, headings and non-overlapping positions for the random slots."""
+        lay, cfg = self.layout, self.world.dynamic.random
+        slots = np.flatnonzero(lay.random)
+        n, c = slots.size, _PLACEMENT_CANDIDATES
+        circ = lay.is_circle[slots]
+        r = rows.size
+        k = np.arange(n)[None]
+
+        def draw(field: int, lo_hi: tuple[float, float]) -> np.ndarray:
+            u = crng.uniform(keys, crng.PLACEMENT, (k * 8 + field))
+            return lo_hi[0] + u * (lo_hi[1] - lo_hi[0])
+
+        radius = draw(0, cfg.radius)
+        half = np.stack([draw(1, cfg.length) / 2, draw(2, cfg.width) / 2], -1)
+        heading = draw(3, (0.0, math.pi))
+        speed = draw(4, cfg.speed) if cfg.motion != "static" else np.zeros((r, n))
+        bound = np.where(circ, radius, np.hypot(half[..., 0], half[..., 1]))  # (R, n)
+
+        fixed = ~lay.random
+        fixed_c = lay.center0[fixed]  # (F, 2)
+        fixed_bound = np.where(lay.is_circle[fixed], lay.radius0[fixed],
+                               np.hypot(lay.half0[fixed, 0], lay.half0[fixed, 1]))
+        w, h = lay.arena
+        gap = cfg.clearance
+        keep_r = max(self.world.robot.radius, self.world.thresholds.d_win)
+        chosen = np.full((r, n, 2), np.nan)
+        todo = np.ones(r, bool)
+        for round_ in range(_PLACEMENT_ROUNDS):
+            ctr = (round_ * c + np.arange(c))[:, None] * n + np.arange(n)[None]  # (C, n)
+            ctr = ctr[None].astype(np.uint64) * np.uint64(2) + np.uint64(1 << 24)
+            ux = crng.uniform(keys, crng.PLACEMENT, ctr)
+            uy = crng.uniform(keys, crng.PLACEMENT, ctr + np.uint64(1))
+            bnd = bound[:, None]  # (R, 1, n)
+            pos = np.stack([bnd + ux * (w - 2 * bnd), bnd + uy * (h - 2 * bnd)], -1)  # (R,C,n,2)
+            ok = np.ones(pos.shape[:3], bool)
+            # random vs random
+            d = np.linalg.norm(pos[:, :, :, None] - pos[:, :, None], axis=-1)
+            need = bnd[..., :, None] + bnd[..., None, :] + gap
+            clash = (d < need) & ~np.eye(n, dtype=bool)
+            ok &= ~clash.any(-1)
+            # vs fixed obstacles
+            if fixed_c.size:
+                d = np.linalg.norm(pos[..., None, :] - fixed_c, axis=-1)
+                ok &= (d >= bnd[..., None] + fixed_bound + gap).all(-1)
+            # vs walls
+            if lay.wall_a.size:
+                d = geo.point_segments(pos.reshape(-1, 2), lay.wall_a, lay.wall_b)
+                ok &= (d.reshape(pos.shape[:3] + (-1,)) >= bnd[..., None] + gap).all(-1)
+            # vs start and waypoints
+            d = np.linalg.norm(pos[..., None, :] - lay.keepout, axis=-1)
+            ok &= (d >= bnd[..., None] + keep_r + gap).all(-1)
+            valid = ok.all(-1)  # (R, C)
+            pick = valid.argmax(1)
+            got = valid[np.arange(r), pick] & todo
+            chosen[got] = pos[np.flatnonzero(got), pick[got]]
+            todo &= ~got
+            if not todo.any():
+                break
+        if todo.any():
+            raise RuntimeError("could not place the random obstacles without overlap; "
+                               "lower dynamic.random.count or clearance")
+        self.center[rows[:, None], slots] = chosen
+        self.radius[rows[:, None], slots] = np.where(circ, radius, 0.0)
+        self.half[rows[:, None], slots] = np.where(circ[..., None], 0.0, half)
+        self.heading[rows[:, None], slots] = np.where(circ, 0.0, heading)
+        self.speed[rows[:, None], slots] = speed
+
+    # ------------------------------------------------------------------ robot
+    def move_robot(self, actions: np.ndarray, target: np.ndarray) -> None:
+        """Execute actions (B,) in 0..6; GOAL turns to face ``target`` (B, 2) and steps."""
+        x, y, h = self.pose[:, 0], self.pose[:, 1], self.pose[:, 2]
+        goal = actions == GOAL
+        a = np.where(goal, 0, actions)
+        turn = self._turn[a]
+        travel = self._travel[a]
+        if goal.any():
+            bearing = np.arctan2(target[:, 1] - y, target[:, 0] - x)
+            h = np.where(goal, bearing, h)
+        x2, y2, h2 = geo.arc_endpoint(x, y, h, turn, travel)
+        self.pose[:, 0], self.pose[:, 1], self.pose[:, 2] = x2, y2, h2
+
+    # ------------------------------------------------------------------ obstacles
+    def move_obstacles(self) -> None:
+        """Advance every moving obstacle by dt; a move that would overlap a wall or another
+        obstacle (by bounding circles) is not made: bounce reflects, wander redraws its goal,
+        patrol waits."""
+        if not self._any_moving:
+            return
+        lay, dt = self.layout, self.dt
+        c, g = self.center, self.goal
+        seek = (lay.motion == WANDER) | (lay.motion == PATROL)
+        to_goal = g - c
+        dist = np.hypot(to_goal[..., 0], to_goal[..., 1])
+        step = self.speed * dt
+        arrive = seek & (dist <= step)
+        unit = to_goal / np.maximum(dist, 1e-12)[..., None]
+        vel = np.where(seek[..., None], unit * self.speed[..., None], self.velocity)
+        new = np.where(arrive[..., None], g, c + vel * dt)
+        new[:, ~self._moving] = c[:, ~self._moving]
+
+        bound = self.bound
+        # walls: blocked when the new clearance is below the bounding radius and shrinking
+        wd_new = geo.point_segments(new, lay.wall_a, lay.wall_b)  # (B, M, S)
+        wd_old = geo.point_segments(c, lay.wall_a, lay.wall_b)
+        w_hit = (wd_new < bound[..., None]) & (wd_new < wd_old)
+        # obstacles: pairwise by bounding circles, blocked when overlapping and closing in
+        diff = new[:, :, None] - new[:, None]
+        od_new = np.hypot(diff[..., 0], diff[..., 1])
+        odiff = c[:, :, None] - c[:, None]
+        od_old = np.hypot(odiff[..., 0], odiff[..., 1])
+        o_hit = (od_new < bound[..., None] + bound[:, None]) & (od_new < od_old) & ~self._eye
+        blocked = (w_hit.any(-1) | o_hit.any(-1)) & self._moving
+
+        if blocked.any():
+            bounce = blocked & (lay.motion == BOUNCE)
+            if bounce.any():
+                # reflect off the nearest blocking contact
+                wgap = np.where(w_hit, wd_new - bound[..., None], np.inf)
+                ogap = np.where(o_hit, od_new - bound[..., None] - bound[:, None], np.inf)
+                wi, oi = wgap.argmin(-1), ogap.argmin(-1)
+                wmin = np.take_along_axis(wgap, wi[..., None], -1)[..., 0]
+                omin = np.take_along_axis(ogap, oi[..., None], -1)[..., 0]
+                near = geo.closest_on_segments(new, lay.wall_a[wi], lay.wall_b[wi])
+                n_wall = new - near
+                other = np.take_along_axis(new, oi[..., None].repeat(2, -1), 1)
+                n_obst = new - other
+                normal = np.where((wmin <= omin)[..., None], n_wall, n_obst)
+                normal /= np.maximum(np.hypot(normal[..., 0], normal[..., 1]), 1e-12)[..., None]
+                vn = (self.velocity * normal).sum(-1)
+                refl = self.velocity - 2 * np.minimum(vn, 0.0)[..., None] * normal
+                self.velocity = np.where(bounce[..., None], refl, self.velocity)
+            new = np.where(blocked[..., None], c, new)
+            wander_blocked = blocked & (lay.motion == WANDER)
+            if wander_blocked.any():
+                arrive |= wander_blocked
+        self.center = new
+
+        if arrive.any():
+            wander = arrive & (lay.motion == WANDER)
+            if wander.any():
+                bi, mi = np.nonzero(wander)
+                self.goal_count[bi, mi] += 1
+                self.goal[bi, mi] = self._wander_goals(
+                    self.keys[bi], self.goal_count[bi, mi][:, None], mi[:, None],
+                    self.bound[bi, mi][:, None])[:, 0]
+            patrol = arrive & (lay.motion == PATROL) & ~blocked
+            if patrol.any():
+                bi, mi = np.nonzero(patrol)
+                nxt = (self.patrol_index[bi, mi] + 1) % lay.patrol_count[mi]
+                self.patrol_index[bi, mi] = nxt
+                self.goal[bi, mi] = lay.patrol_points[mi, nxt]
+
+    # ------------------------------------------------------------------ contact
+    def clearance(self) -> np.ndarray:
+        """(B,) exact distance from the robot's centre to the nearest surface (walls, cylinders,
+        boxes), all around; negative when the centre is inside an obstacle."""
+        p = self.pose[:, :2]
+        d = np.full(self.num_worlds, np.inf)
+        if self.layout.wall_a.size:
+            d = geo.point_segments(p, self.layout.wall_a, self.layout.wall_b).min(-1)
+        ci, bi = self._ci, self._bi
+        if ci.size:
+            d = np.minimum(d, geo.point_circles(p, self.center[:, ci], self.radius[:, ci]).min(-1))
+        if bi.size:
+            d = np.minimum(d, geo.point_boxes(p, self.center[:, bi], self.half[:, bi],
+                                              self.heading[:, bi]).min(-1))
+        return d
