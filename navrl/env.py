@@ -130,6 +130,28 @@ class VecEnv:
         self._min_clear = np.zeros(b)
         self._near = np.zeros(b, np.int64)
 
+    # ------------------------------------------------------------------ state
+    _SIM_STATE = ("pose", "center", "velocity", "speed", "bound", "radius", "half", "heading",
+                  "goal", "goal_count", "patrol_index", "keys")
+    _ENV_STATE = ("episode", "mission", "wp", "steps", "active", "done", "obs", "zone", "level",
+                  "dmin", "clearance", "_ret", "_min_clear", "_near")
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Every array that changes while stepping (for bit-exact checkpoints)."""
+        d = {f"sim.{k}": getattr(self.sim, k).copy() for k in self._SIM_STATE}
+        d.update({k: getattr(self, k).copy() for k in self._ENV_STATE})
+        d.update({f"term.{k}": v.copy() for k, v in self._terms.items()})
+        d["next_episode"] = np.array(self.next_episode, np.int64)
+        return d
+
+    def load_state_dict(self, d: dict[str, np.ndarray]) -> None:
+        for k in self._SIM_STATE:
+            setattr(self.sim, k, np.array(d[f"sim.{k}"]))
+        for k in self._ENV_STATE:
+            setattr(self, k, np.array(d[k]))
+        self._terms = {k: np.array(d[f"term.{k}"]) for k in self._terms}
+        self.next_episode = int(d["next_episode"])
+
     # ------------------------------------------------------------------ helpers
     def mission_of(self, episodes: np.ndarray) -> np.ndarray:
         """Mission index of each (0-based) episode index, from the schedule."""

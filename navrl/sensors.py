@@ -86,10 +86,11 @@ class Scanner:
             noise = self.cfg.noise_std * crng.normal(keys, crng.NOISE, ctr)
             rays = np.where(np.isfinite(rays), np.maximum(rays + noise, 0.0), rays)
         rays = np.minimum(rays, self.range)
-        per = rays.reshape(b, self.cfg.sectors, self.cfg.rays_per_sector)
-        j = per.argmin(-1)
-        sector = np.take_along_axis(per, j[..., None], -1)[..., 0]
-        wall_of_ray = (wall_hit[:, :k] <= obst_hit[:, :k]).reshape(per.shape)
-        wall = np.take_along_axis(wall_of_ray, j[..., None], -1)[..., 0] & (sector < self.range)
+        shape = (b, self.cfg.sectors, self.cfg.rays_per_sector)
+        sector = rays.reshape(shape).min(-1)
+        # the sector's nearest hit is a wall when its nearest wall is no farther than its
+        # nearest obstacle
+        wall = wall_hit[:, :k].reshape(shape).min(-1) <= obst_hit[:, :k].reshape(shape).min(-1)
+        wall &= sector < self.range
         bearing = (t_angle - pose[:, 2] + math.pi) % (2 * math.pi) - math.pi
         return Scan(rays, sector, wall, visible, t_dist, bearing)

@@ -202,48 +202,46 @@ class Sim:
         bound = np.where(circ, radius, np.hypot(half[..., 0], half[..., 1]))  # (R, n)
 
         fixed = ~lay.random
-        fixed_c = lay.center0[fixed]  # (F, 2)
-        fixed_bound = np.where(lay.is_circle[fixed], lay.radius0[fixed],
-                               np.hypot(lay.half0[fixed, 0], lay.half0[fixed, 1]))
+        others_c = lay.center0[fixed]  # (F, 2) fixed obstacles every layout keeps clear of
+        others_b = np.where(lay.is_circle[fixed], lay.radius0[fixed],
+                            np.hypot(lay.half0[fixed, 0], lay.half0[fixed, 1]))
         w, h = lay.arena
         gap = cfg.clearance
         keep_r = max(self.world.robot.radius, self.world.thresholds.d_win)
-        chosen = np.full((r, n, 2), np.nan)
-        todo = np.ones(r, bool)
-        for round_ in range(_PLACEMENT_ROUNDS):
-            ctr = (round_ * c + np.arange(c))[:, None] * n + np.arange(n)[None]  # (C, n)
-            ctr = ctr[None].astype(np.uint64) * np.uint64(2) + np.uint64(1 << 24)
-            ux = crng.uniform(keys, crng.PLACEMENT, ctr)
-            uy = crng.uniform(keys, crng.PLACEMENT, ctr + np.uint64(1))
-            bnd = bound[:, None]  # (R, 1, n)
-            pos = np.stack([bnd + ux * (w - 2 * bnd), bnd + uy * (h - 2 * bnd)], -1)  # (R,C,n,2)
-            ok = np.ones(pos.shape[:3], bool)
-            # random vs random
-            d = np.linalg.norm(pos[:, :, :, None] - pos[:, :, None], axis=-1)
-            need = bnd[..., :, None] + bnd[..., None, :] + gap
-            clash = (d < need) & ~np.eye(n, dtype=bool)
-            ok &= ~clash.any(-1)
-            # vs fixed obstacles
-            if fixed_c.size:
-                d = np.linalg.norm(pos[..., None, :] - fixed_c, axis=-1)
-                ok &= (d >= bnd[..., None] + fixed_bound + gap).all(-1)
-            # vs walls
-            if lay.wall_a.size:
-                d = geo.point_segments(pos.reshape(-1, 2), lay.wall_a, lay.wall_b)
-                ok &= (d.reshape(pos.shape[:3] + (-1,)) >= bnd[..., None] + gap).all(-1)
-            # vs start and waypoints
-            d = np.linalg.norm(pos[..., None, :] - lay.keepout, axis=-1)
-            ok &= (d >= bnd[..., None] + keep_r + gap).all(-1)
-            valid = ok.all(-1)  # (R, C)
-            pick = valid.argmax(1)
-            got = valid[np.arange(r), pick] & todo
-            chosen[got] = pos[np.flatnonzero(got), pick[got]]
-            todo &= ~got
-            if not todo.any():
-                break
-        if todo.any():
-            raise RuntimeError("could not place the random obstacles without overlap; "
-                               "lower dynamic.random.count or clearance")
+        chosen = np.zeros((r, n, 2))
+        # Placement is sequential by nature (each obstacle avoids those placed before it): the
+        # one loop over obstacles, at reset only, vectorised over worlds and candidates.
+        for j in range(n):
+            todo = np.arange(r)
+            for round_ in range(_PLACEMENT_ROUNDS):
+                ctr = np.uint64(1 << 24) + np.uint64(2) * (
+                    (np.uint64(round_ * c) + np.arange(c, dtype=np.uint64)) * np.uint64(n)
+                    + np.uint64(j))  # (C,)
+                ux = crng.uniform(keys[todo], crng.PLACEMENT, ctr[None])
+                uy = crng.uniform(keys[todo], crng.PLACEMENT, ctr[None] + np.uint64(1))
+                bnd = bound[todo, j][:, None]  # (T, 1)
+                pos = np.stack([bnd + ux * (w - 2 * bnd), bnd + uy * (h - 2 * bnd)], -1)
+                ok = np.ones(pos.shape[:2], bool)  # (T, C)
+                if others_c.size:
+                    d = np.linalg.norm(pos[:, :, None] - others_c, axis=-1)
+                    ok &= (d >= bnd[..., None] + others_b + gap).all(-1)
+                if j:
+                    d = np.linalg.norm(pos[:, :, None] - chosen[todo, None, :j], axis=-1)
+                    ok &= (d >= bnd[..., None] + bound[todo, None, :j] + gap).all(-1)
+                if lay.wall_a.size:
+                    d = geo.point_segments(pos, lay.wall_a, lay.wall_b)
+                    ok &= (d >= bnd[..., None] + gap).all(-1)
+                d = np.linalg.norm(pos[:, :, None] - lay.keepout, axis=-1)
+                ok &= (d >= bnd[..., None] + keep_r + gap).all(-1)
+                pick = ok.argmax(1)
+                got = ok[np.arange(todo.size), pick]
+                chosen[todo[got], j] = pos[np.flatnonzero(got), pick[got]]
+                todo = todo[~got]
+                if not todo.size:
+                    break
+            if todo.size:
+                raise RuntimeError("could not place the random obstacles without overlap; "
+                                   "lower dynamic.random.count or clearance")
         self.center[rows[:, None], slots] = chosen
         self.radius[rows[:, None], slots] = np.where(circ, radius, 0.0)
         self.half[rows[:, None], slots] = np.where(circ[..., None], 0.0, half)

@@ -1,0 +1,37 @@
+"""Shared fixtures: small worlds built in memory, so tests do not depend on bundled files."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from navrl.config import parse_world
+
+ROOM = {
+    "arena": {"width": 10, "height": 10},
+    "walls": [{"start": [5, 2], "end": [5, 6]}],
+    "obstacles": [
+        {"shape": "cylinder", "center": [7, 7], "radius": 0.5},
+        {"shape": "box", "center": [3, 7], "size": [1.0, 0.6], "heading_deg": 30},
+    ],
+    "dynamic": {"random": {"count": 4, "speed": [0.1, 0.3]}},
+    "robot": {"start": {"x": 1, "y": 1, "heading_deg": 0}},
+    "missions": {"A": [[8, 2], [8, 8], [2, 8]], "B": [[2, 8]]},
+}
+
+
+def make_world(overrides: dict | None = None, base: dict = ROOM):
+    data = copy.deepcopy(base)
+    for key, value in (overrides or {}).items():
+        node = data
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = value
+    return parse_world(data, "<test>")
+
+
+@pytest.fixture
+def room():
+    return make_world()

@@ -1,0 +1,183 @@
+"""The batched environment: closed-form moves, determinism, batch independence, contact."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import make_world
+from navrl.env import VecEnv
+from navrl.spaces import FS, GOAL, SUCCESS, TIMEOUT
+
+EMPTY = {"arena": {"width": 10, "height": 10}, "robot": {"start": {"x": 2, "y": 5}},
+         "missions": {"A": [[8, 5]]}}
+
+
+def empty_world(**over):
+    return make_world(over, base=EMPTY)
+
+
+def test_forward_moves_one_step_length_straight():
+    env = VecEnv(empty_world(), 1)
+    env.reset()
+    env.step(np.array([0]))
+    np.testing.assert_allclose(env.sim.pose[0], [2.2, 5.0, 0.0], atol=1e-12)
+
+
+def test_l30_is_an_arc_of_length_L_turning_30_degrees():
+    env = VecEnv(empty_world(), 1)
+    env.reset()
+    env.step(np.array([1]))
+    turn, L = math.radians(30), 0.2
+    r = L / turn  # arc radius; centre at (2, 5 + r)
+    np.testing.assert_allclose(env.sim.pose[0], [2 + r * math.sin(turn),
+                                                 5 + r * (1 - math.cos(turn)), turn],
+                               atol=1e-12)
+
+
+def test_backward_reverses_without_turning():
+    env = VecEnv(empty_world(), 1)
+    env.reset()
+    env.step(np.array([5]))
+    np.testing.assert_allclose(env.sim.pose[0], [1.8, 5.0, 0.0], atol=1e-12)
+
+
+def test_goal_move_faces_the_waypoint_then_steps():
+    world = empty_world(**{"missions": {"A": [[5, 9]]}})  # bearing atan2(4, 3)
+    env = VecEnv(world, 1)
+    env.reset()
+    env.step(np.array([GOAL]))
+    h = math.atan2(4, 3)
+    np.testing.assert_allclose(env.sim.pose[0], [2 + 0.2 * math.cos(h), 5 + 0.2 * math.sin(h), h],
+                               atol=1e-12)
+
+
+def test_go_to_goal_finishes_an_empty_tour_in_the_closed_form_number_of_steps():
+    # 6 m straight, d_win 0.3 m: the first step that ends within 0.3 m is step ceil(5.7/0.2)=29
+    env = VecEnv(empty_world(), 1, autoreset=False)
+    env.reset()
+    for _ in range(40):
+        r = env.step(np.array([GOAL]))
+        if r.episodes is not None:
+            break
+    assert r.episodes.outcome[0] == SUCCESS
+    assert r.episodes.steps[0] == 29
+    assert r.episodes.total_reward[0] == pytest.approx(1.0)  # R2 once, nothing else in SS
+
+
+def test_step_cap_truncates_and_does_not_terminate():
+    env = VecEnv(empty_world(**{"episode": {"step_cap": 5}}), 1, autoreset=False)
+    env.reset()
+    for t in range(5):
+        r = env.step(np.array([1]))  # circle on the spot: never arrives, never crashes
+    assert r.truncated[0] and not r.terminated[0]
+    assert r.episodes.outcome[0] == TIMEOUT
+
+
+def rollout(env, actions):
+    env.reset()
+    out = []
+    for a in actions:
+        r = env.step(a)
+        out.append((r.obs.copy(), r.reward.copy(), r.terminated.copy(), r.truncated.copy(),
+                    env.sim.center.copy(), env.sim.pose.copy()))
+    return out
+
+
+def test_same_seed_same_actions_identical_arrays(room):
+    acts = np.random.default_rng(5).integers(0, 7, (300, 3))
+    a = rollout(VecEnv(room, 3, seed=11), acts)
+    b = rollout(VecEnv(room, 3, seed=11), acts)
+    for x, y in zip(a, b):
+        for u, v in zip(x, y):
+            np.testing.assert_array_equal(u, v)
+
+
+def test_other_seed_other_layout(room):
+    a = VecEnv(room, 2, seed=1)
+    b = VecEnv(room, 2, seed=2)
+    a.reset(), b.reset()
+    assert not np.array_equal(a.sim.center, b.sim.center)
+
+
+def test_changing_world_0_action_leaves_world_1_untouched(room):
+    rng = np.random.default_rng(3)
+    acts = rng.integers(0, 7, (200, 2))
+    other = acts.copy()
+    other[:, 0] = (other[:, 0] + 1) % 7
+    a = rollout(VecEnv(room, 2, seed=4, autoreset=False), acts)
+    b = rollout(VecEnv(room, 2, seed=4, autoreset=False), other)
+    for x, y in zip(a, b):
+        for u, v in zip(x, y):
+            np.testing.assert_array_equal(u[1], v[1])
+
+
+def test_episode_depends_only_on_seed_and_episode_index(room):
+    # episode 5 run as world 0 of a batch of 1 equals episode 5 run as world 2 of a batch of 4
+    one = VecEnv(room, 1, seed=9, autoreset=False)
+    one.reset(np.array([5]))
+    four = VecEnv(room, 4, seed=9, autoreset=False)
+    four.reset(np.array([3, 4, 5, 6]))
+    np.testing.assert_array_equal(one.sim.center[0], four.sim.center[2])
+    for _ in range(50):
+        r = one.step(np.array([0]))
+        four.step(np.array([3, 3, 0, 3]))
+        np.testing.assert_array_equal(one.sim.center[0], four.sim.center[2])
+        if r.terminated[0] or r.truncated[0]:
+            break
+        np.testing.assert_array_equal(one.obs[0], four.obs[2])
+
+
+def test_random_obstacles_never_overlap_and_keep_clear_of_start_and_waypoints(room):
+    env = VecEnv(room, 256, seed=0)
+    env.reset()
+    c, b = env.sim.center, env.sim.bound
+    gap = room.dynamic.random.clearance
+    d = np.linalg.norm(c[:, :, None] - c[:, None], axis=-1) + np.eye(c.shape[1]) * 1e9
+    assert (d - b[:, :, None] - b[:, None] >= gap - 1e-9).all()
+    keep = np.array([[1, 1], [8, 2], [8, 8], [2, 8]])
+    rand = env.layout.random
+    dk = np.linalg.norm(c[:, rand, None] - keep, axis=-1)
+    assert (dk - b[:, rand, None] >= gap + room.thresholds.d_win - 1e-9).all()
+
+
+def test_obstacles_move_and_stay_inside_the_arena(room):
+    env = VecEnv(room, 64, seed=0)
+    env.reset()
+    c0 = env.sim.center.copy()
+    for _ in range(200):
+        env.step(np.full(64, 2))  # spin: the robot stays near the start
+    moved = np.linalg.norm(env.sim.center - c0, axis=-1)[:, env.layout.random]
+    assert moved.mean() > 0.5
+    c, b = env.sim.center, env.sim.bound
+    assert (c - b[..., None] >= -1e-9).all() and (c + b[..., None] <= 10 + 1e-9).all()
+
+
+def test_a_thin_pole_between_two_rays_is_still_a_collision():
+    # one ray per sector, 30 deg apart. After one F step the robot is at (2.2, 5); a 1 cm pole
+    # 0.24 m away at 15 deg lies between the rays at 0 and 30 deg (it spans +-2.4 deg), so every
+    # ray misses it, yet the robot's centre is 0.23 m <= d_col from its surface: a collision.
+    pole = [2.2 + 0.24 * math.cos(math.radians(15)), 5 + 0.24 * math.sin(math.radians(15))]
+    world = empty_world(**{"sensors": {"rays_per_sector": 1}, "obstacles": [
+        {"shape": "cylinder", "radius": 0.01, "center": pole}]})
+    env = VecEnv(world, 1, autoreset=False)
+    env.reset()
+    r = env.step(np.array([0]))
+    assert (env.last_scan.ray_range[0] >= world.sensors.range).all()  # the rays see nothing
+    assert env.clearance[0] == pytest.approx(0.23)
+    assert r.state_class[0] == FS and r.terminated[0]
+
+
+def test_sector_range_below_d_col_means_failure(room):
+    env = VecEnv(room, 128, seed=3)
+    env.reset()
+    rng = np.random.default_rng(0)
+    seen = 0
+    for _ in range(300):
+        r = env.step(rng.integers(0, 6, 128))
+        close = env.last_scan.sector_range.min(-1) <= room.thresholds.d_col
+        seen += close.sum()
+        assert (r.state_class[close] == FS).all()
+    assert seen > 0  # the property was exercised
