@@ -1,0 +1,316 @@
+"""Weights files: round trip, every way a file can be broken, atomic replacement."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import zipfile
+
+import numpy as np
+import pytest
+
+from navrl import atomic
+from navrl.agent import mlp
+from navrl.agent.weights import load_checkpoint, load_weights, save_weights
+from navrl.errors import WeightsError
+from navrl.spaces import ACTION_NAMES
+
+META = {"activation": "tanh", "encoding": "scaled", "actions": list(ACTION_NAMES),
+        "world_hash": "sha256:abc", "seed": 7, "config": {"alpha": 0.5, "gamma": 0.9}}
+
+
+def _params(dtype=np.float64, d: int = 16) -> dict:
+    return mlp.init_params(d, 32, 6, "tanh", np.random.default_rng(0), dtype)
+
+
+def _write_npz(path, arrays: dict, allow_pickle: bool = False) -> None:
+    buf = io.BytesIO()
+    np.savez(buf, allow_pickle=allow_pickle, **arrays)
+    path.write_bytes(buf.getvalue())
+
+
+def _arrays_of(path) -> dict:
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _meta_array(meta: dict) -> np.ndarray:
+    return np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+
+
+def _assert_one_line_error(path, exc_info, *fragments: str) -> None:
+    text = str(exc_info.value)
+    assert "\n" not in text
+    assert str(path) in text
+    for f in fragments:
+        assert f in text, text
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64], ids=["float32", "float64"])
+def test_round_trip_keeps_arrays_and_metadata(tmp_path, dtype):
+    path = tmp_path / "w.npz"
+    params = _params(dtype)
+    extra = {"opt.m.W1": np.ones((16, 32), dtype), "sample_rng": np.array('{"a": 1}')}
+    written = save_weights(path, params, META, extra)
+    loaded, meta, extra_back = load_checkpoint(path)
+    for k in mlp.PARAM_KEYS:
+        np.testing.assert_array_equal(loaded[k], params[k])
+        assert loaded[k].dtype == dtype
+    assert meta == written
+    assert {k: meta[k] for k in META} == META
+    assert meta["format_version"] == 1 and meta["layer_sizes"] == [16, 32, 6]
+    assert meta["dtype"] == np.dtype(dtype).name and "navrl_version" in meta
+    assert set(extra_back) == set(extra)
+    np.testing.assert_array_equal(extra_back["opt.m.W1"], extra["opt.m.W1"])
+    assert str(extra_back["sample_rng"]) == '{"a": 1}'
+    params2, meta2 = load_weights(path, expect={"encoding": "scaled", "n_inputs": 16,
+                                                "actions": list(ACTION_NAMES)})
+    assert meta2 == meta
+
+
+def test_metadata_is_stored_without_pickle(tmp_path):
+    path = tmp_path / "w.npz"
+    save_weights(path, _params(), META)
+    raw = _arrays_of(path)["metadata"]  # np.load(allow_pickle=False) would refuse an object
+    assert raw.dtype == np.uint8 and json.loads(raw.tobytes())["seed"] == 7
+
+
+# --------------------------------------------------------------------------- broken files
+def _saved(tmp_path) -> bytes:
+    path = tmp_path / "good.npz"
+    save_weights(path, _params(), META)
+    return path.read_bytes()
+
+
+def _breakers():
+    def truncated(tmp_path):
+        p = tmp_path / "w.npz"
+        p.write_bytes(_saved(tmp_path)[:-300])
+        return p, ""
+
+    def truncated_half(tmp_path):
+        data = _saved(tmp_path)
+        p = tmp_path / "w.npz"
+        p.write_bytes(data[:len(data) // 2])
+        return p, ""
+
+    def bit_flipped(tmp_path):
+        data = bytearray(_saved(tmp_path))
+        # a byte inside W1's float data (the first member, after its zip and .npy headers)
+        data[400] ^= 0x10
+        p = tmp_path / "w.npz"
+        p.write_bytes(bytes(data))
+        return p, "corrupt"
+
+    def empty(tmp_path):
+        p = tmp_path / "w.npz"
+        p.write_bytes(b"")
+        return p, "empty"
+
+    def directory(tmp_path):
+        p = tmp_path / "w.npz"
+        p.mkdir()
+        return p, "directory"
+
+    def missing(tmp_path):
+        return tmp_path / "nope.npz", "no such file"
+
+    def not_a_zip(tmp_path):
+        p = tmp_path / "w.npz"
+        p.write_text("W1: [1, 2, 3]\n")
+        return p, "not a valid .npz"
+
+    def wrong_shapes(tmp_path):
+        p = tmp_path / "w.npz"
+        save_weights(p, _params(), META)
+        arrays = _arrays_of(p)
+        arrays["W2"] = arrays["W2"][:, :5]
+        _write_npz(p, arrays)
+        return p, "W2 has shape (32, 5)"
+
+    def missing_array(tmp_path):
+        p = tmp_path / "w.npz"
+        save_weights(p, _params(), META)
+        arrays = _arrays_of(p)
+        del arrays["b1"]
+        _write_npz(p, arrays)
+        return p, "missing arrays b1"
+
+    def nan_values(tmp_path):
+        p = tmp_path / "w.npz"
+        save_weights(p, _params(), META)
+        arrays = _arrays_of(p)
+        arrays["W1"][3, 4] = np.nan
+        _write_npz(p, arrays)
+        return p, "NaN"
+
+    def integer_dtype(tmp_path):
+        p = tmp_path / "w.npz"
+        save_weights(p, _params(), META)
+        arrays = _arrays_of(p)
+        arrays = {k: (v.astype(np.int32) if k != "metadata" else v) for k, v in arrays.items()}
+        _write_npz(p, arrays)
+        return p, "dtype int32"
+
+    def wrong_format_version(tmp_path):
+        p = tmp_path / "w.npz"
+        meta = save_weights(p, _params(), META)
+        arrays = _arrays_of(p)
+        arrays["metadata"] = _meta_array({**meta, "format_version": 99})
+        _write_npz(p, arrays)
+        return p, "format_version 99"
+
+    def no_metadata(tmp_path):
+        p = tmp_path / "w.npz"
+        _write_npz(p, dict(_params()))
+        return p, "not a navrl weights file"
+
+    def garbled_metadata(tmp_path):
+        p = tmp_path / "w.npz"
+        save_weights(p, _params(), META)
+        arrays = _arrays_of(p)
+        arrays["metadata"] = np.frombuffer(b"{not json", dtype=np.uint8)
+        _write_npz(p, arrays)
+        return p, "unreadable metadata"
+
+    def object_array(tmp_path):
+        p = tmp_path / "w.npz"
+        save_weights(p, _params(), META)
+        arrays = _arrays_of(p)
+        arrays["W1"] = np.array([{"evil": 1}, None], dtype=object)
+        _write_npz(p, arrays, allow_pickle=True)
+        return p, "pickle"
+
+    return [truncated, truncated_half, bit_flipped, empty, directory, missing, not_a_zip,
+            wrong_shapes, missing_array, nan_values, integer_dtype, wrong_format_version,
+            no_metadata, garbled_metadata, object_array]
+
+
+@pytest.mark.parametrize("breaker", _breakers(), ids=lambda f: f.__name__)
+def test_broken_file_raises_one_line_weights_error(tmp_path, breaker):
+    path, fragment = breaker(tmp_path)
+    with pytest.raises(WeightsError) as exc_info:
+        load_weights(path)
+    _assert_one_line_error(path, exc_info, fragment)
+
+
+def test_bit_flip_lands_in_w1_data(tmp_path):
+    # the bit_flipped case above must hit array data (so only the CRC can catch it), not a
+    # header: check the offset lies inside W1.npy's stored bytes
+    path = tmp_path / "good.npz"
+    save_weights(path, _params(), META)
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo("W1.npy")
+    data_start = info.header_offset + 30 + len(info.filename) + len(info.extra) + 128
+    assert data_start <= 400 < info.header_offset + info.compress_size
+
+
+@pytest.mark.parametrize("expect,fragment", [
+    ({"encoding": "scaled", "n_inputs": 16},
+     "trained for state encoding 'onehot' (24 inputs), this world uses 'scaled' (16)"),
+    ({"actions": ["F", "L45", "R45"]}, "trained for actions"),
+    ({"n_outputs": 7}, "6 outputs"),
+    ({"activation": "relu"}, "activation"),
+], ids=["encoding", "actions", "outputs", "other-key"])
+def test_expect_mismatch_is_refused_with_the_reason(tmp_path, expect, fragment):
+    path = tmp_path / "w.npz"
+    save_weights(path, _params(d=24), {**META, "encoding": "onehot"})
+    with pytest.raises(WeightsError) as exc_info:
+        load_weights(path, expect=expect)
+    _assert_one_line_error(path, exc_info, fragment)
+
+
+def test_save_refuses_non_finite_weights(tmp_path):
+    params = _params()
+    params["b2"][0] = np.inf
+    with pytest.raises(WeightsError, match="non-finite"):
+        save_weights(tmp_path / "w.npz", params, META)
+    assert not (tmp_path / "w.npz").exists()
+
+
+def test_save_requires_metadata_keys(tmp_path):
+    with pytest.raises(ValueError, match="world_hash"):
+        save_weights(tmp_path / "w.npz", _params(),
+                     {k: v for k, v in META.items() if k != "world_hash"})
+
+
+# --------------------------------------------------------------------------- atomic writes
+def _no_temp_files(folder) -> bool:
+    return not [p for p in os.listdir(folder) if p.endswith(".tmp")]
+
+
+def test_failed_replace_leaves_old_file_and_no_temp(tmp_path, monkeypatch):
+    path = tmp_path / "w.npz"
+    save_weights(path, _params(), META)
+    old = path.read_bytes()
+
+    def boom(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", boom)
+    with pytest.raises(WeightsError) as exc_info:
+        save_weights(path, _params(np.float32), META)
+    _assert_one_line_error(path, exc_info, "cannot write")
+    assert path.read_bytes() == old
+    assert _no_temp_files(tmp_path)
+
+
+def test_writer_failing_mid_way_leaves_old_file_and_no_temp(tmp_path):
+    path = tmp_path / "notes.txt"
+    atomic.atomic_write_text(path, "old contents")
+
+    def half_then_fail(fh):
+        fh.write(b"new con")
+        raise RuntimeError("interrupted")
+
+    with pytest.raises(RuntimeError):
+        atomic._atomic_write(path, half_then_fail)
+    assert path.read_text() == "old contents"
+    assert _no_temp_files(tmp_path)
+
+
+def test_atomic_write_text_replaces_and_keeps_mode(tmp_path):
+    path = tmp_path / "a.txt"
+    atomic.atomic_write_text(path, "one")
+    os.chmod(path, 0o640)
+    atomic.atomic_write_bytes(path, b"two")
+    assert path.read_text() == "two"
+    assert path.stat().st_mode & 0o777 == 0o640
+    assert _no_temp_files(tmp_path)
+
+
+def test_atomic_save_npz_refuses_object_arrays(tmp_path):
+    with pytest.raises(ValueError, match="pickle"):
+        atomic.atomic_save_npz(tmp_path / "x.npz", {"a": np.array([None], dtype=object)})
+    assert os.listdir(tmp_path) == []
+
+
+def test_every_truncation_and_bit_flip_is_refused_or_harmless(tmp_path):
+    # Exhaustive over a tiny file: each prefix and each single flipped bit (lowest bit of each
+    # byte) must raise WeightsError, or, where the flip hits bytes nobody reads (zip
+    # timestamps, attributes), load exactly the original arrays and metadata. Never another
+    # exception, never silently different weights.
+    good_path = tmp_path / "good.npz"
+    params = mlp.init_params(3, 4, 2, "tanh", np.random.default_rng(0), np.float64)
+    save_weights(good_path, params, META)
+    good = good_path.read_bytes()
+    ref_params, ref_meta = load_weights(good_path)
+    path = tmp_path / "w.npz"
+    variants = [good[:n] for n in range(len(good))]
+    for i in range(len(good)):
+        flipped = bytearray(good)
+        flipped[i] ^= 0x01
+        variants.append(bytes(flipped))
+    for data in variants:
+        path.unlink(missing_ok=True)  # truncating in place is 100x slower on some filesystems
+        path.write_bytes(data)
+        try:
+            loaded, meta = load_weights(path)
+        except WeightsError as e:
+            assert "\n" not in str(e)
+            continue
+        assert meta == ref_meta
+        for k in mlp.PARAM_KEYS:
+            assert loaded[k].dtype == ref_params[k].dtype
+            np.testing.assert_array_equal(loaded[k], ref_params[k])
