@@ -150,6 +150,7 @@ class VecEnv:
         for k in self._ENV_STATE:
             setattr(self, k, np.array(d[k]))
         self._terms = {k: np.array(d[f"term.{k}"]) for k in self._terms}
+        self.sim._wall_gap = self.sim._pair_gap = None  # caches: recomputed from positions
         self.next_episode = int(d["next_episode"])
 
     # ------------------------------------------------------------------ helpers

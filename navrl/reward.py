@@ -17,6 +17,18 @@ TERMS: tuple[str, ...] = ("failure", "winning", "ds_to_cs", "cs_to_ds", "ds_to_s
                           "approach", "evade", "step_cost", "progress")
 
 
+# Rule ids, in TERMS order for the Table 1 rules; NONE marks a transition that pays 0.
+FAILURE, WINNING, DS_TO_CS, CS_TO_DS, DS_TO_SS, APPROACH, EVADE, NONE = range(8)
+# The zone-change rules: _ZONE_RULE[previous zone, zone] (SS, CS, DS order); the same zone
+# stays NONE here and is resolved by the approaching / evading rules.
+_ZONE_RULE = np.full((3, 3), NONE)
+_ZONE_RULE[DS, CS], _ZONE_RULE[CS, DS], _ZONE_RULE[DS, SS] = DS_TO_CS, CS_TO_DS, DS_TO_SS
+# Approaching inside DS: _APPROACH[inside the warning zone, min(delta, 3)]
+_APPROACH = np.array([[0.0, 0.0, -0.3, -1.0], [0.0, -0.3, -0.6, -1.0]])
+# Evading: _EVADE[was inside the warning zone, is inside]
+_EVADE = np.array([[0.3, 0.3], [0.7, 0.0]])
+
+
 def reward_terms(prev_zone: np.ndarray, cls: np.ndarray, zone: np.ndarray,
                  prev_level: np.ndarray, level: np.ndarray,
                  prev_dmin: np.ndarray, dmin: np.ndarray, progress_m: np.ndarray,
@@ -27,36 +39,29 @@ def reward_terms(prev_zone: np.ndarray, cls: np.ndarray, zone: np.ndarray,
     prev_level, level: distance level of the sensed minimum; prev_dmin, dmin: that minimum [m];
     progress_m: metres gained toward the current waypoint during the step.
     """
+    b = cls.shape[0]
     fail = cls == FS
-    win = cls == WS
-    plain = ~(fail | win)
-    p_ss, p_cs, p_ds = prev_zone == SS, prev_zone == CS, prev_zone == DS
-    z_ss, z_cs, z_ds = zone == SS, zone == CS, zone == DS
     delta = prev_level - level  # > 0: the nearest obstacle came closer by delta levels
     inside = dmin < th.d_warn
     was_inside = prev_dmin < th.d_warn
+    same = (prev_zone == zone) & (zone != SS)
+    approach = same & (zone == DS) & (delta >= 1)
+    evade = same & (delta <= -1)  # non-safe -> the same non-safe zone, moving away
 
-    # approaching inside DS (DS -> DS, delta >= 1)
-    approaching = plain & p_ds & z_ds & (delta >= 1)
-    approach_value = np.where(
-        delta >= 3, -1.0,
-        np.where(delta == 2, np.where(inside, -0.6, -0.3), np.where(inside, -0.3, 0.0)))
-    # evading: non-safe -> same non-safe zone, delta <= -1
-    evading = plain & ((p_cs & z_cs) | (p_ds & z_ds)) & (delta <= -1)
-    evade_value = np.where(was_inside & ~inside, 0.7, np.where(~was_inside, 0.3, 0.0))
-
-    terms = {
-        "failure": np.where(fail, -1.0, 0.0),
-        "winning": np.where(win, 1.0, 0.0),
-        "ds_to_cs": np.where(plain & p_ds & z_cs, 0.6, 0.0),
-        "cs_to_ds": np.where(plain & p_cs & z_ds, opts.r6, 0.0),
-        "ds_to_ss": np.where(plain & p_ds & z_ss, 0.6, 0.0),
-        "approach": np.where(approaching, approach_value, 0.0),
-        "evade": np.where(evading, evade_value, 0.0),
-        "step_cost": np.where(~fail & (zone != SS), -opts.step_cost, 0.0),
-        "progress": np.where(fail, 0.0, opts.progress * progress_m),
-    }
-    return terms
+    rule = np.where(fail, FAILURE, np.where(cls == WS, WINNING, np.where(
+        approach, APPROACH, np.where(evade, EVADE, _ZONE_RULE[prev_zone, zone]))))
+    value = np.array([-1.0, 1.0, 0.6, opts.r6, 0.6, 0.0, 0.0, 0.0])[rule]
+    value = np.where(rule == APPROACH, _APPROACH[inside.view(np.int8), np.clip(delta, 0, 3)],
+                     np.where(rule == EVADE, _EVADE[was_inside.view(np.int8),
+                                                    inside.view(np.int8)], value))
+    table = np.zeros((len(TERMS), b))
+    table[rule, np.arange(b)] = value
+    table[NONE] = 0.0  # row 7 is step_cost: NONE rows landed there, clear them
+    if opts.step_cost:
+        table[NONE] = np.where(~fail & (zone != SS), -opts.step_cost, 0.0)
+    if opts.progress:
+        table[NONE + 1] = np.where(fail, 0.0, opts.progress * progress_m)
+    return dict(zip(TERMS, table))
 
 
 def total(terms: dict[str, np.ndarray]) -> np.ndarray:

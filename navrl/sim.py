@@ -141,11 +141,15 @@ class Sim:
         self._turn = np.radians(ACTION_TURN_DEG)
         self._travel = ACTION_TRAVEL * self.step_length
         self._eye = np.eye(m, dtype=bool)
+        self._seek = (layout.motion == WANDER) | (layout.motion == PATROL)
+        self._wall_gap: np.ndarray | None = None  # (B, M, S) at the current positions
+        self._pair_gap: np.ndarray | None = None  # (B, M, M) at the current positions
 
     # ------------------------------------------------------------------ reset
     def reset_rows(self, rows: np.ndarray, keys: np.ndarray) -> None:
         """Start new episodes in worlds ``rows`` (R,), drawing with episode ``keys`` (R,)."""
         lay = self.layout
+        self._wall_gap = self._pair_gap = None
         self.keys[rows] = keys
         self.pose[rows] = lay.start
         r = rows.size
@@ -271,28 +275,30 @@ class Sim:
             return
         lay, dt = self.layout, self.dt
         c, g = self.center, self.goal
-        seek = (lay.motion == WANDER) | (lay.motion == PATROL)
+        seek = self._seek
         to_goal = g - c
         dist = np.hypot(to_goal[..., 0], to_goal[..., 1])
-        step = self.speed * dt
-        arrive = seek & (dist <= step)
-        unit = to_goal / np.maximum(dist, 1e-12)[..., None]
-        vel = np.where(seek[..., None], unit * self.speed[..., None], self.velocity)
-        new = np.where(arrive[..., None], g, c + vel * dt)
-        new[:, ~self._moving] = c[:, ~self._moving]
+        arrive = seek & (dist <= self.speed * dt)
+        # static slots have speed 0 and velocity 0: they stay where they are
+        vel = np.where(seek[..., None], to_goal * (self.speed / np.maximum(dist, 1e-12))[..., None],
+                       self.velocity)
+        new = c + vel * dt
+        new[arrive] = g[arrive]
 
         bound = self.bound
         # walls: blocked when the new clearance is below the bounding radius and shrinking
         wd_new = geo.point_segments(new, lay.wall_a, lay.wall_b)  # (B, M, S)
-        wd_old = geo.point_segments(c, lay.wall_a, lay.wall_b)
+        wd_old = self._wall_gap if self._wall_gap is not None else \
+            geo.point_segments(c, lay.wall_a, lay.wall_b)
         w_hit = (wd_new < bound[..., None]) & (wd_new < wd_old)
         # obstacles: pairwise by bounding circles, blocked when overlapping and closing in
         diff = new[:, :, None] - new[:, None]
         od_new = np.hypot(diff[..., 0], diff[..., 1])
-        odiff = c[:, :, None] - c[:, None]
-        od_old = np.hypot(odiff[..., 0], odiff[..., 1])
+        od_old = self._pair_gap if self._pair_gap is not None else \
+            np.hypot(*np.moveaxis(c[:, :, None] - c[:, None], -1, 0))
         o_hit = (od_new < bound[..., None] + bound[:, None]) & (od_new < od_old) & ~self._eye
         blocked = (w_hit.any(-1) | o_hit.any(-1)) & self._moving
+        self._wall_gap, self._pair_gap = wd_new, od_new
 
         if blocked.any():
             bounce = blocked & (lay.motion == BOUNCE)
@@ -313,6 +319,8 @@ class Sim:
                 refl = self.velocity - 2 * np.minimum(vn, 0.0)[..., None] * normal
                 self.velocity = np.where(bounce[..., None], refl, self.velocity)
             new = np.where(blocked[..., None], c, new)
+            self._wall_gap = np.where(blocked[..., None], wd_old, wd_new)
+            self._pair_gap = None  # recomputed from the positions next step
             wander_blocked = blocked & (lay.motion == WANDER)
             if wander_blocked.any():
                 arrive |= wander_blocked

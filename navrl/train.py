@@ -89,7 +89,7 @@ def weights_metadata(world: World, n_inputs: int) -> dict:
         "actions": list(ACTION_NAMES), "world_hash": world_hash(world),
         "world_source": world.source, "seed": world.train.seed,
         "profile": world.train.profile, "hybrid": a.hybrid,
-        "training": world_to_dict(world)["train"], "agent": world_to_dict(world)["agent"],
+        "config": world_to_dict(world),
     }
 
 

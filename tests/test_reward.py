@@ -30,6 +30,8 @@ CASES = [
     ("R1 CS->FS fast obstacle", CS, FS, DS, 1.5, 0.2, -1.0),
     ("R2 SS->WS", SS, WS, SS, 2.0, 2.0, 1.0),
     ("R2 DS->WS", DS, WS, DS, 0.5, 0.5, 1.0),
+    ("R2 beats approaching", DS, WS, DS, 0.8, 0.59, 1.0),
+    ("R1 beats evading", DS, FS, DS, 0.5, 0.7, -1.0),
     ("R3 SS->CS", SS, CS, CS, 2.0, 1.5, 0.0),
     ("R4 CS->SS", CS, SS, SS, 1.9, 2.0, 0.0),
     ("R5 DS->CS", DS, CS, CS, 1.3, 1.5, 0.6),
