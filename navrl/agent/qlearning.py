@@ -267,13 +267,13 @@ class DQNLearner(_Learner):
         cfg, act = self.cfg, self.activation
         n = len(actions)
         rows = np.arange(n)
-        both = np.concatenate((obs, next_obs))
-        q_both, cache = mlp.forward(self.params, both, act)  # online net on s and s'
-        q, q_next_online = q_both[:n], q_both[n:]
         q_next_target = mlp.forward(self.target, next_obs, act)[0]
-        if cfg.double_q:
-            q_next = q_next_target[rows, q_next_online.argmax(axis=1)]
+        if cfg.double_q:  # the online net picks a' (one product for s and s'), the target rates it
+            q_both, cache = mlp.forward(self.params, np.concatenate((obs, next_obs)), act)
+            q = q_both[:n]
+            q_next = q_next_target[rows, q_both[n:].argmax(axis=1)]
         else:
+            q, cache = mlp.forward(self.params, obs, act)
             q_next = q_next_target.max(axis=1)
         q_sa = q[rows, actions]
         y = eq4_targets(q_sa, rewards, q_next, terminated, cfg.alpha, cfg.gamma)
