@@ -314,3 +314,31 @@ def test_every_truncation_and_bit_flip_is_refused_or_harmless(tmp_path):
         for k in mlp.PARAM_KEYS:
             assert loaded[k].dtype == ref_params[k].dtype
             np.testing.assert_array_equal(loaded[k], ref_params[k])
+
+
+def test_learner_checkpoint_through_a_file_resumes_bit_identically(tmp_path):
+    # the checkpoint path the trainer uses: state_dict -> save_weights(extra) -> load_checkpoint
+    # -> load_state_dict; must continue exactly like the run that never stopped
+    from navrl.agent.qlearning import DQNLearner
+    from navrl.config import Agent
+
+    cfg = Agent(optimizer="adam", replay_size=64, batch_size=8, learning_starts=10,
+                target_update=5)
+    rng = np.random.default_rng(1)
+    data = [(rng.random((2, 16)), rng.integers(0, 6, 2), rng.normal(size=2),
+             rng.random((2, 16)), rng.random(2) < 0.2) for _ in range(80)]
+    straight = DQNLearner(cfg, 16, np.random.default_rng(2))
+    first = DQNLearner(cfg, 16, np.random.default_rng(2))
+    for batch in data[:40]:
+        straight.observe(*batch)
+        first.observe(*batch)
+    path = tmp_path / "ckpt.npz"
+    save_weights(path, first.params, META, first.state_dict())
+    _, _, extra = load_checkpoint(path)
+    resumed = DQNLearner(cfg, 16, np.random.default_rng(3))
+    resumed.load_state_dict(extra)
+    for batch in data[40:]:
+        straight.observe(*batch)
+        resumed.observe(*batch)
+    for k in mlp.PARAM_KEYS:
+        np.testing.assert_array_equal(resumed.params[k], straight.params[k])
