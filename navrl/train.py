@@ -23,6 +23,7 @@ from navrl import __version__
 from navrl import rng as crng
 from navrl.agent import weights as wfile
 from navrl.agent.qlearning import DQNLearner, PaperLearner, exploration_value
+from navrl.chart import trend
 from navrl.atomic import atomic_save_npz, atomic_write_text
 from navrl.config import World, parse_world, world_to_dict
 from navrl.env import Episodes, VecEnv
@@ -339,16 +340,6 @@ class Trainer:
 
 
 # --------------------------------------------------------------------------- summaries
-def trend(values) -> tuple[float, float]:
-    """Least-squares line through (episode, value), episodes 1..n: (slope, intercept)."""
-    y = np.asarray(values, float)
-    if y.size < 2:
-        return 0.0, float(y[0]) if y.size else 0.0
-    x = np.arange(1, y.size + 1, dtype=float)
-    slope, intercept = np.polyfit(x, y, 1)
-    return float(slope), float(intercept)
-
-
 def summarize(rows: list[dict]) -> dict:
     """Counts and means over episode rows, with the Fig. 5 trend slopes."""
     rows = sorted(rows, key=lambda r: r["episode"])
