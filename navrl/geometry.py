@@ -1,0 +1,302 @@
+"""Pure NumPy geometry kernels: rays vs circles, segments and oriented boxes; distances; arcs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+# Every function broadcasts over leading axes ("..." below; B in the simulator). Misses are
+# np.inf. The hot kernels avoid np.errstate by never dividing by zero: denominators are made
+# safe first and the affected entries masked.
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+# Box half extents are widened by this fraction so a ray running exactly along a face, or through
+# a corner, touches the box whichever sign the nudge below gives its zero direction component.
+_BOX_WIDEN = 1.0 + 1e-12
+
+# A ray meets a segment for segment parameter u in [-_U_TOL, 1 + _U_TOL]: endpoints count as hits
+# even after rounding.
+_U_TOL = 1e-12
+
+# Added (with the component's sign) to a box-frame ray direction so a ray parallel to a slab never
+# divides by zero: the slab times become ~1e30 * distance, far beyond any range yet finite in
+# float32 (1 / 1e-30 < 3.4e38). A direction component is at least 1e-17 off zero after rotation
+# unless it is exactly zero, so the shift changes nothing else.
+_TINY = 1e-30
+
+
+def wrap_angle(a: npt.ArrayLike) -> np.ndarray:
+    """Angle(s) wrapped to [-pi, pi); values already in range are returned unchanged."""
+    a = np.asarray(a)
+    r = a - _TWO_PI * np.floor((a + _PI) / _TWO_PI)
+    # Rounding can leave r an ulp outside [-pi, pi); both ends then mean -pi.
+    r = np.where((r < -_PI) | (r >= _PI), -_PI, r)
+    return r[()]
+
+
+def arc_endpoint(
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    heading: npt.ArrayLike,
+    turn: npt.ArrayLike,
+    travel: npt.ArrayLike,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """End pose of a differential-drive arc with constant wheel speeds for one step.
+
+    The heading turns by ``turn`` [rad] while the axle midpoint travels arc length ``travel`` [m]
+    (negative = backwards). The chord is travel * sin(turn/2) / (turn/2), along heading + turn/2;
+    straight when turn == 0. Returns (x2, y2, heading2) with heading2 wrapped to [-pi, pi).
+    """
+    half_turn = 0.5 * np.asarray(turn)
+    # np.sinc(u) = sin(pi u) / (pi u), so this is sin(half_turn) / half_turn, 1 at zero.
+    chord = travel * np.sinc(half_turn / _PI)
+    direction = heading + half_turn
+    return (
+        x + chord * np.cos(direction),
+        y + chord * np.sin(direction),
+        wrap_angle(heading + 2.0 * half_turn),
+    )
+
+
+def wheel_speeds(
+    turn: npt.ArrayLike, travel: npt.ArrayLike, wheel_base: float, dt: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Wheel speeds (v_left, v_right) [m/s] that, held for dt [s], turn by ``turn`` over ``travel``.
+
+    wheel_base [m] is the distance between the wheels; a positive turn (counter-clockwise) needs
+    the right wheel faster.
+    """
+    speed = np.asarray(travel) / dt
+    spin = np.asarray(turn) * (0.5 * wheel_base / dt)
+    return speed - spin, speed + spin
+
+
+def integrate_wheels(
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    heading: npt.ArrayLike,
+    v_left: npt.ArrayLike,
+    v_right: npt.ArrayLike,
+    wheel_base: float,
+    dt: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """End pose (x2, y2, heading2) after holding wheel speeds [m/s] for dt [s]: the same arc."""
+    v_left = np.asarray(v_left)
+    v_right = np.asarray(v_right)
+    turn = (v_right - v_left) * (dt / wheel_base)
+    travel = (v_left + v_right) * (0.5 * dt)
+    return arc_endpoint(x, y, heading, turn, travel)
+
+
+def ray_circles(
+    origins: npt.ArrayLike, dirs: npt.ArrayLike, centers: npt.ArrayLike, radii: npt.ArrayLike
+) -> np.ndarray:
+    """Distance along each unit ray to each circle: origins (B,2), dirs (B,K,2), centers (B,M,2),
+    radii (B,M) -> (B,K,M).
+
+    Solves |o + t d - c|^2 = r^2: t = b - sqrt(b^2 - c2), b = (c - o).d, c2 = |c - o|^2 - r^2.
+    0 when the origin is inside (or on) a circle; inf when the ray misses or the circle is behind.
+    """
+    origins, dirs, centers, radii = map(np.asarray, (origins, dirs, centers, radii))
+    dx = dirs[..., :, None, 0]
+    dy = dirs[..., :, None, 1]
+    rx = centers[..., None, :, 0] - origins[..., None, None, 0]  # (..., 1, M)
+    ry = centers[..., None, :, 1] - origins[..., None, None, 1]
+    r = radii[..., None, :]
+    c2 = rx * rx + ry * ry - r * r  # < 0 when the origin is inside
+
+    b = rx * dx
+    b += ry * dy  # (..., K, M)
+    disc = b * b
+    disc -= c2
+    root = np.maximum(disc, 0.0)
+    np.sqrt(root, out=root)
+    near = b - root
+    np.maximum(near, 0.0, out=near)  # inside: the near root is negative, the distance 0
+    hit = disc >= 0.0
+    b += root  # far root; negative when the whole circle is behind
+    hit &= b >= 0.0
+    return np.where(hit, near, np.inf)
+
+
+def ray_segments(
+    origins: npt.ArrayLike, dirs: npt.ArrayLike, a: npt.ArrayLike, b: npt.ArrayLike
+) -> np.ndarray:
+    """Distance along each unit ray to each segment ab: origins (B,2), dirs (B,K,2), a and b
+    (B,S,2) or (S,2) shared by all worlds -> (B,K,S).
+
+    Solves o + t d = a + u (b - a) by cross products; a hit needs t >= 0 and u in [0, 1]
+    (endpoints included). inf for misses and for rays parallel to the segment (even collinear).
+    """
+    origins, dirs, a, b = map(np.asarray, (origins, dirs, a, b))
+    dx = dirs[..., :, None, 0]
+    dy = dirs[..., :, None, 1]
+    ax = a[..., None, :, 0]
+    ay = a[..., None, :, 1]
+    ex = b[..., None, :, 0] - ax  # (..., 1, S)
+    ey = b[..., None, :, 1] - ay
+    wx = ax - origins[..., None, None, 0]
+    wy = ay - origins[..., None, None, 1]
+
+    den = dx * ey
+    den -= dy * ex  # d x e, (..., K, S)
+    crossing = den != 0.0
+    den = np.where(crossing, den, 1.0)  # parallel rays divide by 1 and are masked below
+    t = (wx * ey - wy * ex) / den  # (w x e) / (d x e)
+    u = wx * dy
+    u -= wy * dx
+    u /= den  # (w x d) / (d x e)
+    hit = t >= 0.0  # full shape: den may lack the origins' leading axes
+    hit &= crossing
+    hit &= u >= -_U_TOL
+    hit &= u <= 1.0 + _U_TOL
+    return np.where(hit, t, np.inf)
+
+
+def ray_boxes(
+    origins: npt.ArrayLike,
+    dirs: npt.ArrayLike,
+    centers: npt.ArrayLike,
+    half: npt.ArrayLike,
+    headings: npt.ArrayLike,
+) -> np.ndarray:
+    """Distance along each unit ray to each oriented box: origins (B,2), dirs (B,K,2),
+    centers (B,M,2), half (B,M,2) = (half-length along the heading, half-width), headings (B,M)
+    -> (B,K,M).
+
+    Slab method in each box's frame. Boxes are closed: 0 when the origin is inside or on a box; a
+    ray running exactly along a face or through a corner touches it (faces widened by 1e-12
+    relative). Zero direction components in the box frame are nudged by 1e-30 (keeping their
+    sign) instead of dividing by zero.
+    """
+    origins, dirs, centers, half, headings = map(
+        np.asarray, (origins, dirs, centers, half, headings)
+    )
+    cos = np.cos(headings)[..., None, :]  # (..., 1, M)
+    sin = np.sin(headings)[..., None, :]
+    rx = origins[..., None, None, 0] - centers[..., None, :, 0]
+    ry = origins[..., None, None, 1] - centers[..., None, :, 1]
+    px = rx * cos + ry * sin  # origin in the box frame (rotated by -heading)
+    py = ry * cos - rx * sin
+    hx = half[..., None, :, 0] * _BOX_WIDEN
+    hy = half[..., None, :, 1] * _BOX_WIDEN
+
+    dx = dirs[..., :, None, 0]
+    dy = dirs[..., :, None, 1]
+    lx = dx * cos
+    lx += dy * sin  # (..., K, M)
+    ly = dy * cos
+    ly -= dx * sin
+    lx += np.copysign(_TINY, lx)
+    ly += np.copysign(_TINY, ly)
+
+    tx1 = (-hx - px) / lx
+    tx2 = (hx - px) / lx
+    ty1 = (-hy - py) / ly
+    ty2 = (hy - py) / ly
+    near = np.maximum(np.minimum(tx1, tx2), np.minimum(ty1, ty2))
+    far = np.minimum(np.maximum(tx1, tx2), np.maximum(ty1, ty2))
+    hit = near <= far
+    hit &= far >= 0.0
+    np.maximum(near, 0.0, out=near)  # inside: entered before the origin
+    return np.where(hit, near, np.inf)
+
+
+def point_circles(
+    points: npt.ArrayLike, centers: npt.ArrayLike, radii: npt.ArrayLike
+) -> np.ndarray:
+    """Signed distance to each circle's surface (negative inside): points (B,2), centers (B,M,2),
+    radii (B,M) -> (B,M)."""
+    points, centers, radii = map(np.asarray, (points, centers, radii))
+    return (
+        np.hypot(centers[..., 0] - points[..., None, 0], centers[..., 1] - points[..., None, 1])
+        - radii
+    )
+
+
+def _segment_fraction(
+    p: np.ndarray, q: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Clamped parameter u of the point of segment pq nearest to c, with q - p and c - p."""
+    ex = q[..., 0] - p[..., 0]
+    ey = q[..., 1] - p[..., 1]
+    wx = c[..., 0] - p[..., 0]
+    wy = c[..., 1] - p[..., 1]
+    length2 = ex * ex + ey * ey
+    # A zero-length segment divides 0 by 1: u = 0, the segment's only point.
+    u = (wx * ex + wy * ey) / (length2 + (length2 == 0.0))
+    np.clip(u, 0.0, 1.0, out=u)
+    return u, ex, ey, wx, wy
+
+
+def segment_point_distance(p: npt.ArrayLike, q: npt.ArrayLike, c: npt.ArrayLike) -> np.ndarray:
+    """Distance from points c to segments pq, all broadcast together: (...,2) -> (...)."""
+    u, ex, ey, wx, wy = _segment_fraction(np.asarray(p), np.asarray(q), np.asarray(c))
+    return np.hypot(wx - u * ex, wy - u * ey)
+
+
+def point_segments(points: npt.ArrayLike, a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:
+    """Distance from each point to each segment ab: points (B,2), a and b (B,S,2) or (S,2)
+    -> (B,S)."""
+    return segment_point_distance(a, b, np.asarray(points)[..., None, :])
+
+
+def closest_on_segments(points: npt.ArrayLike, a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:
+    """Nearest point of segment ab to each point, all broadcast together: (...,2) -> (...,2).
+
+    For every point against every segment pass points[..., None, :] with a, b (..., S, 2).
+    """
+    a = np.asarray(a)
+    u, ex, ey, _, _ = _segment_fraction(a, np.asarray(b), np.asarray(points))
+    return np.stack((a[..., 0] + u * ex, a[..., 1] + u * ey), axis=-1)
+
+
+def point_boxes(
+    points: npt.ArrayLike, centers: npt.ArrayLike, half: npt.ArrayLike, headings: npt.ArrayLike
+) -> np.ndarray:
+    """Signed distance to each oriented box's surface (negative inside): points (B,2),
+    centers (B,M,2), half (B,M,2), headings (B,M) -> (B,M).
+
+    Outside: Euclidean distance to the rectangle; inside: minus the distance to the nearest edge.
+    """
+    points, centers, half, headings = map(np.asarray, (points, centers, half, headings))
+    cos = np.cos(headings)
+    sin = np.sin(headings)
+    rx = points[..., None, 0] - centers[..., 0]
+    ry = points[..., None, 1] - centers[..., 1]
+    # Distance beyond each pair of faces, in the box frame (mirrored into the first quadrant).
+    qx = np.abs(rx * cos + ry * sin) - half[..., 0]
+    qy = np.abs(ry * cos - rx * sin) - half[..., 1]
+    outside = np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0))
+    inside = np.minimum(np.maximum(qx, qy), 0.0)
+    return outside + inside
+
+
+def segments_intersect(
+    p: npt.ArrayLike, q: npt.ArrayLike, a: npt.ArrayLike, b: npt.ArrayLike
+) -> np.ndarray:
+    """Whether segment pq meets segment ab (touching and collinear overlap count), broadcast
+    together: (...,2) -> bool (...)."""
+    p, q, a, b = map(np.asarray, (p, q, a, b))
+    px, py, qx, qy = p[..., 0], p[..., 1], q[..., 0], q[..., 1]
+    ax, ay, bx, by = a[..., 0], a[..., 1], b[..., 0], b[..., 1]
+    rx, ry = qx - px, qy - py
+    sx, sy = bx - ax, by - ay
+    # a and b on opposite sides of line pq (or on it), and p and q on opposite sides of line ab.
+    side_a = rx * (ay - py) - ry * (ax - px)
+    side_b = rx * (by - py) - ry * (bx - px)
+    side_p = sx * (py - ay) - sy * (px - ax)
+    side_q = sx * (qy - ay) - sy * (qx - ax)
+    straddle = (side_a * side_b <= 0.0) & (side_p * side_q <= 0.0)
+    # Needed only for collinear segments, where every side is 0: their extents must overlap.
+    overlap_x = np.maximum(np.minimum(px, qx), np.minimum(ax, bx)) <= np.minimum(
+        np.maximum(px, qx), np.maximum(ax, bx)
+    )
+    overlap_y = np.maximum(np.minimum(py, qy), np.minimum(ay, by)) <= np.minimum(
+        np.maximum(py, qy), np.maximum(ay, by)
+    )
+    return straddle & overlap_x & overlap_y
