@@ -124,7 +124,12 @@ class VecEnv:
         self.level = np.zeros(b, np.int64)
         self.dmin = np.zeros(b)
         self.clearance = np.zeros(b)
-        self.last_scan: Scan | None = None
+        self.last_scan: Scan | None = None  # the scan of the last step (before any reset)
+        # what the sensors report about the current state of every world, for policies
+        self.sector_range = np.zeros((b, 7))
+        self.wall = np.zeros((b, 7), bool)
+        self.target_bearing = np.zeros(b)
+        self.target_distance = np.zeros(b)
         self._ret = np.zeros(b)
         self._terms = {t: np.zeros(b) for t in TERMS}
         self._min_clear = np.zeros(b)
@@ -134,7 +139,8 @@ class VecEnv:
     _SIM_STATE = ("pose", "center", "velocity", "speed", "bound", "radius", "half", "heading",
                   "goal", "goal_count", "patrol_index", "keys")
     _ENV_STATE = ("episode", "mission", "wp", "steps", "active", "done", "obs", "zone", "level",
-                  "dmin", "clearance", "_ret", "_min_clear", "_near")
+                  "dmin", "clearance", "_ret", "_min_clear", "_near", "sector_range", "wall",
+                  "target_bearing", "target_distance")
 
     def state_dict(self) -> dict[str, np.ndarray]:
         """Every array that changes while stepping (for bit-exact checkpoints)."""
@@ -175,6 +181,12 @@ class VecEnv:
         d_min = scan.sector_range.min(-1)
         return scan, d_min, distance_levels(d_min, self._th.level_width, self.n_levels)
 
+    def _keep_scan(self, scan: Scan, rows) -> None:
+        self.sector_range[rows] = scan.sector_range
+        self.wall[rows] = scan.wall
+        self.target_bearing[rows] = scan.target_bearing
+        self.target_distance[rows] = scan.target_distance
+
     def _observe(self, scan: Scan) -> np.ndarray:
         q, n = self._th.level_width, self.n_levels
         danger = n - distance_levels(scan.sector_range, q, n)
@@ -212,6 +224,7 @@ class VecEnv:
         self.sim.reset_rows(rows, crng.episode_keys(self.world_key, episodes))
         scan, d_min, level = self._sense(rows)
         self.obs[rows] = self._observe(scan)
+        self._keep_scan(scan, rows)
         self.dmin[rows] = d_min
         self.level[rows] = level
         self.zone[rows] = zone(d_min, self._d_bou, self._th.d_cozy)
@@ -264,6 +277,7 @@ class VecEnv:
         obs = self._observe(scan)
         self.obs, self.zone, self.level, self.dmin, self.clearance = obs, z, level, d_min, clear
         self.last_scan = scan
+        self._keep_scan(scan, slice(None))
 
         # episode statistics
         self._ret += reward
