@@ -1,0 +1,52 @@
+"""Calls per second of the three ray kernels at the simulator's sizes (K=21 rays, M=7, S=8)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from navrl.geometry import ray_boxes, ray_circles, ray_segments
+
+K, M, S = 21, 7, 8
+
+
+def worlds(b: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    angles = rng.uniform(-np.pi, np.pi, size=(b, K))
+    return {
+        "origins": rng.uniform(-5, 5, size=(b, 2)),
+        "dirs": np.stack((np.cos(angles), np.sin(angles)), axis=-1),
+        "centers": rng.uniform(-5, 5, size=(b, M, 2)),
+        "radii": rng.uniform(0.2, 0.8, size=(b, M)),
+        "half": rng.uniform(0.2, 0.8, size=(b, M, 2)),
+        "headings": rng.uniform(-np.pi, np.pi, size=(b, M)),
+        "a": rng.uniform(-5, 5, size=(S, 2)),
+        "b": rng.uniform(-5, 5, size=(S, 2)),
+    }
+
+
+def calls_per_second(fn, args: tuple, min_time: float = 0.3) -> float:
+    n, start = 0, time.perf_counter()
+    while (elapsed := time.perf_counter() - start) < min_time:
+        fn(*args)
+        n += 1
+    return n / elapsed
+
+
+def main() -> None:
+    rng = np.random.default_rng(0)
+    print(f"{'B':>6} {'circles/s':>11} {'segments/s':>11} {'boxes/s':>11} {'all three/s':>12}")
+    for b in (1, 256, 1024):
+        w = worlds(b, rng)
+        calls = [
+            (ray_circles, (w["origins"], w["dirs"], w["centers"], w["radii"])),
+            (ray_segments, (w["origins"], w["dirs"], w["a"], w["b"])),
+            (ray_boxes, (w["origins"], w["dirs"], w["centers"], w["half"], w["headings"])),
+        ]
+        rates = [calls_per_second(fn, args) for fn, args in calls]
+        total = 1.0 / sum(1.0 / r for r in rates)
+        print(f"{b:>6} {rates[0]:>11.0f} {rates[1]:>11.0f} {rates[2]:>11.0f} {total:>12.0f}")
+
+
+if __name__ == "__main__":
+    main()
