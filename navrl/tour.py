@@ -1,0 +1,205 @@
+"""Optimal tour length over the static geometry: a visibility graph for the robot's centre.
+
+The robot's centre must keep ``robot.radius`` from every static wall, the arena boundary and
+every static obstacle (dynamic obstacles are ignored). Each inflated shape is approximated from
+outside by a circumscribed polygon (``SIDES`` sides per round end), so a length found here is a
+collision-free path and a tight upper bound on the true optimum: at most the optimum around
+shapes inflated by ``radius / cos(pi / SIDES)`` (+0.5 % of the arc parts for 32 sides).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from navrl import geometry
+from navrl.config import Arena, Obstacle, Point, Wall, World
+from navrl.errors import WorldError
+
+SIDES = 32  # a multiple of 4, so polygon edges lie parallel to wall and box sides
+NUDGE = 1e-6  # vertices pushed outward so tangent edges clear their own shape
+TOL = 1e-9  # slack in the clearance test
+
+
+class _Graph:
+    """Static shapes inflated by r, their polygon vertices and vertex-to-vertex distances."""
+
+    def __init__(self, arena: Arena, walls: tuple[Wall, ...],
+                 obstacles: tuple[Obstacle, ...], r: float):
+        self.r = r
+        self.lo = np.array([r, r])
+        self.hi = np.array([arena.width - r, arena.height - r])
+        seg_a, seg_b, corners, corner_r, corner_angle = [], [], [], [], []
+        self.circles = np.array([o.center for o in obstacles if o.shape == "cylinder"],
+                                dtype=float).reshape(-1, 2)
+        self.circle_r = np.array([o.radius + r for o in obstacles if o.shape == "cylinder"])
+        for wall in walls:
+            angle = math.atan2(wall.end[1] - wall.start[1], wall.end[0] - wall.start[0])
+            seg_a.append(wall.start)
+            seg_b.append(wall.end)
+            corners += [wall.start, wall.end]
+            corner_r += [r, r]
+            corner_angle += [angle, angle]
+        boxes = [o for o in obstacles if o.shape == "box"]
+        for o in boxes:
+            h = math.radians(o.heading_deg)
+            u = np.array([math.cos(h), math.sin(h)]) * o.size[0] / 2
+            v = np.array([-math.sin(h), math.cos(h)]) * o.size[1] / 2
+            c = np.array(o.center)
+            pts = [c + u + v, c - u + v, c - u - v, c + u - v]
+            for i in range(4):
+                seg_a.append(tuple(pts[i]))
+                seg_b.append(tuple(pts[(i + 1) % 4]))
+            corners += [tuple(p) for p in pts]
+            corner_r += [r] * 4
+            corner_angle += [h] * 4
+        self.seg_a = np.array(seg_a, dtype=float).reshape(-1, 2)
+        self.seg_b = np.array(seg_b, dtype=float).reshape(-1, 2)
+        self.box_c = np.array([o.center for o in boxes], dtype=float).reshape(-1, 2)
+        self.box_half = np.array([o.size for o in boxes], dtype=float).reshape(-1, 2) / 2
+        self.box_h = np.radians(np.array([o.heading_deg for o in boxes], dtype=float))
+        corners += [tuple(c) for c in self.circles]
+        corner_r += list(self.circle_r)
+        corner_angle += [0.0] * len(self.circles)
+
+        # circumscribed polygons: edges tangent at angle + k 2pi/SIDES, vertices halfway
+        k = np.arange(SIDES)
+        if corners:
+            c = np.array(corners, dtype=float)[:, None, :]
+            rad = (np.array(corner_r) / math.cos(math.pi / SIDES) + NUDGE)[:, None]
+            theta = np.array(corner_angle)[:, None] + (k + 0.5) * 2 * math.pi / SIDES
+            verts = (c + rad[..., None] * np.stack([np.cos(theta), np.sin(theta)], -1))
+            verts = verts.reshape(-1, 2)
+            verts = verts[self.free(verts)]
+        else:
+            verts = np.zeros((0, 2))
+        self.verts = verts
+        self.dist = self.visible_lengths(verts, verts)
+
+    def free(self, points: np.ndarray) -> np.ndarray:
+        """points (N,2) -> bool (N,): the robot's centre may stand there."""
+        ok = np.all((points >= self.lo - TOL) & (points <= self.hi + TOL), axis=-1)
+        if len(self.seg_a):
+            d = geometry.point_segments(points, self.seg_a, self.seg_b)
+            ok &= np.all(d >= self.r - TOL, axis=-1)
+        if len(self.circles):
+            d = np.linalg.norm(points[:, None, :] - self.circles[None], axis=-1)
+            ok &= np.all(d >= self.circle_r - TOL, axis=-1)
+        if len(self.box_c):
+            n = len(points)
+            d = geometry.point_boxes(points, np.broadcast_to(self.box_c, (n, *self.box_c.shape)),
+                                     np.broadcast_to(self.box_half, (n, *self.box_half.shape)),
+                                     np.broadcast_to(self.box_h, (n, len(self.box_h))))
+            ok &= np.all(d >= self.r - TOL, axis=-1)
+        return ok
+
+    def visible_lengths(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """p (N,2), q (M,2) of free points -> (N,M): |pq| where segment pq stays clear, else inf.
+
+        Free end points inside the (convex) arena box keep the whole segment inside it; a
+        segment with free ends is clear of a wall or box edge when it does not cross it and
+        no end point of either lies within r of the other.
+        """
+        out = np.empty((len(p), len(q)))
+        rows = max(1, 2_000_000 // max(1, len(q) * max(1, len(self.seg_a), len(self.circles))))
+        for s in range(0, len(p), rows):
+            pp = p[s:s + rows, None, :]  # (n,1,2)
+            qq = q[None, :, :]  # (1,M,2)
+            ok = np.ones((len(pp), len(q)), dtype=bool)
+            if len(self.seg_a):
+                P, Q = pp[..., None, :], qq[..., None, :]  # (n,M,1,2)
+                a, b = self.seg_a, self.seg_b  # (S,2)
+                cross = geometry.segments_intersect(P, Q, a, b)
+                near = np.minimum(geometry.segment_point_distance(P, Q, a),
+                                  geometry.segment_point_distance(P, Q, b))
+                ok &= ~np.any(cross | (near < self.r - TOL), axis=-1)
+            if len(self.circles):
+                d = geometry.segment_point_distance(pp[..., None, :], qq[..., None, :],
+                                                    self.circles)
+                ok &= np.all(d >= self.circle_r - TOL, axis=-1)
+            out[s:s + rows] = np.where(ok, np.linalg.norm(pp - qq, axis=-1), np.inf)
+        return out
+
+    def path(self, p: Point, q: Point) -> tuple[float, list[Point]]:
+        """Dijkstra over {p, vertices, q}; (inf, []) when q cannot be reached."""
+        ends = np.array([p, q], dtype=float)
+        if not self.free(ends).all():
+            return math.inf, []
+        if np.isfinite(self.visible_lengths(ends[:1], ends[1:])[0, 0]):
+            return math.dist(p, q), [tuple(p), tuple(q)]
+        n = len(self.verts)
+        # node 0 = p, 1..n = vertices, n+1 = q
+        to_ends = self.visible_lengths(self.verts, ends)  # (n,2)
+        dist = np.full(n + 2, np.inf)
+        prev = np.full(n + 2, -1)
+        done = np.zeros(n + 2, dtype=bool)
+        dist[0] = 0.0
+        for _ in range(n + 2):
+            u = int(np.argmin(np.where(done, np.inf, dist)))
+            if not np.isfinite(dist[u]) or u == n + 1:
+                break
+            done[u] = True
+            if u == 0:
+                edges = np.concatenate([[np.inf], to_ends[:, 0], [np.inf]])
+            else:
+                edges = np.concatenate([[np.inf], self.dist[u - 1], [to_ends[u - 1, 1]]])
+            better = ~done & (dist[u] + edges < dist)
+            dist[better] = dist[u] + edges[better]
+            prev[better] = u
+        if not np.isfinite(dist[n + 1]):
+            return math.inf, []
+        points, node = [], n + 1
+        while node != -1:
+            points.append(tuple(q) if node == n + 1 else tuple(p) if node == 0
+                          else tuple(self.verts[node - 1].tolist()))
+            node = prev[node]
+        return float(dist[n + 1]), points[::-1]
+
+
+@functools.lru_cache(maxsize=16)
+def _graph(arena: Arena, walls: tuple[Wall, ...], obstacles: tuple[Obstacle, ...],
+           r: float) -> _Graph:
+    return _Graph(arena, walls, obstacles, r)
+
+
+def _world_graph(world: World) -> _Graph:
+    return _graph(world.arena, world.walls, world.obstacles, world.robot.radius)
+
+
+def shortest_path(world: World, p: Point, q: Point) -> tuple[float, list[Point]]:
+    """Shortest collision-free path [m] for the robot's centre from p to q, and its corners.
+
+    Returns ``(math.inf, [])`` when q cannot be reached (or p or q is not a free position).
+    """
+    return _world_graph(world).path(tuple(map(float, p)), tuple(map(float, q)))
+
+
+@functools.lru_cache(maxsize=64)
+def _tour(world: World, name: str | None) -> float:
+    try:
+        mission = world.mission(name)
+    except KeyError:
+        names = ", ".join(m.name for m in world.missions)
+        raise WorldError(world.source, "missions",
+                         f"no mission named {name!r} (missions: {names})") from None
+    graph = _world_graph(world)
+    here: Point = (world.robot.start.x, world.robot.start.y)
+    total = 0.0
+    for i, waypoint in enumerate(mission.waypoints):
+        length, _ = graph.path(here, waypoint)
+        if not math.isfinite(length):
+            why = ("lies within robot.radius of static geometry"
+                   if not graph.free(np.array([waypoint]))[0]
+                   else "cannot be reached from the previous point without collision")
+            raise WorldError(world.source, f"missions.{mission.name}[{i}]",
+                             f"{[*waypoint]} {why}")
+        total += length
+        here = waypoint
+    return total
+
+
+def tour_length(world: World, mission_name: str | None = None) -> float:
+    """Optimal length [m] of the mission's tour: start pose, then every waypoint in order."""
+    return _tour(world, mission_name)
