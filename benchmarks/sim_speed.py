@@ -1,0 +1,137 @@
+"""Simulator speed: env-steps/s of VecEnv.step on worlds/a.yaml by batch size and obstacle count,
+and ir-sim's anchor scenario side by side when ir-sim is installed.
+
+Each configuration runs in a fresh process (glibc's allocator state differs between processes on
+these VMs: RESULTS.md finding F1), warms up, then times ``--repeats`` runs and reports the median.
+Actions are uniformly random over the six actions (as the ir-sim anchor drives random wheel
+speeds); finished worlds reset inside ``step`` and that cost is included.
+
+    python benchmarks/sim_speed.py            # the table
+    python benchmarks/sim_speed.py --json     # one JSON object per line
+    python benchmarks/sim_speed.py --quick    # fewer configurations, shorter runs
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+WORLD = ROOT / "worlds" / "a.yaml"
+IRSIM_SCRIPT = ROOT.parent / "shared" / "anchors" / "irsim_bench.py"
+
+
+def one(worlds: int, obstacles: int, steps: int, repeats: int, tune: bool) -> dict:
+    """Time one configuration in this process."""
+    import numpy as np
+
+    from navrl.config import apply_overrides, load_world
+    from navrl.env import VecEnv
+    from navrl.memory import tune_malloc
+
+    if tune:
+        tune_malloc()
+    world = apply_overrides(load_world(WORLD), [f"dynamic.random.count={obstacles}"])
+    env = VecEnv(world, worlds, seed=0)
+    env.reset()
+    rng = np.random.default_rng(0)
+    actions = rng.integers(0, 6, (steps, worlds))
+    for t in range(min(steps, 50)):  # warm-up
+        env.step(actions[t])
+    rates, resets = [], 0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for t in range(steps):
+            r = env.step(actions[t])
+            if r.episodes is not None:
+                resets += len(r.episodes)
+        rates.append(steps * worlds / (time.perf_counter() - t0))
+    return {"bench": "sim_speed", "worlds": worlds, "obstacles": obstacles,
+            "malloc_tuned": tune, "steps": steps, "repeats": repeats,
+            "env_steps_per_s": statistics.median(rates), "min": min(rates), "max": max(rates),
+            "resets_per_1000_env_steps": 1000 * resets / (steps * worlds * repeats)}
+
+
+def in_subprocess(worlds: int, obstacles: int, steps: int, repeats: int, tune: bool) -> dict:
+    cmd = [sys.executable, __file__, "--one", str(worlds), str(obstacles), str(steps),
+           str(repeats)] + (["--tune"] if tune else [])
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def irsim(steps: int, repeats: int) -> dict | None:
+    """ir-sim's anchor scenario (7 moving obstacles, 7-beam lidar, 10 x 10 m), if installed."""
+    if importlib.util.find_spec("irsim") is None or not IRSIM_SCRIPT.is_file():
+        return None
+    out = subprocess.run([sys.executable, str(IRSIM_SCRIPT), "7", "dash", str(steps),
+                          str(repeats)], check=True, capture_output=True, text=True).stdout
+    line = [ln for ln in out.splitlines() if ln.startswith("{")][-1]
+    return json.loads(line)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="one JSON object per line")
+    ap.add_argument("--quick", action="store_true", help="fewer configurations, shorter runs")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--one", nargs=4, type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--tune", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.one:
+        print(json.dumps(one(*args.one, tune=args.tune)))
+        return
+
+    batch = [1, 16, 256, 1024] if args.quick else [1, 16, 256, 1024, 4096]
+    counts = [0, 7, 20] if args.quick else [0, 7, 20, 50]
+    budget = 60_000 if args.quick else 200_000  # env-steps per timed run
+
+    def steps_for(b: int) -> int:
+        return max(20, min(3000, budget // b))
+
+    rows = []
+    for b in batch:
+        for tune in (False, True):
+            rows.append(in_subprocess(b, 7, steps_for(b), args.repeats, tune))
+    for n in counts:
+        if n != 7:
+            rows.append(in_subprocess(256, n, steps_for(256), args.repeats, True))
+    anchor = irsim(1000 if args.quick else 2000, 3 if args.quick else 5)
+
+    if args.json:
+        for r in rows:
+            print(json.dumps(r))
+        if anchor is not None:
+            print(json.dumps({"bench": "irsim", "irsim_steps_per_s": anchor["median"],
+                              "obstacles": 7, "worlds": 1}))
+        return
+
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}; world {WORLD.relative_to(ROOT)}")
+    ref = anchor["median"] if anchor else None
+    head = f"{'worlds':>7} {'obstacles':>9} {'malloc':>7} {'env-steps/s':>12} {'min':>10} " \
+           f"{'max':>10} {'resets/1k':>9}" + (f" {'x ir-sim':>9}" if ref else "")
+    print(head)
+    for r in rows:
+        line = (f"{r['worlds']:>7} {r['obstacles']:>9} {'tuned' if r['malloc_tuned'] else 'plain':>7}"
+                f" {r['env_steps_per_s']:>12,.0f} {r['min']:>10,.0f} {r['max']:>10,.0f}"
+                f" {r['resets_per_1000_env_steps']:>9.1f}")
+        if ref:
+            line += f" {r['env_steps_per_s'] / ref:>9.1f}"
+        print(line)
+    if anchor:
+        print(f"ir-sim {anchor.get('moving_obstacles', 7)} moving obstacles (dash), 1 world: "
+              f"{anchor['median']:,.0f} steps/s (median of {len(anchor['steps_per_s'])} runs)")
+    else:
+        print("ir-sim not installed (pip install ir-sim): no side-by-side ratio")
+
+
+if __name__ == "__main__":
+    main()
