@@ -580,3 +580,21 @@ def test_wrap_angle_lands_in_range_and_keeps_the_direction(a):
     assert -math.pi <= w < math.pi
     assert math.cos(w) == pytest.approx(math.cos(a), abs=1e-9)
     assert math.sin(w) == pytest.approx(math.sin(a), abs=1e-9)
+
+
+def test_rays_shared_by_all_worlds_broadcast_like_per_world_rays():
+    rng = np.random.default_rng(1)
+    origins, dirs = rng.normal(size=(3, 2)), unit(rng.uniform(-3, 3, size=6))
+    c, r = rng.normal(size=(3, 4, 2)) * 3, rng.uniform(0.2, 1, size=(3, 4))
+    tiled = np.broadcast_to(dirs, (3, 6, 2))
+    for kernel, args in [
+        (g.ray_circles, (c, r)),
+        (g.ray_segments, (c, c[:, ::-1])),
+        (g.ray_boxes, (c, np.stack((r, r[:, ::-1]), axis=-1), r)),
+    ]:
+        np.testing.assert_array_equal(kernel(origins, dirs, *args), kernel(origins, tiled, *args))
+
+
+def test_wrap_angle_leaves_in_range_values_bit_identical():
+    a = np.linspace(-math.pi, math.pi, 1001)[:-1]
+    np.testing.assert_array_equal(g.wrap_angle(a), a)
