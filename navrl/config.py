@@ -261,13 +261,17 @@ OVERRIDE_FILE = "--set"
 _MAPPED = {Mission: ("name", "waypoints")}
 
 
+class _Refused(yaml.MarkedYAMLError):
+    """Valid YAML that navrl refuses (duplicate keys, aliases)."""
+
+
 class _StrictLoader(yaml.SafeLoader):
     """SafeLoader that refuses aliases (no alias bombs) and duplicate keys."""
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         if self.check_event(yaml.AliasEvent):
             event = self.peek_event()
-            raise yaml.MarkedYAMLError(
+            raise _Refused(
                 None, None, "aliases (*name) are not supported; write the value out",
                 event.start_mark)
         return super().compose_node(parent, index)
@@ -282,7 +286,7 @@ class _StrictLoader(yaml.SafeLoader):
                 continue  # the base class reports unhashable keys
             line = key_node.start_mark.line + 1
             if key in seen:
-                raise yaml.MarkedYAMLError(
+                raise _Refused(
                     None, None, f"duplicate key {key!r} (first at line {seen[key]})",
                     key_node.start_mark)
             seen[key] = line
@@ -301,9 +305,10 @@ def _yaml_message(exc: yaml.YAMLError) -> str:
     mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
     problem = getattr(exc, "problem", None) or str(exc)
     problem = " ".join(str(problem).split())
+    what = "refused YAML" if isinstance(exc, _Refused) else "YAML syntax error"
     if mark is None:
-        return f"YAML syntax error: {problem}"
-    return f"YAML syntax error at line {mark.line + 1}, column {mark.column + 1}: {problem}"
+        return f"{what}: {problem}"
+    return f"{what} at line {mark.line + 1}, column {mark.column + 1}: {problem}"
 
 
 def _parse_yaml(text: str, file: str, key: str = "") -> Any:
@@ -333,9 +338,10 @@ def load_world(path: str | os.PathLike[str]) -> World:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise WorldError(file, "", f"not UTF-8 text (bad byte at offset {exc.start})") from None
-    if not text.strip():
+    data = _parse_yaml(text, file)
+    if data is None:
         raise WorldError(file, "", "empty file (a world needs at least 'missions')")
-    return parse_world(_parse_yaml(text, file), file)
+    return parse_world(data, file)
 
 
 def parse_world(data: Any, source: str) -> World:
@@ -506,7 +512,8 @@ def _convert(value: Any, tp: Any, meta: Any, key: str, file: str) -> Any:
     if tp == Point:
         return _convert_point(value, key, file)
     if tp is float or tp is int:
-        return _check_bounds(_convert_number(value, tp, key, file), meta, key, file)
+        number = _check_bounds(_convert_number(value, tp, key, file), meta, key, file)
+        return float(number) if tp is float else number
     if tp is bool:
         if not isinstance(value, bool):
             raise WorldError(file, key, f"must be true or false (got {_show(value)})")
@@ -527,8 +534,7 @@ def _convert_number(value: Any, tp: type, key: str, file: str) -> float | int:
             if not value.is_integer():
                 raise WorldError(file, key, f"must be an integer (got {_show(value)})")
             value = int(value)
-        return value
-    return float(value)
+    return value  # as written (an int stays an int), so messages show the user's spelling
 
 
 def _check_bounds(value: float | int, meta: Any, key: str, file: str) -> float | int:
