@@ -6,16 +6,23 @@ line ``error: <message>`` on stderr and exit code 2, never a traceback.
 
 from __future__ import annotations
 
-import json
-import math
-import sys
-from typing import Any
+import os
 
-import click
+# The networks here are tiny: BLAS threads only contend (a busy 2-core machine made 2-thread
+# OpenBLAS 30x slower in benchmarks/learner_speed.py). Set before NumPy is first imported.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from navrl import tour
-from navrl.config import World, load_world
-from navrl.errors import NavrlError
+import json  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+from typing import Any  # noqa: E402
+
+import click  # noqa: E402
+
+from navrl import tour  # noqa: E402
+from navrl.config import World, load_world  # noqa: E402
+from navrl.errors import NavrlError  # noqa: E402
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
@@ -106,6 +113,177 @@ def check(ctx: click.Context, worlds: tuple[str, ...], as_json: bool) -> None:
         click.echo(json.dumps(summary) if as_json else format_summary(summary))
     if bad:
         ctx.exit(2)
+
+
+# --------------------------------------------------------------------------- train
+PROFILE_PRESETS: dict[str, list[str]] = {
+    # the paper profile is the config's defaults; dqn starts from the textbook DQN settings
+    "paper": [],
+    "dqn": ["agent.alpha=1.0", "agent.optimizer=adam", "agent.lr=0.001", "agent.loss=huber"],
+}
+
+
+def resolve_world(path: str, sets: tuple[str, ...], **train: Any) -> World:
+    """World file < profile preset < --set < explicit train flags, all validated alike."""
+    from navrl.config import apply_overrides
+
+    world = load_world(path)
+    profile = train.get("profile") or world.train.profile
+    overrides = [f"train.profile={profile}"] + PROFILE_PRESETS[profile] + list(sets)
+    overrides += [f"train.{k}={v}" for k, v in train.items() if v is not None and k != "profile"]
+    return apply_overrides(world, overrides)
+
+
+class _StopFlag:
+    """Set by SIGINT / SIGTERM; the training loop finishes its step, checkpoints and returns."""
+
+    def __init__(self) -> None:
+        self.signal: str | None = None
+
+    def __call__(self) -> bool:
+        return self.signal is not None
+
+    def install(self) -> None:
+        import signal
+
+        def handler(signum, frame):  # noqa: ARG001
+            if self.signal is not None:  # a second Ctrl-C: stop now
+                raise KeyboardInterrupt
+            self.signal = signal.Signals(signum).name
+
+        signal.signal(signal.SIGINT, handler)
+        signal.signal(signal.SIGTERM, handler)
+
+
+def _progress_line(p) -> str:
+    last = p.last
+    return (f"episode {p.episodes_done}/{p.episodes_total} [{last['mission']}] "
+            f"{last['outcome']:<9} reward {last['total_reward']:8.2f}  "
+            f"waypoints {last['waypoints_reached']}/{last['waypoints_total']}  "
+            f"success(last {min(p.window, p.episodes_done)}) {100 * p.success_rate:5.1f}%  "
+            f"explore {p.explore:.3f}  loss {last['mean_loss']:.4f}  "
+            f"{p.steps_per_s:,.0f} steps/s  ETA {p.eta_s:5.0f}s")
+
+
+@cli.command(context_settings=CONTEXT)
+@click.argument("world_file", metavar="WORLD", type=click.Path())
+@click.option("--episodes", type=int, help="Training episodes (default: the world's train.episodes).")
+@click.option("--seed", type=int, help="Run seed (default: the world's train.seed).")
+@click.option("--out", "out_dir", type=click.Path(), help="Run folder (default: runs/<world>, "
+              "numbered -2, -3 ... when it exists).")
+@click.option("--profile", type=click.Choice(["paper", "dqn"]), help="paper: online SGD on "
+              "Eq. 4 (the paper); dqn: replay, target network, minibatches.")
+@click.option("--worlds", type=int, help="Worlds stepped at once, all feeding one network.")
+@click.option("--resume", is_flag=True, help="Continue the run in --out from its checkpoint.")
+@click.option("--force", is_flag=True, help="Overwrite an existing run folder.")
+@click.option("--init", "init_weights", type=click.Path(), help="Start from these weights.")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+              help="Override any config field, e.g. --set agent.hidden=64 (repeatable).")
+@click.option("--checkpoint-every", type=int, help="Episodes between checkpoints.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress display, no chart.")
+def train(world_file: str, episodes: int | None, seed: int | None, out_dir: str | None,
+          profile: str | None, worlds: int | None, resume: bool, force: bool,
+          init_weights: str | None, sets: tuple[str, ...], checkpoint_every: int | None,
+          quiet: bool) -> None:
+    """Train the Q-network on WORLD and write a run folder.
+
+    The folder gets weights.npz, episodes.csv (one row per episode, every reward term),
+    config.yaml (the resolved settings), summary.json and checkpoint.npz. Ctrl-C or SIGTERM
+    saves a checkpoint; --resume continues it to the same result as an uninterrupted run.
+    On worlds/a.yaml the defaults are the paper's protocol: 400 episodes, mission A then B.
+
+    \b
+    Examples:
+      navrl train worlds/a.yaml
+      navrl train worlds/tiny.yaml --episodes 200 --seed 3 --out runs/tiny
+      navrl train worlds/a.yaml --profile dqn --worlds 8 --set agent.hidden=64
+      navrl train worlds/a.yaml --out runs/a --resume
+    """
+    from pathlib import Path
+
+    from navrl.memory import tune_malloc
+    from navrl.train import Trainer, next_free_dir
+
+    tune_malloc()
+    world = resolve_world(world_file, sets, episodes=episodes, seed=seed, profile=profile,
+                          worlds=worlds, checkpoint_every=checkpoint_every)
+    if out_dir is None:
+        base = Path("runs") / Path(world_file).stem
+        out = base if resume else next_free_dir(base)
+    else:
+        out = Path(out_dir)
+    stop = _StopFlag()
+    stop.install()
+    live = not quiet and sys.stderr.isatty()
+    err = _console(stderr=True)
+
+    if live:
+        from rich.live import Live
+        from rich.text import Text
+
+        display = Live(Text("starting ..."), console=err, refresh_per_second=8, transient=True)
+
+        def callback(p) -> None:
+            display.update(Text(_progress_line(p)))
+    else:
+        display = None
+        every = max(1, world.train.episodes // 40)
+
+        def callback(p) -> None:
+            if not quiet and (p.episodes_done % every == 0 or p.episodes_done == p.episodes_total):
+                click.echo(_progress_line(p), err=True)
+
+    trainer = Trainer(world, out, resume=resume, force=force,
+                      init_weights=Path(init_weights) if init_weights else None,
+                      callback=callback, should_stop=stop)
+    if display is not None:
+        with display:
+            result = trainer.run()
+    else:
+        result = trainer.run()
+    if result.interrupted:
+        click.echo(f"interrupted by {stop.signal} after {len(result.rows)} episodes: checkpoint "
+                   f"saved in {out}", err=True)
+        click.echo(f"resume with: navrl train {world_file} --out {out} --resume", err=True)
+        sys.exit(130)
+    _train_report(result, world, quiet)
+
+
+def _console(stderr: bool = False):
+    from rich.console import Console
+
+    return Console(stderr=stderr, highlight=False)
+
+
+def _train_report(result, world: World, quiet: bool) -> None:
+    from navrl.chart import reward_chart, trend
+    from navrl.train import summarize
+
+    s = summarize(result.rows)
+    rows = sorted(result.rows, key=lambda r: r["episode"])
+    if not quiet:
+        rewards = [r["total_reward"] for r in rows]
+        click.echo(reward_chart(rewards, title="total reward"))
+        segments = []
+        for m in dict.fromkeys(r["mission"] for r in rows):
+            ep = [r["episode"] for r in rows if r["mission"] == m]
+            vals = [r["total_reward"] for r in rows if r["mission"] == m]
+            segments.append(f"episodes {ep[0]}-{ep[-1]} (mission {m}): slope "
+                            f"{trend(vals)[0]:+.4f}")
+        click.echo(f"trend slope, episodes 1-{len(rows)}: {s['trend_slope']:+.4f} per episode"
+                   + ("; " + "; ".join(segments) if len(segments) > 1 else ""))
+        from rich.table import Table
+
+        table = Table(title=f"navrl train {world.source}", show_header=True)
+        for col in ("episodes", "success", "collision", "timeout", "mean reward",
+                    "mean waypoints", "env steps", "wall time"):
+            table.add_column(col, justify="right")
+        table.add_row(str(s["episodes"]), f"{100 * s['success_rate']:.1f}%",
+                      f"{100 * s['collision_rate']:.1f}%", f"{100 * s['timeout_rate']:.1f}%",
+                      f"{s['mean_total_reward']:.2f}", f"{s['mean_waypoints_reached']:.2f}",
+                      f"{result.env_steps * world.train.worlds:,}", f"{result.elapsed_s:.1f} s")
+        _console().print(table)
+    click.echo(f"wrote {result.out_dir}/weights.npz, episodes.csv, summary.json")
 
 
 # --------------------------------------------------------------------------- entry point

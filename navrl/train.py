@@ -163,7 +163,8 @@ class Trainer:
         except OSError as e:
             raise RunDirError(f"{self.out}: cannot create the run folder ({e.strerror})") from e
         if force:
-            for name in ("checkpoint.npz", "weights.npz", "episodes.csv", "summary.json"):
+            for name in ("checkpoint.npz", "weights.npz", "episodes.csv", "summary.json",
+                         "timing.json"):
                 (self.out / name).unlink(missing_ok=True)
 
     def _open_for_resume(self, world: World) -> World:
@@ -284,7 +285,6 @@ class Trainer:
         meta = {
             "format": CHECKPOINT_FORMAT, "navrl_version": __version__,
             "world_hash": world_hash(self.world), "env_steps": self.env_steps,
-            "elapsed_s": self.elapsed_before + elapsed,
             "explore_rng": self.explore_rng.bit_generator.state,
             "next_episode": self.env.next_episode, "rows": self.rows,
         }
@@ -299,6 +299,15 @@ class Trainer:
         # the CSV first: a checkpoint never points past the rows on disk
         atomic_write_text(self.out / "episodes.csv", self.csv_text())
         atomic_save_npz(self.out / "checkpoint.npz", arrays)
+        self._write_timing(self.elapsed_before + elapsed)
+
+    def _write_timing(self, elapsed: float) -> None:
+        """Wall time lives in its own file: every other output is a pure function of the
+        command and its seed."""
+        timing = {"elapsed_s": round(elapsed, 3), "env_steps": self.env_steps,
+                  "env_steps_per_s": round(self.env_steps * self.env.num_worlds
+                                           / max(elapsed, 1e-9), 1)}
+        atomic_write_text(self.out / "timing.json", json.dumps(timing, indent=2) + "\n")
 
     def _load_checkpoint(self) -> None:
         path = self.out / "checkpoint.npz"
@@ -324,7 +333,11 @@ class Trainer:
         self.explore_rng.bit_generator.state = meta["explore_rng"]
         self.env.next_episode = int(meta["next_episode"])
         self.env_steps = int(meta["env_steps"])
-        self.elapsed_before = float(meta["elapsed_s"])
+        try:
+            self.elapsed_before = float(json.loads((self.out / "timing.json").read_text())
+                                        ["elapsed_s"])
+        except (OSError, ValueError, KeyError):
+            self.elapsed_before = 0.0
         self.rows = list(meta["rows"])
 
     def _finish(self, elapsed: float) -> None:
@@ -333,10 +346,10 @@ class Trainer:
                            weights_metadata(self.world, n_in))
         atomic_write_text(self.out / "episodes.csv", self.csv_text())
         summary = summarize(self.rows)
-        summary.update({"elapsed_s": round(elapsed, 3), "env_steps": self.env_steps,
-                        "worlds": self.world.train.worlds, "profile": self.world.train.profile,
-                        "seed": self.seed})
+        summary.update({"env_steps": self.env_steps, "worlds": self.world.train.worlds,
+                        "profile": self.world.train.profile, "seed": self.seed})
         atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=2) + "\n")
+        self._write_timing(elapsed)
 
 
 # --------------------------------------------------------------------------- summaries

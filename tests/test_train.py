@@ -1,0 +1,120 @@
+"""Training runs: resume equals an uninterrupted run, determinism, run folders."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+from conftest import make_world
+from navrl.agent.weights import load_weights
+from navrl.errors import RunDirError
+from navrl.train import CSV_FIELDS, Trainer
+
+SMALL = {
+    "arena": {"width": 8, "height": 8},
+    "dynamic": {"random": {"count": 3, "speed": [0.1, 0.3]}},
+    "robot": {"start": {"x": 1, "y": 1, "heading_deg": 45}},
+    "missions": {"A": [[7, 7], [1, 7]], "B": [[7, 1]]},
+    "episode": {"step_cap": 60},
+    "train": {"episodes": 14, "checkpoint_every": 4,
+              "schedule": [{"mission": "A"}, {"mission": "B", "from_episode": 8}]},
+}
+
+
+def small(**over):
+    return make_world(over, base=SMALL)
+
+
+class StopAfter:
+    """should_stop that says yes on its n-th call (one call per environment step)."""
+
+    def __init__(self, n: int):
+        self.n, self.calls = n, 0
+
+    def __call__(self) -> bool:
+        self.calls += 1
+        return self.calls > self.n
+
+
+def files(run):
+    csv_text = (run / "episodes.csv").read_text()
+    params, meta = load_weights(run / "weights.npz")
+    return csv_text, params, meta
+
+
+@pytest.mark.parametrize("profile, worlds, stops", [
+    ("paper", 1, [37]), ("paper", 3, [20, 55]), ("dqn", 2, [30])],
+    ids=["paper-B1", "paper-B3-twice", "dqn-B2"])
+def test_resume_ends_with_the_same_weights_and_csv(tmp_path, profile, worlds, stops):
+    over = {"train.profile": profile, "train.worlds": worlds}
+    if profile == "dqn":
+        over.update({"agent.learning_starts": 16, "agent.batch_size": 8,
+                     "agent.target_update": 10})
+    world = small(**{k: v for k, v in over.items()})
+    Trainer(world, tmp_path / "whole").run()
+    part = tmp_path / "part"
+    res = Trainer(world, part, should_stop=StopAfter(stops[0])).run()
+    assert res.interrupted and not (part / "weights.npz").exists()
+    for n in stops[1:]:
+        res = Trainer(world, part, resume=True, should_stop=StopAfter(n)).run()
+        assert res.interrupted
+    res = Trainer(world, part, resume=True).run()
+    assert not res.interrupted
+    a, b = files(tmp_path / "whole"), files(part)
+    assert a[0] == b[0]
+    for k in a[1]:
+        np.testing.assert_array_equal(a[1][k], b[1][k])
+
+
+def test_same_seed_gives_byte_identical_files(tmp_path):
+    world = small()
+    Trainer(world, tmp_path / "a").run()
+    Trainer(world, tmp_path / "b").run()
+    for name in ("episodes.csv", "weights.npz", "summary.json", "config.yaml"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+
+
+def test_other_seed_other_run(tmp_path):
+    Trainer(small(), tmp_path / "a").run()
+    Trainer(small(**{"train.seed": 1}), tmp_path / "b").run()
+    assert (tmp_path / "a" / "episodes.csv").read_text() != \
+        (tmp_path / "b" / "episodes.csv").read_text()
+
+
+def test_csv_has_one_row_per_episode_with_every_term(tmp_path):
+    Trainer(small(), tmp_path / "r").run()
+    with open(tmp_path / "r" / "episodes.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["episode"]) for r in rows] == list(range(1, 15))
+    assert list(rows[0]) == CSV_FIELDS
+    for r in rows:
+        terms = sum(float(r[f]) for f in CSV_FIELDS if f.startswith("r_"))
+        assert terms == pytest.approx(float(r["total_reward"]), abs=1e-5)
+        assert r["outcome"] in ("success", "collision", "timeout")
+        assert r["mission"] == ("A" if int(r["episode"]) < 8 else "B")
+
+
+def test_existing_run_folder_is_never_overwritten_silently(tmp_path):
+    Trainer(small(), tmp_path / "r").run()
+    before = (tmp_path / "r" / "episodes.csv").read_bytes()
+    with pytest.raises(RunDirError, match="--resume"):
+        Trainer(small(**{"train.seed": 5}), tmp_path / "r")
+    assert (tmp_path / "r" / "episodes.csv").read_bytes() == before
+    Trainer(small(**{"train.seed": 5}), tmp_path / "r", force=True).run()
+    assert (tmp_path / "r" / "episodes.csv").read_bytes() != before
+
+
+def test_resume_refuses_a_changed_world(tmp_path):
+    Trainer(small(), tmp_path / "r", should_stop=StopAfter(10)).run()
+    with pytest.raises(RunDirError, match="differ"):
+        Trainer(small(**{"agent.lr": 0.5}), tmp_path / "r", resume=True)
+
+
+def test_init_weights_start_from_a_previous_run(tmp_path):
+    Trainer(small(), tmp_path / "a").run()
+    params, _ = load_weights(tmp_path / "a" / "weights.npz")
+    t = Trainer(small(**{"train.seed": 2}), tmp_path / "b", init_weights=tmp_path / "a" / "weights.npz")
+    for k in params:
+        np.testing.assert_array_equal(t.learner.params[k], params[k])
