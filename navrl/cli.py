@@ -27,15 +27,15 @@ from navrl.errors import NavrlError  # noqa: E402
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
 
-@click.group(context_settings=CONTEXT)
+def example(*lines: str) -> str:
+    """A help epilog, so that --help ends with how to use the command."""
+    return "\b\nExample:\n" + "\n".join(f"  {line}" for line in lines)
+
+
+@click.group(context_settings=CONTEXT, epilog=example("navrl check worlds/a.yaml"))
 @click.version_option(package_name="navrl")
 def cli() -> None:
-    """Neural-network Q-learning for a mobile robot among moving obstacles.
-
-    \b
-    Example:
-      navrl check worlds/a.yaml
-    """
+    """Neural-network Q-learning for a mobile robot among moving obstacles."""
 
 
 def fail(message: str) -> None:
@@ -86,7 +86,8 @@ def format_summary(s: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-@cli.command(context_settings=CONTEXT)
+@cli.command(context_settings=CONTEXT,
+             epilog=example("navrl check worlds/*.yaml", "navrl check --json worlds/a.yaml"))
 @click.argument("worlds", nargs=-1, required=True, type=click.Path())
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per file on stdout.")
 @click.pass_context
@@ -94,11 +95,6 @@ def check(ctx: click.Context, worlds: tuple[str, ...], as_json: bool) -> None:
     """Validate world files and summarise each: obstacles, missions, optimal tour lengths.
 
     Exits 0 when every file is valid, 2 otherwise (one error line per bad file).
-
-    \b
-    Example:
-      navrl check worlds/*.yaml
-      navrl check --json worlds/a.yaml
     """
     bad = 0
     for path in worlds:
