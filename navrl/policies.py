@@ -1,0 +1,158 @@
+"""Policies for evaluation: what the robot senses (arrays) -> one action per world.
+
+Every policy reads only what the robot senses about each world (``env.obs``, ``env.zone``,
+``env.sector_range``, ``env.wall``, ``env.target_bearing``, ``env.target_distance``) and, for
+the random one, counter-based randoms keyed by the episode (``env.sim.keys``) and its step
+(``env.steps``). Nothing here steps the environment, and world b's action depends on world b
+alone, so an episode's actions do not depend on how many worlds run beside it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from navrl import rng as crng
+from navrl.agent import mlp
+from navrl.agent.qlearning import hybrid_actions
+from navrl.agent.weights import load_weights
+from navrl.config import World
+from navrl.errors import NavrlError
+from navrl.perception import observation_size
+from navrl.spaces import ACTION_TURN_DEG, GOAL, NUM_ACTIONS
+
+POLICY_NAMES: tuple[str, ...] = ("learned", "random", "goal", "potential-field")
+BASELINES: tuple[str, ...] = ("random", "goal", "potential-field")
+
+_BACK = 5  # index of B in the action set
+_FORWARD_ACTIONS = np.array([0, 1, 2, 3, 4])  # F L30 L60 R30 R60
+_FORWARD_TURNS = np.radians(ACTION_TURN_DEG[_FORWARD_ACTIONS])
+_FRONT = 3  # sector centred on the heading (sectors are -90, -60, ..., 90 deg)
+
+
+class Policy:
+    """``policy(env) -> actions (B,)`` in 0..5 or GOAL; reads the env, never steps it."""
+
+    name = "policy"
+
+    def __call__(self, env) -> np.ndarray:
+        raise NotImplementedError
+
+
+class RandomPolicy(Policy):
+    """Uniform over the six actions in every state. Draw t of an episode is
+    ``uniform(episode key, POLICY, t)``, so the actions depend only on the case."""
+
+    name = "random"
+
+    def __call__(self, env) -> np.ndarray:
+        u = crng.uniform(env.sim.keys, crng.POLICY, env.steps[:, None])[:, 0]
+        return np.minimum((u * NUM_ACTIONS).astype(np.int64), NUM_ACTIONS - 1)
+
+
+class GoToGoalPolicy(Policy):
+    """The Safe-State rule everywhere: turn straight to the waypoint and step (GOAL)."""
+
+    name = "goal"
+
+    def __call__(self, env) -> np.ndarray:
+        return np.full(env.num_worlds, GOAL, np.int64)
+
+
+@dataclass(frozen=True)
+class PotentialFieldPolicy(Policy):
+    """An artificial potential field on the seven sensor sectors, in the robot's frame.
+
+    With the waypoint bearing beta and sector i centred at theta_i (-90, -60, ..., 90 deg)
+    reporting range d_i::
+
+        F = attraction * (cos beta, sin beta)
+            - repulsion * sum_i max(0, 1/d_i - 1/influence) * (cos theta_i, sin theta_i)
+
+    The desired heading change atan2(F_y, F_x) is mapped to the nearest turn among F, L30, L60,
+    R30, R60 (a desired change beyond 60 deg takes the 60 deg turn); when the front sector
+    reads less than ``backoff`` the action is B instead. ``influence`` and ``backoff`` default
+    to the world's d_bou and d_warn (``None`` here).
+    """
+
+    attraction: float = 1.0
+    """Weight of the unit vector toward the waypoint."""
+    repulsion: float = 1.0
+    """Weight of each sector's (1/d - 1/influence) push away from it [m]; 1.0 measured best
+    of 0.25..2 on tests/conftest.py's room (SPL 0.79 over 200 cases, 0.5 gave 0.77)."""
+    influence: float | None = None
+    """Range below which a sector repels [m]; None = the sensor range d_bou."""
+    backoff: float | None = None
+    """Front range below which the robot backs off with B [m]; None = d_warn."""
+    name: str = "potential-field"
+
+    @classmethod
+    def for_world(cls, world: World, **params) -> PotentialFieldPolicy:
+        """The defaults with ``influence`` = d_bou and ``backoff`` = d_warn of ``world``."""
+        params.setdefault("influence", world.sensors.range)
+        params.setdefault("backoff", world.thresholds.d_warn)
+        return cls(**params)
+
+    def heading_change(self, sector_range: np.ndarray, target_bearing: np.ndarray) -> np.ndarray:
+        """sector_range (B, 7) [m], target_bearing (B,) [rad] -> desired turn (B,) [rad]."""
+        theta = np.radians(-90.0 + 30.0 * np.arange(sector_range.shape[1]))
+        d = np.maximum(sector_range, 1e-6)
+        push = self.repulsion * np.maximum(0.0, 1.0 / d - 1.0 / self.influence)  # (B, 7)
+        fx = self.attraction * np.cos(target_bearing) - (push * np.cos(theta)).sum(-1)
+        fy = self.attraction * np.sin(target_bearing) - (push * np.sin(theta)).sum(-1)
+        return np.arctan2(fy, fx)
+
+    def __call__(self, env) -> np.ndarray:
+        if self.influence is None or self.backoff is None:
+            raise ValueError("PotentialFieldPolicy needs influence and backoff; use "
+                             "PotentialFieldPolicy.for_world(world)")
+        phi = self.heading_change(env.sector_range, env.target_bearing)
+        gap = np.abs((phi[:, None] - _FORWARD_TURNS + math.pi) % (2 * math.pi) - math.pi)
+        actions = _FORWARD_ACTIONS[gap.argmin(-1)]
+        return np.where(env.sector_range[:, _FRONT] < self.backoff, _BACK, actions)
+
+
+class LearnedPolicy(Policy):
+    """Greedy on the trained network (one batched forward), with the paper's hybrid rule:
+    GOAL wherever the zone of the current observation is the Safe State."""
+
+    name = "learned"
+
+    def __init__(self, params: mlp.Params, activation: str, hybrid: bool = True):
+        self.params = params
+        self.activation = activation
+        self.hybrid = hybrid
+
+    def __call__(self, env) -> np.ndarray:
+        q, _ = mlp.forward(self.params, env.obs, self.activation)
+        return hybrid_actions(q.argmax(axis=1), env.zone, self.hybrid)
+
+
+def make_policy(name: str, world: World, weights_path=None) -> Policy:
+    """A policy by name (see POLICY_NAMES) for ``world``; ``learned`` loads ``weights_path``
+    and refuses weights trained for another state encoding or action set (WeightsError)."""
+    if name == "learned":
+        if weights_path is None:
+            raise NavrlError("policy 'learned' needs a weights file (--weights PATH)")
+        # imported here: train sits above policies in the module order
+        from navrl.train import expected_for
+        expect = expected_for(world, observation_size(world.perception.encoding))
+        params, meta = load_weights(weights_path, expect=expect)
+        return LearnedPolicy(params, meta.get("activation", world.agent.activation),
+                             bool(meta.get("hybrid", True)))
+    if name == "random":
+        return RandomPolicy()
+    if name == "goal":
+        return GoToGoalPolicy()
+    if name == "potential-field":
+        return PotentialFieldPolicy.for_world(world)
+    close = difflib.get_close_matches(name, POLICY_NAMES, n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    raise NavrlError(f"unknown policy '{name}'{hint}; choose from {', '.join(POLICY_NAMES)}")
+
+
+__all__ = ["Policy", "RandomPolicy", "GoToGoalPolicy", "PotentialFieldPolicy", "LearnedPolicy",
+           "make_policy", "POLICY_NAMES", "BASELINES"]
