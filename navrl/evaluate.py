@@ -1,0 +1,206 @@
+"""Evaluation: run cases 0..N-1 batched across worlds, one record per case, and summarise.
+
+Case i is episode i of the run seed's world stream, so it depends on (seed, i) alone: every
+policy, every rerun and every number of worlds B sees the same obstacle layouts and motions.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from navrl.config import World
+from navrl.env import Episodes, VecEnv
+from navrl.reward import TERMS
+from navrl.spaces import COLLISION, OUTCOME_NAMES, SUCCESS, TIMEOUT
+
+Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
+
+CSV_FIELDS = (["case", "policy", "mission", "outcome", "steps", "waypoints_reached",
+               "waypoints_total", "path_length", "optimal_length", "spl", "min_clearance",
+               "near_miss_steps", "total_reward"] + [f"r_{t}" for t in TERMS])
+
+
+@dataclass
+class EvalResult:
+    """Every case of one policy, in case order (N,)."""
+
+    policy: str
+    seed: int
+    mission_names: list[str]  # VecEnv.mission_names: what ``records.mission`` indexes
+    records: Episodes  # one entry per case, sorted; ``records.episode`` is the case id
+    waypoints_total: np.ndarray  # (N,) waypoints of each case's mission
+    elapsed_s: float
+    env_steps: int  # world-steps computed (active or not)
+
+    @property
+    def episodes(self) -> int:
+        return len(self.records)
+
+
+def _concat(chunks: list[Episodes]) -> Episodes:
+    """One Episodes from many, sorted by episode index."""
+    order = np.argsort(np.concatenate([c.episode for c in chunks]), kind="stable")
+
+    def cat(name: str) -> np.ndarray:
+        return np.concatenate([getattr(c, name) for c in chunks])[order]
+
+    terms = {t: np.concatenate([c.terms[t] for c in chunks])[order] for t in chunks[0].terms}
+    return Episodes(rows=cat("rows"), episode=cat("episode"), mission=cat("mission"),
+                    outcome=cat("outcome"), total_reward=cat("total_reward"), terms=terms,
+                    steps=cat("steps"), waypoints_reached=cat("waypoints_reached"),
+                    path_length=cat("path_length"), optimal_length=cat("optimal_length"),
+                    min_clearance=cat("min_clearance"), near_miss_steps=cat("near_miss_steps"))
+
+
+def _shrink(env: VecEnv, rows: np.ndarray, mission: str | None) -> VecEnv:
+    """A VecEnv holding only worlds ``rows`` of ``env``, mid-episode, bit for bit.
+
+    Once a world has run out of cases it still costs a full step; when half the worlds are
+    idle the rest move to a smaller env through the checkpoint state (``state_dict``).
+    """
+    small = VecEnv(env.world, rows.size, env.seed, mission=mission,
+                   episode_limit=env.episode_limit)
+    state = env.state_dict()
+    small.load_state_dict({k: (v[rows] if v.ndim else v) for k, v in state.items()})
+    return small
+
+
+def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 64,
+             mission: str | None = None,
+             progress: Callable[[int, int], None] | None = None) -> EvalResult:
+    """Run cases 0..episodes-1 of ``world`` under ``policy``, ``worlds`` at a time.
+
+    ``mission`` None follows the world's ``train.schedule`` (case i runs the mission training
+    episode i + 1 would). ``progress(done, total)`` is called whenever cases finish.
+    Raises RuntimeError if the records are not exactly one per case (a bug, not user input).
+    """
+    n = int(episodes)
+    b = max(1, min(int(worlds), n))
+    t0 = time.perf_counter()
+    env = VecEnv(world, b, seed, mission=mission, episode_limit=n)
+    mission_names = list(env.mission_names)
+    n_waypoints = env.n_waypoints
+    env.reset(np.arange(b))
+    chunks: list[Episodes] = []
+    done = env_steps = 0
+    while env.active.any():
+        result = env.step(policy(env))
+        env_steps += env.num_worlds
+        if result.episodes is not None and len(result.episodes):
+            chunks.append(result.episodes)
+            done += len(result.episodes)
+            if progress is not None:
+                progress(done, n)
+            idle = ~env.active
+            if idle.sum() * 2 >= env.num_worlds and not idle.all():
+                env = _shrink(env, np.flatnonzero(env.active), mission)
+
+    records = _concat(chunks) if chunks else None
+    _check_one_per_case(records, n)
+    return EvalResult(getattr(policy, "name", type(policy).__name__), int(seed), mission_names,
+                      records, n_waypoints[records.mission], time.perf_counter() - t0,
+                      env_steps)
+
+
+def _check_one_per_case(records: Episodes | None, n: int) -> None:
+    if records is None or len(records) != n or not np.array_equal(records.episode,
+                                                                  np.arange(n)):
+        got = 0 if records is None else len(records)
+        raise RuntimeError(f"internal error: evaluation produced {got} records for {n} cases "
+                           "(each case must end exactly once)")
+    counts = np.bincount(records.outcome, minlength=len(OUTCOME_NAMES))
+    if counts[SUCCESS] + counts[COLLISION] + counts[TIMEOUT] != n:
+        raise RuntimeError(f"internal error: outcome counts {counts.tolist()} do not sum to "
+                           f"{n} cases")
+
+
+# --------------------------------------------------------------------------- summaries
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval for k successes in n trials (95 % by default)."""
+    if n <= 0:
+        return 0.0, 1.0
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z / denom * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def spl_terms(records: Episodes) -> np.ndarray:
+    """(N,) success * optimal / max(path, optimal): SPL is their mean."""
+    success = records.outcome == SUCCESS
+    ratio = records.optimal_length / np.maximum(records.path_length, records.optimal_length)
+    return np.where(success, ratio, 0.0)
+
+
+def _mean(values: np.ndarray) -> float | None:
+    return float(values.mean()) if values.size else None
+
+
+def summarize_eval(result: EvalResult) -> dict:
+    """The metrics of one policy; undefined means (e.g. no success) are None."""
+    r = result.records
+    n = len(r)
+    out: dict = {"policy": result.policy, "episodes": n, "seed": result.seed}
+    for code in (SUCCESS, COLLISION, TIMEOUT):
+        name = OUTCOME_NAMES[code]
+        k = int((r.outcome == code).sum())
+        out[f"{name}_count"] = k
+        out[f"{name}_rate"] = k / n
+        out[f"{name}_ci95"] = list(wilson(k, n))
+    success = r.outcome == SUCCESS
+    out["mean_waypoints_reached"] = float(r.waypoints_reached.mean())
+    out["mean_waypoints_total"] = float(result.waypoints_total.mean())
+    out["mean_steps_success"] = _mean(r.steps[success])
+    out["path_over_optimal"] = _mean(r.path_length[success] / r.optimal_length[success])
+    out["spl"] = float(spl_terms(r).mean())
+    out["min_clearance"] = float(r.min_clearance.min())
+    out["mean_min_clearance"] = float(r.min_clearance.mean())
+    out["near_miss_rate"] = float(r.near_miss_steps.sum() / max(int(r.steps.sum()), 1))
+    out["mean_total_reward"] = float(r.total_reward.mean())
+    out["mean_terms"] = {t: float(v.mean()) for t, v in r.terms.items()}
+    out["failed_cases"] = [int(c) for c in r.episode[~success]]
+    out["elapsed_s"] = result.elapsed_s
+    return out
+
+
+def eval_rows(result: EvalResult) -> list[dict]:
+    """One dict per case with the CSV_FIELDS keys."""
+    r = result.records
+    spl = spl_terms(r)
+    rows = []
+    for i in range(len(r)):
+        row = {"case": int(r.episode[i]), "policy": result.policy,
+               "mission": result.mission_names[int(r.mission[i])],
+               "outcome": OUTCOME_NAMES[int(r.outcome[i])], "steps": int(r.steps[i]),
+               "waypoints_reached": int(r.waypoints_reached[i]),
+               "waypoints_total": int(result.waypoints_total[i]),
+               "path_length": float(r.path_length[i]),
+               "optimal_length": float(r.optimal_length[i]), "spl": float(spl[i]),
+               "min_clearance": float(r.min_clearance[i]),
+               "near_miss_steps": int(r.near_miss_steps[i]),
+               "total_reward": float(r.total_reward[i])}
+        row.update({f"r_{t}": float(r.terms[t][i]) for t in TERMS})
+        rows.append(row)
+    return rows
+
+
+def csv_text(results: list[EvalResult]) -> str:
+    """Every case of every policy as CSV (header + one row per episode)."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=CSV_FIELDS, lineterminator="\n")
+    writer.writeheader()
+    for res in results:
+        writer.writerows(eval_rows(res))
+    return buf.getvalue()
+
+
+__all__ = ["evaluate", "EvalResult", "summarize_eval", "wilson", "spl_terms", "eval_rows",
+           "csv_text", "CSV_FIELDS", "Z95"]
