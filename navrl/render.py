@@ -1,0 +1,227 @@
+"""Text frames of one world: the arena, obstacles, robot, sensors, waypoints and trail.
+
+The arena [0, width] x [0, height] m is cut into ``cols x rows`` cells, row 0 at the top
+(largest y); a thing is drawn in the cell that contains its point. Characters, from the bottom
+layer up (a later layer hides an earlier one):
+
+    ,  trail (past robot positions)        .  a sensor sector's reading (its centre ray at
+    1-9 a-z  waypoints, in tour order          the sector's range)
+    O  cylinder  X  box  (every cell whose centre lies inside, and the cell of the centre)
+    #  wall segment (the arena boundary is the frame: + - |)
+    *  the current waypoint                  > / ^ \\ < / v \\  heading, in the next cell
+    @  the robot
+
+``STYLES`` names a colour per character for front ends that colour; this module only
+returns strings.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from navrl import geometry as geo
+from navrl.config import World
+from navrl.env import VecEnv
+from navrl.spaces import CLASS_NAMES, OUTCOME_NAMES, SUCCESS, TIMEOUT, action_name
+
+TRAIL, SENSOR, CYLINDER, BOX, WALL, CURRENT, ROBOT = ",", ".", "O", "X", "#", "*", "@"
+HEADING_CHARS = ">/^\\</v\\"  # octants counter-clockwise from +x
+_OCTANT_STEP = ((1, 0), (1, -1), (0, -1), (-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1))  # (dc, dr)
+WAYPOINT_CHARS = "123456789abcdefghijklmnopqrstuvwxyz"
+
+#: rich style names by character, for the CLI's colour output
+STYLES: dict[str, str] = {TRAIL: "blue", SENSOR: "cyan", CYLINDER: "yellow", BOX: "magenta",
+                          WALL: "bold white", CURRENT: "bold red", ROBOT: "bold green",
+                          "+": "dim", "-": "dim", "|": "dim"}
+STYLES.update({c: "bold green" for c in HEADING_CHARS})
+STYLES.update({c: "red" for c in WAYPOINT_CHARS})
+
+
+@dataclass
+class Frame:
+    """One picture: header lines above the map rows (frame included)."""
+
+    header: list[str]
+    rows: list[str]
+    step: int = 0
+    outcome: str | None = None  # "success" / "collision" / "timeout" on the final frame
+    final: bool = False
+
+    def text(self) -> str:
+        return "\n".join(self.header + self.rows)
+
+
+def waypoint_char(i: int) -> str:
+    """Waypoint i (0-based) -> '1'..'9', then 'a'..'z', then '?'."""
+    return WAYPOINT_CHARS[i] if i < len(WAYPOINT_CHARS) else "?"
+
+
+class _Canvas:
+    def __init__(self, arena_w: float, arena_h: float, cols: int, rows: int):
+        self.w, self.h, self.cols, self.rows = arena_w, arena_h, cols, rows
+        self.sx, self.sy = arena_w / cols, arena_h / rows
+        self.cells = [[" "] * cols for _ in range(rows)]
+
+    def cell(self, x: float, y: float) -> tuple[int, int]:
+        c = min(max(int(math.floor(x / self.sx)), 0), self.cols - 1)
+        r = min(max(int(math.floor((self.h - y) / self.sy)), 0), self.rows - 1)
+        return c, r
+
+    def put(self, x: float, y: float, ch: str) -> tuple[int, int]:
+        c, r = self.cell(x, y)
+        self.cells[r][c] = ch
+        return c, r
+
+    def centres(self) -> np.ndarray:
+        """(rows * cols, 2) cell centres [m], row by row."""
+        xs = (np.arange(self.cols) + 0.5) * self.sx
+        ys = self.h - (np.arange(self.rows) + 0.5) * self.sy
+        return np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)
+
+    def fill(self, inside: np.ndarray, ch: str) -> None:
+        """inside (rows * cols,) bool."""
+        for i in np.flatnonzero(inside):
+            self.cells[i // self.cols][i % self.cols] = ch
+
+    def segment(self, a, b, ch: str) -> None:
+        length = math.dist(a, b)
+        n = max(2, int(math.ceil(length / (0.25 * min(self.sx, self.sy)))) + 1)
+        for t in np.linspace(0.0, 1.0, n):
+            self.put(a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), ch)
+
+    def lines(self) -> list[str]:
+        edge = "+" + "-" * self.cols + "+"
+        return [edge] + ["|" + "".join(r) + "|" for r in self.cells] + [edge]
+
+
+def frame_rows(env: VecEnv, world_index: int = 0, width: int = 60, height: int = 30,
+               trail=None) -> list[str]:
+    """The map of world ``world_index`` as ``height + 2`` strings (frame included).
+
+    ``trail`` is a sequence of past robot positions (x, y) [m].
+    """
+    world, b = env.world, world_index
+    sim = env.sim
+    cv = _Canvas(world.arena.width, world.arena.height, width, height)
+    x, y, heading = (float(v) for v in sim.pose[b])
+
+    for px, py in (trail or ()):
+        cv.put(px, py, TRAIL)
+    # sensors: each sector's centre ray, out to the range that sector reports
+    theta = heading + np.radians(-90.0 + 30.0 * np.arange(env.sector_range.shape[1]))
+    for rng_i, th in zip(env.sector_range[b], theta):
+        cv.put(x + rng_i * math.cos(th), y + rng_i * math.sin(th), SENSOR)
+    mission = int(env.mission[b])
+    n_wp = int(env.n_waypoints[mission])
+    for i in range(n_wp):
+        cv.put(*env.waypoints[mission, i], waypoint_char(i))
+    # obstacles at their current positions
+    lay = env.layout
+    pts = cv.centres()
+    ci, bi = lay.circles, lay.boxes
+    if ci.size:
+        d = geo.point_circles(pts, sim.center[b, ci], sim.radius[b, ci])  # (P, Mc)
+        cv.fill((d <= 0).any(-1), CYLINDER)
+        for cx, cy in sim.center[b, ci]:
+            cv.put(cx, cy, CYLINDER)
+    if bi.size:
+        d = geo.point_boxes(pts, sim.center[b, bi], sim.half[b, bi], sim.heading[b, bi])
+        cv.fill((d <= 0).any(-1), BOX)
+        for cx, cy in sim.center[b, bi]:
+            cv.put(cx, cy, BOX)
+    for wall in world.walls:
+        cv.segment(wall.start, wall.end, WALL)
+    if int(env.wp[b]) < n_wp:
+        cv.put(*env.waypoints[mission, int(env.wp[b])], CURRENT)
+    # the robot, its heading marker in the neighbouring cell of the nearest octant
+    c, r = cv.cell(x, y)
+    octant = int(round(heading / (math.pi / 4))) % 8
+    dc, dr = _OCTANT_STEP[octant]
+    if 0 <= c + dc < width and 0 <= r + dr < height:
+        cv.cells[r + dr][c + dc] = HEADING_CHARS[octant]
+    cv.cells[r][c] = ROBOT
+    return cv.lines()
+
+
+def header_line(items: dict) -> str:
+    """``{"step": 3, "class": "CS"}`` -> ``"step 3  class CS"``."""
+    return "  ".join(f"{k} {v}" for k, v in items.items())
+
+
+def render_frame(env: VecEnv, world_index: int = 0, width: int = 60, height: int = 30,
+                 trail=None, header: dict | None = None) -> str:
+    """World ``world_index`` of ``env`` as plain text: an optional header line, then the map."""
+    rows = frame_rows(env, world_index, width, height, trail)
+    return "\n".join(([header_line(header)] if header else []) + rows)
+
+
+# --------------------------------------------------------------------------- replay
+@dataclass
+class _Last:
+    action: str = "-"
+    state_class: str = "-"
+    reward: float = 0.0
+    terms: dict = field(default_factory=dict)
+
+
+def _header(env: VecEnv, step: int, cap: int, last: _Last) -> list[str]:
+    mission = int(env.mission[0])
+    n_wp = int(env.n_waypoints[mission])
+    k = min(int(env.wp[0]) + 1, n_wp)
+    terms = " ".join(f"{t} {v:+.2f}" for t, v in last.terms.items() if v != 0.0)
+    line1 = header_line({"step": f"{step}/{cap}", "class": last.state_class,
+                         "action": last.action, "reward": f"{last.reward:+.2f}"})
+    line2 = header_line({"d_min": f"{float(env.dmin[0]):.2f} m",
+                         "clearance": f"{float(env.clearance[0]):.2f} m",
+                         "waypoint": f"{k} of {n_wp}",
+                         "mission": env.mission_names[mission]})
+    return [line1 + (f"  ({terms})" if terms else ""), line2]
+
+
+def replay(world: World, policy, seed: int, case: int, steps: int | None = None,
+           every: int = 1, mission: str | None = None, width: int = 60, height: int = 30
+           ) -> Iterator[Frame]:
+    """Frames of evaluation case ``case`` (same seed and mission as ``evaluate``): the start,
+    every ``every``-th step, and a final frame saying how the episode ended (or that it was
+    stopped after ``steps`` steps)."""
+    env = VecEnv(world, 1, seed, mission=mission, autoreset=False)
+    env.reset(np.array([case]))
+    cap = int(env.step_cap[env.mission[0]])
+    limit = cap if steps is None else min(int(steps), cap)
+    trail: list[tuple[float, float]] = []
+    last = _Last()
+
+    def frame(step: int, outcome: str | None = None, final: bool = False,
+              note: str | None = None) -> Frame:
+        head = _header(env, step, cap, last) + ([note] if note else [])
+        rows = frame_rows(env, 0, width, height, trail)
+        return Frame(head, rows, step, outcome, final)
+
+    yield frame(0)
+    for t in range(1, limit + 1):
+        trail.append((float(env.sim.pose[0, 0]), float(env.sim.pose[0, 1])))
+        action = int(policy(env)[0])
+        res = env.step(np.array([action]))
+        last = _Last(action_name(action), CLASS_NAMES[int(res.state_class[0])],
+                     float(res.reward[0]), {k: float(v[0]) for k, v in res.terms.items()})
+        if res.episodes is not None and len(res.episodes):
+            ep = res.episodes
+            code = int(ep.outcome[0])
+            outcome = OUTCOME_NAMES[code]
+            how = {SUCCESS: "tour done", TIMEOUT: "step cap reached"}.get(code, "hit an obstacle")
+            note = (f"episode ended: {outcome.upper()} ({how}) after {int(ep.steps[0])} steps, "
+                    f"{int(ep.waypoints_reached[0])} of {int(env.n_waypoints[ep.mission[0]])} "
+                    f"waypoints, total reward {float(ep.total_reward[0]):+.2f}")
+            yield frame(t, outcome, True, note)
+            return
+        if t % every == 0 and t < limit:
+            yield frame(t)
+    yield frame(limit, None, True, f"stopped after {limit} steps (episode still running)")
+
+
+__all__ = ["Frame", "render_frame", "frame_rows", "replay", "header_line", "STYLES",
+           "waypoint_char"]
