@@ -118,6 +118,7 @@ class VecEnv:
         self.steps = np.zeros(b, np.int64)
         self.active = np.ones(b, bool)
         self.done = np.zeros(b, bool)
+        self.target = np.zeros((b, 2))  # current waypoint per world
         self.next_episode = 0
         self.obs = np.zeros((b, self.obs_size))
         self.zone = np.zeros(b, np.int64)
@@ -140,7 +141,7 @@ class VecEnv:
                   "goal", "goal_count", "patrol_index", "keys")
     _ENV_STATE = ("episode", "mission", "wp", "steps", "active", "done", "obs", "zone", "level",
                   "dmin", "clearance", "_ret", "_min_clear", "_near", "sector_range", "wall",
-                  "target_bearing", "target_distance")
+                  "target_bearing", "target_distance", "target")
 
     def state_dict(self) -> dict[str, np.ndarray]:
         """Every array that changes while stepping (for bit-exact checkpoints)."""
@@ -156,7 +157,7 @@ class VecEnv:
         for k in self._ENV_STATE:
             setattr(self, k, np.array(d[k]))
         self._terms = {k: np.array(d[f"term.{k}"]) for k in self._terms}
-        self.sim._wall_gap = self.sim._pair_gap = None  # caches: recomputed from positions
+        self.sim._wall_gap = self.sim._pair_gap = self.sim._pair_reach = None  # caches: recomputed from positions
         self.next_episode = int(d["next_episode"])
 
     # ------------------------------------------------------------------ helpers
@@ -165,19 +166,24 @@ class VecEnv:
         return self._sched_mission[np.searchsorted(self._sched_start, episodes, "right") - 1]
 
     def targets(self) -> np.ndarray:
-        """(B, 2) current waypoint of every world."""
+        """(B, 2) current waypoint of every world (the last one once the tour is done)."""
         wp = np.minimum(self.wp, self.n_waypoints[self.mission] - 1)
         return self.waypoints[self.mission, wp]
+
+    def _update_targets(self, rows) -> None:
+        wp = np.minimum(self.wp[rows], self.n_waypoints[self.mission[rows]] - 1)
+        self.target[rows] = self.waypoints[self.mission[rows], wp]
 
     def episode_keys(self) -> np.ndarray:
         return self.sim.keys
 
-    def _sense(self, rows) -> tuple[np.ndarray, ...]:
-        """Scan worlds ``rows`` (a slice or index array) toward their current waypoints."""
+    def _sense(self, rows, near: tuple | None = None) -> tuple[np.ndarray, ...]:
+        """Scan worlds ``rows`` (a slice or index array) toward their current waypoints;
+        ``near`` = the contact distances of those rows (lets the scanner cull)."""
         s = self.sim
         scan = self.scanner.scan(s.pose[rows], s.center[rows], s.radius[rows], s.half[rows],
-                                 s.heading[rows], self.targets()[rows], s.keys[rows],
-                                 self.steps[rows])
+                                 s.heading[rows], self.target[rows], s.keys[rows],
+                                 self.steps[rows], near)
         d_min = scan.sector_range.min(-1)
         return scan, d_min, distance_levels(d_min, self._th.level_width, self.n_levels)
 
@@ -221,6 +227,7 @@ class VecEnv:
         self.wp[rows] = 0
         self.steps[rows] = 0
         self.done[rows] = False
+        self._update_targets(rows)
         self.sim.reset_rows(rows, crng.episode_keys(self.world_key, episodes))
         scan, d_min, level = self._sense(rows)
         self.obs[rows] = self._observe(scan)
@@ -241,14 +248,15 @@ class VecEnv:
         """Apply actions (B,) (0..5, or GOAL = 6) to every world; see StepResult."""
         th, sim = self._th, self.sim
         actions = np.asarray(actions)
-        target = self.targets()
-        prev_dist = np.hypot(*(target - sim.pose[:, :2]).T)
+        target = self.target
+        to_t = target - sim.pose[:, :2]
+        prev_dist = np.hypot(to_t[:, 0], to_t[:, 1])
 
         # act, then the world moves; sense after everything has moved
         sim.move_robot(actions, target)
         sim.move_obstacles()
-        clear = sim.clearance()
-        scan, d_min, level = self._sense(slice(None))
+        clear, *near = sim.contact()
+        scan, d_min, level = self._sense(slice(None), near)
         z = zone(d_min, self._d_bou, th.d_cozy)
         cls = state_class(clear, scan.target_distance, z, th.d_col, th.d_win)
 
@@ -270,6 +278,7 @@ class VecEnv:
         # observation of the state reached (the next waypoint where one was just reached)
         advanced = np.flatnonzero(win & ~success)
         if advanced.size:
+            self._update_targets(advanced)
             scan2, _, _ = self._sense(advanced)
             scan.target_distance[advanced] = scan2.target_distance
             scan.target_bearing[advanced] = scan2.target_bearing

@@ -229,7 +229,8 @@ def _segment_fraction(
     length2 = ex * ex + ey * ey
     # A zero-length segment divides 0 by 1: u = 0, the segment's only point.
     u = (wx * ex + wy * ey) / (length2 + (length2 == 0.0))
-    np.clip(u, 0.0, 1.0, out=u)
+    np.maximum(u, 0.0, out=u)  # np.clip's Python wrapper costs ~8 us a call
+    np.minimum(u, 1.0, out=u)
     return u, ex, ey, wx, wy
 
 

@@ -31,8 +31,10 @@ def target_region(bearing: np.ndarray, mode: str = "front7") -> np.ndarray:
     uniform9: nine 40 deg sectors from -180 deg, region 1 first.
     """
     if mode == "uniform9":
-        return np.clip(np.floor((bearing + math.pi) / _UNIFORM).astype(np.int64) + 1, 1, 9)
-    front = np.clip(np.floor((bearing + _FRONT_EDGE) / _SECTOR).astype(np.int64) + 1, 1, 7)
+        v = np.floor((bearing + math.pi) / _UNIFORM).astype(np.int64) + 1
+        return np.minimum(np.maximum(v, 1), 9)
+    front = np.floor((bearing + _FRONT_EDGE) / _SECTOR).astype(np.int64) + 1
+    np.minimum(np.maximum(front, 1, out=front), 7, out=front)
     return np.where(bearing > _FRONT_EDGE, 8, np.where(bearing < -_FRONT_EDGE, 9, front))
 
 

@@ -39,11 +39,37 @@ def ray_offsets(cfg: Sensors) -> np.ndarray:
     return np.radians((centres[:, None] + within[None]).ravel())
 
 
+def _culled_min(kernel, origin: np.ndarray, dirs: np.ndarray, dist: np.ndarray, reach: float,
+                *shape: np.ndarray, shared: bool = False) -> np.ndarray:
+    """Per world and ray, the nearest hit among the shapes within ``reach`` only.
+
+    dist (B, N) exact distances to N shapes; shape arrays (B, N, ...), or (N, ...) when
+    ``shared`` by every world (the walls).
+    Shapes farther than ``reach`` cannot produce a hit within it, so they are skipped: the
+    kernel runs on the (world, shape) pairs left, and a segmented min folds them per world.
+    """
+    b, k = dirs.shape[:2]
+    out = np.full((b, k), np.inf)
+    bi, si = np.nonzero(dist <= reach)  # sorted by world
+    if bi.size:
+        args = [(a[si] if shared else a[bi, si])[:, None] for a in shape]
+        hits = kernel(origin[bi], dirs[bi], *args)[..., 0]  # (P, K)
+        starts = np.flatnonzero(np.concatenate(([True], bi[1:] != bi[:-1])))
+        out[bi[starts]] = np.minimum.reduceat(hits, starts, axis=0)
+    return out
+
+
 class Scanner:
-    """Casts every sensor ray of B worlds in one batch."""
+    """Casts every sensor ray of B worlds in one batch.
+
+    With ``near`` distances (from the contact test) and at least ``cull_from`` worlds, only the
+    (world, shape) pairs within range are cast; the result is the same (tests check both).
+    """
+
+    cull_from = 16
 
     def __init__(self, cfg: Sensors, wall_a: np.ndarray, wall_b: np.ndarray,
-                 circles: np.ndarray, boxes: np.ndarray):
+                 circles, boxes):
         self.cfg = cfg
         self.offsets = ray_offsets(cfg)
         self.n_rays = self.offsets.size
@@ -53,10 +79,12 @@ class Scanner:
 
     def scan(self, pose: np.ndarray, center: np.ndarray, radius: np.ndarray, half: np.ndarray,
              heading: np.ndarray, target: np.ndarray, keys: np.ndarray | None = None,
-             step: np.ndarray | None = None) -> Scan:
+             step: np.ndarray | None = None, near: tuple | None = None) -> Scan:
         """pose (B, 3), obstacle arrays (B, M, ...), target (B, 2) -> Scan.
 
-        ``keys`` (B,) and ``step`` (B,) seed the range noise when ``noise_std`` > 0.
+        ``keys`` (B,) and ``step`` (B,) seed the range noise when ``noise_std`` > 0. ``near``
+        = (walls (B,S), circles (B,Mc), boxes (B,Mb)) exact distances enables culling.
+        Every ray, the line-of-sight ray included, is clipped to the sensor range.
         """
         b, k = pose.shape[0], self.n_rays
         origin = pose[:, :2]
@@ -67,25 +95,38 @@ class Scanner:
         angles[:, :k] = pose[:, 2:3] + self.offsets
         angles[:, k] = t_angle
         dirs = np.stack([np.cos(angles), np.sin(angles)], -1)  # (B, K+1, 2)
-
-        wall_hit = np.full((b, k + 1), np.inf)
-        if self.wall_a.size:
-            wall_hit = geo.ray_segments(origin, dirs, self.wall_a, self.wall_b).min(-1)
-        obst_hit = np.full((b, k + 1), np.inf)
-        if self.ci.size:
-            obst_hit = geo.ray_circles(origin, dirs, center[:, self.ci], radius[:, self.ci]).min(-1)
-        if self.bi.size:
-            obst_hit = np.minimum(obst_hit, geo.ray_boxes(
-                origin, dirs, center[:, self.bi], half[:, self.bi], heading[:, self.bi]).min(-1))
+        ci, bi = self.ci, self.bi
+        has_w = self.wall_a.size > 0
+        has_c, has_b = center[:, ci].shape[1] > 0, center[:, bi].shape[1] > 0
+        if near is not None and b >= self.cull_from:
+            d_w, d_c, d_b = near
+            reach = self.range
+            wall_hit = _culled_min(geo.ray_segments, origin, dirs, d_w, reach, self.wall_a,
+                                   self.wall_b, shared=True) if has_w \
+                else np.full((b, k + 1), np.inf)
+            obst_hit = _culled_min(geo.ray_circles, origin, dirs, d_c, reach, center[:, ci],
+                                   radius[:, ci]) if has_c else np.full((b, k + 1), np.inf)
+            if has_b:
+                np.minimum(obst_hit, _culled_min(geo.ray_boxes, origin, dirs, d_b, reach,
+                                                 center[:, bi], half[:, bi], heading[:, bi]),
+                           out=obst_hit)
+        else:
+            wall_hit = geo.ray_segments(origin, dirs, self.wall_a, self.wall_b).min(-1) \
+                if has_w else np.full((b, k + 1), np.inf)
+            obst_hit = geo.ray_circles(origin, dirs, center[:, ci], radius[:, ci]).min(-1) \
+                if has_c else np.full((b, k + 1), np.inf)
+            if has_b:
+                np.minimum(obst_hit, geo.ray_boxes(origin, dirs, center[:, bi], half[:, bi],
+                                                   heading[:, bi]).min(-1), out=obst_hit)
         hit = np.minimum(wall_hit, obst_hit)
-        visible = hit[:, k] >= t_dist
+        np.minimum(hit, self.range, out=hit)
+        visible = hit[:, k] >= np.minimum(t_dist, self.range)
 
         rays = hit[:, :k]
         if self.cfg.noise_std > 0 and keys is not None:
             ctr = step.astype(np.uint64)[:, None] * np.uint64(k) + np.arange(k, dtype=np.uint64)
             noise = self.cfg.noise_std * crng.normal(keys, crng.NOISE, ctr)
-            rays = np.where(np.isfinite(rays), np.maximum(rays + noise, 0.0), rays)
-        rays = np.minimum(rays, self.range)
+            rays = np.minimum(np.maximum(rays + noise, 0.0), self.range)
         shape = (b, self.cfg.sectors, self.cfg.rays_per_sector)
         sector = rays.reshape(shape).min(-1)
         # the sector's nearest hit is a wall when its nearest wall is no farther than its

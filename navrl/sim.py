@@ -28,8 +28,10 @@ _PLACEMENT_ROUNDS = 64
 class Layout:
     """What a world file fixes for every world and episode (no B axis)."""
 
-    wall_a: np.ndarray  # (S, 2) wall segment starts [m]
+    wall_a: np.ndarray  # (S, 2) wall segment starts [m], the boundary included
     wall_b: np.ndarray  # (S, 2) wall segment ends [m]
+    inner_a: np.ndarray  # (S', 2) the walls of the world file (no boundary): obstacle motion
+    inner_b: np.ndarray
     arena: tuple[float, float]  # (width, height) [m]
     is_circle: np.ndarray  # (M,) bool, slot shape
     motion: np.ndarray  # (M,) int, STATIC / BOUNCE / WANDER / PATROL
@@ -46,12 +48,14 @@ class Layout:
     keepout: np.ndarray  # (Q, 2) points random obstacles keep clear of (start, waypoints)
 
     @property
-    def circles(self) -> np.ndarray:
-        return np.flatnonzero(self.is_circle)
+    def circles(self) -> slice:
+        """The circle slots (they come first)."""
+        return slice(0, int(self.is_circle.sum()))
 
     @property
-    def boxes(self) -> np.ndarray:
-        return np.flatnonzero(~self.is_circle)
+    def boxes(self) -> slice:
+        """The box slots (after the circles)."""
+        return slice(int(self.is_circle.sum()), self.is_circle.size)
 
 
 def build_layout(world: World) -> Layout:
@@ -63,6 +67,8 @@ def build_layout(world: World) -> Layout:
         segs += [(corners[i], corners[(i + 1) % 4]) for i in range(4)]
     wall_a = np.array([s[0] for s in segs], dtype=float).reshape(-1, 2)
     wall_b = np.array([s[1] for s in segs], dtype=float).reshape(-1, 2)
+    n_inner = len(world.walls)
+    inner_a, inner_b = wall_a[:n_inner], wall_b[:n_inner]
 
     listed = list(world.obstacles) + list(world.dynamic.obstacles)
     rnd = world.dynamic.random
@@ -97,10 +103,16 @@ def build_layout(world: World) -> Layout:
         is_circle[i] = rnd.shapes[j % len(rnd.shapes)] == "cylinder"
         motion[i] = _MOTION_IDS[rnd.motion]
     random = np.arange(m) >= n_fixed
+    # circles first: the circle and box sets become slices (views, never copies)
+    perm = np.argsort(~is_circle, kind="stable")
+    is_circle, motion, random, center0, radius0, half0, heading0, speed0, bounce0, \
+        patrol_points, patrol_count = (a[perm] for a in (
+            is_circle, motion, random, center0, radius0, half0, heading0, speed0, bounce0,
+            patrol_points, patrol_count))
     s = world.robot.start
     start = np.array([s.x, s.y, math.radians(s.heading_deg)])
     keep = [start[:2]] + [np.asarray(p, float) for ms in world.missions for p in ms.waypoints]
-    return Layout(wall_a, wall_b, (w, h), is_circle, motion, random, center0, radius0, half0,
+    return Layout(wall_a, wall_b, inner_a, inner_b, (w, h), is_circle, motion, random, center0, radius0, half0,
                   heading0, speed0, bounce0, patrol_points, patrol_count, start,
                   np.array(keep).reshape(-1, 2))
 
@@ -138,18 +150,21 @@ class Sim:
         self._bi = layout.boxes
         self._moving = layout.motion != STATIC
         self._any_moving = bool(self._moving.any())
-        self._turn = np.radians(ACTION_TURN_DEG)
-        self._travel = ACTION_TRAVEL * self.step_length
+        # each action's end pose in the robot's frame, from the exact arc (GOAL: straight)
+        turn = np.append(np.radians(ACTION_TURN_DEG), 0.0)
+        travel = np.append(ACTION_TRAVEL, 1.0) * self.step_length
+        self._dx, self._dy, self._dh = geo.arc_endpoint(0.0, 0.0, 0.0, turn, travel)
         self._eye = np.eye(m, dtype=bool)
         self._seek = (layout.motion == WANDER) | (layout.motion == PATROL)
         self._wall_gap: np.ndarray | None = None  # (B, M, S) at the current positions
-        self._pair_gap: np.ndarray | None = None  # (B, M, M) at the current positions
+        self._pair_gap: np.ndarray | None = None  # (B, M, M) squared, current positions
+        self._pair_reach: np.ndarray | None = None  # (B, M, M) (b_i + b_j)^2; reset-time only
 
     # ------------------------------------------------------------------ reset
     def reset_rows(self, rows: np.ndarray, keys: np.ndarray) -> None:
         """Start new episodes in worlds ``rows`` (R,), drawing with episode ``keys`` (R,)."""
         lay = self.layout
-        self._wall_gap = self._pair_gap = None
+        self._wall_gap = self._pair_gap = self._pair_reach = None
         self.keys[rows] = keys
         self.pose[rows] = lay.start
         r = rows.size
@@ -254,23 +269,28 @@ class Sim:
 
     # ------------------------------------------------------------------ robot
     def move_robot(self, actions: np.ndarray, target: np.ndarray) -> None:
-        """Execute actions (B,) in 0..6; GOAL turns to face ``target`` (B, 2) and steps."""
-        x, y, h = self.pose[:, 0], self.pose[:, 1], self.pose[:, 2]
+        """Execute actions (B,) in 0..6; GOAL turns to face ``target`` (B, 2) and steps.
+
+        Each action is the exact arc of ``geometry.arc_endpoint``, tabulated in the robot's
+        frame once and rotated into the world here."""
+        pose = self.pose
+        h = pose[:, 2]
         goal = actions == GOAL
-        a = np.where(goal, 0, actions)
-        turn = self._turn[a]
-        travel = self._travel[a]
         if goal.any():
-            bearing = np.arctan2(target[:, 1] - y, target[:, 0] - x)
+            bearing = np.arctan2(target[:, 1] - pose[:, 1], target[:, 0] - pose[:, 0])
             h = np.where(goal, bearing, h)
-        x2, y2, h2 = geo.arc_endpoint(x, y, h, turn, travel)
-        self.pose[:, 0], self.pose[:, 1], self.pose[:, 2] = x2, y2, h2
+        dx, dy = self._dx[actions], self._dy[actions]
+        c, s = np.cos(h), np.sin(h)
+        pose[:, 0] += c * dx - s * dy
+        pose[:, 1] += s * dx + c * dy
+        pose[:, 2] = geo.wrap_angle(h + self._dh[actions])
 
     # ------------------------------------------------------------------ obstacles
     def move_obstacles(self) -> None:
-        """Advance every moving obstacle by dt; a move that would overlap a wall or another
-        obstacle (by bounding circles) is not made: bounce reflects, wander redraws its goal,
-        patrol waits."""
+        """Advance every moving obstacle by dt; a move that would overlap the arena's edge, a
+        wall or another obstacle (by bounding circles) is not made: bounce reflects, wander
+        redraws its goal, patrol waits. Only moves that close in are refused, so obstacles that
+        start touching can always part."""
         if not self._any_moving:
             return
         lay, dt = self.layout, self.dt
@@ -284,46 +304,56 @@ class Sim:
                        self.velocity)
         new = c + vel * dt
         new[arrive] = g[arrive]
-
         bound = self.bound
-        # walls: blocked when the new clearance is below the bounding radius and shrinking
-        wd_new = geo.point_segments(new, lay.wall_a, lay.wall_b)  # (B, M, S)
-        wd_old = self._wall_gap if self._wall_gap is not None else \
-            geo.point_segments(c, lay.wall_a, lay.wall_b)
-        w_hit = (wd_new < bound[..., None]) & (wd_new < wd_old)
-        # obstacles: pairwise by bounding circles, blocked when overlapping and closing in
-        diff = new[:, :, None] - new[:, None]
-        od_new = np.hypot(diff[..., 0], diff[..., 1])
-        od_old = self._pair_gap if self._pair_gap is not None else \
-            np.hypot(*np.moveaxis(c[:, :, None] - c[:, None], -1, 0))
-        o_hit = (od_new < bound[..., None] + bound[:, None]) & (od_new < od_old) & ~self._eye
-        blocked = (w_hit.any(-1) | o_hit.any(-1)) & self._moving
-        self._wall_gap, self._pair_gap = wd_new, od_new
+
+        # the arena's edge (always a wall for obstacles)
+        w, h = lay.arena
+        nx, ny = new[..., 0], new[..., 1]
+        out_lo_x = (nx < bound) & (nx < c[..., 0])
+        out_hi_x = (nx > w - bound) & (nx > c[..., 0])
+        out_lo_y = (ny < bound) & (ny < c[..., 1])
+        out_hi_y = (ny > h - bound) & (ny > c[..., 1])
+        edge = out_lo_x | out_hi_x | out_lo_y | out_hi_y
+        # interior walls: blocked when the new clearance is below the bounding radius, shrinking
+        if lay.inner_a.size:
+            wd_new = geo.point_segments(new, lay.inner_a, lay.inner_b)  # (B, M, S)
+            wd_old = self._wall_gap if self._wall_gap is not None else \
+                geo.point_segments(c, lay.inner_a, lay.inner_b)
+            w_hit = (wd_new < bound[..., None]) & (wd_new < wd_old)
+            wall = w_hit.any(-1)
+        else:
+            wall = np.zeros_like(edge)
+        # obstacles: pairwise by bounding circles (squared distances), closing in
+        dx = nx[:, :, None] - nx[:, None]
+        dy = ny[:, :, None] - ny[:, None]
+        od2 = dx * dx
+        od2 += dy * dy
+        if self._pair_gap is None:
+            ox = c[..., 0][:, :, None] - c[..., 0][:, None]
+            oy = c[..., 1][:, :, None] - c[..., 1][:, None]
+            self._pair_gap = ox * ox + oy * oy
+        if self._pair_reach is None:  # (b_i + b_j)^2, -1 on the diagonal: never a contact
+            reach = bound[:, :, None] + bound[:, None]
+            reach *= reach
+            reach[:, self._eye] = -1.0
+            self._pair_reach = reach
+        o_hit = (od2 < self._pair_reach) & (od2 < self._pair_gap)
+        blocked = (edge | wall | o_hit.any(-1)) & self._moving
+        if lay.inner_a.size:
+            self._wall_gap = wd_new
+        self._pair_gap = od2
 
         if blocked.any():
             bounce = blocked & (lay.motion == BOUNCE)
             if bounce.any():
-                # reflect off the nearest blocking contact
-                wgap = np.where(w_hit, wd_new - bound[..., None], np.inf)
-                ogap = np.where(o_hit, od_new - bound[..., None] - bound[:, None], np.inf)
-                wi, oi = wgap.argmin(-1), ogap.argmin(-1)
-                wmin = np.take_along_axis(wgap, wi[..., None], -1)[..., 0]
-                omin = np.take_along_axis(ogap, oi[..., None], -1)[..., 0]
-                near = geo.closest_on_segments(new, lay.wall_a[wi], lay.wall_b[wi])
-                n_wall = new - near
-                other = np.take_along_axis(new, oi[..., None].repeat(2, -1), 1)
-                n_obst = new - other
-                normal = np.where((wmin <= omin)[..., None], n_wall, n_obst)
-                normal /= np.maximum(np.hypot(normal[..., 0], normal[..., 1]), 1e-12)[..., None]
-                vn = (self.velocity * normal).sum(-1)
-                refl = self.velocity - 2 * np.minimum(vn, 0.0)[..., None] * normal
-                self.velocity = np.where(bounce[..., None], refl, self.velocity)
-            new = np.where(blocked[..., None], c, new)
-            self._wall_gap = np.where(blocked[..., None], wd_old, wd_new)
+                self._reflect(bounce, new, out_lo_x | out_hi_x, out_lo_y | out_hi_y,
+                              w_hit if lay.inner_a.size else None, o_hit)
+            keep = blocked[..., None]
+            new = np.where(keep, c, new)
+            if lay.inner_a.size:
+                self._wall_gap = np.where(keep, wd_old, wd_new)
             self._pair_gap = None  # recomputed from the positions next step
-            wander_blocked = blocked & (lay.motion == WANDER)
-            if wander_blocked.any():
-                arrive |= wander_blocked
+            arrive |= blocked & (lay.motion == WANDER)  # a blocked wanderer picks a new goal
         self.center = new
 
         if arrive.any():
@@ -341,18 +371,54 @@ class Sim:
                 self.patrol_index[bi, mi] = nxt
                 self.goal[bi, mi] = lay.patrol_points[mi, nxt]
 
+    def _reflect(self, bounce: np.ndarray, new: np.ndarray, edge_x: np.ndarray,
+                 edge_y: np.ndarray, w_hit: np.ndarray | None, o_hit: np.ndarray) -> None:
+        """Bouncing obstacles that were blocked: mirror the velocity off the arena's edge, or
+        off the nearest blocking wall or obstacle (about the contact normal)."""
+        lay, v = self.layout, self.velocity
+        bound = self.bound
+        normal = np.zeros_like(new)
+        gap = np.full(bound.shape, np.inf)
+        if w_hit is not None:
+            wgap = np.where(w_hit, self._wall_gap - bound[..., None], np.inf)
+            wi = wgap.argmin(-1)
+            gap = np.take_along_axis(wgap, wi[..., None], -1)[..., 0]
+            normal = new - geo.closest_on_segments(new, lay.inner_a[wi], lay.inner_b[wi])
+        diff = new[:, :, None] - new[:, None]
+        og2 = np.where(o_hit, (diff * diff).sum(-1), np.inf)
+        oi = og2.argmin(-1)
+        ogap = np.sqrt(np.take_along_axis(og2, oi[..., None], -1)[..., 0]) - bound \
+            - np.take_along_axis(bound, oi, 1)
+        n_obst = new - np.take_along_axis(new, oi[..., None].repeat(2, -1), 1)
+        normal = np.where((ogap < gap)[..., None], n_obst, normal)
+        normal /= np.maximum(np.hypot(normal[..., 0], normal[..., 1]), 1e-12)[..., None]
+        vn = (v * normal).sum(-1)
+        refl = v - 2 * np.minimum(vn, 0.0)[..., None] * normal
+        refl[..., 0] = np.where(edge_x, -v[..., 0], refl[..., 0])  # the arena edge wins
+        refl[..., 1] = np.where(edge_y, -v[..., 1], refl[..., 1])
+        self.velocity = np.where(bounce[..., None], refl, v)
+
     # ------------------------------------------------------------------ contact
+    def contact(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Exact distances from the robot's centre to every surface, all around.
+
+        Returns ``(clearance (B,), walls (B, S), circles (B, Mc), boxes (B, Mb))``: signed
+        (negative inside an obstacle); clearance is their minimum (inf when there is nothing).
+        """
+        p = self.pose[:, :2]
+        lay, b = self.layout, self.num_worlds
+        walls = geo.point_segments(p, lay.wall_a, lay.wall_b) if lay.wall_a.size \
+            else np.zeros((b, 0))
+        ci, bi = self._ci, self._bi
+        circles = geo.point_circles(p, self.center[:, ci], self.radius[:, ci])
+        boxes = geo.point_boxes(p, self.center[:, bi], self.half[:, bi], self.heading[:, bi])
+        d = np.full(b, np.inf)
+        for part in (walls, circles, boxes):
+            if part.shape[1]:
+                np.minimum(d, part.min(-1), out=d)
+        return d, walls, circles, boxes
+
     def clearance(self) -> np.ndarray:
         """(B,) exact distance from the robot's centre to the nearest surface (walls, cylinders,
         boxes), all around; negative when the centre is inside an obstacle."""
-        p = self.pose[:, :2]
-        d = np.full(self.num_worlds, np.inf)
-        if self.layout.wall_a.size:
-            d = geo.point_segments(p, self.layout.wall_a, self.layout.wall_b).min(-1)
-        ci, bi = self._ci, self._bi
-        if ci.size:
-            d = np.minimum(d, geo.point_circles(p, self.center[:, ci], self.radius[:, ci]).min(-1))
-        if bi.size:
-            d = np.minimum(d, geo.point_boxes(p, self.center[:, bi], self.half[:, bi],
-                                              self.heading[:, bi]).min(-1))
-        return d
+        return self.contact()[0]

@@ -181,3 +181,59 @@ def test_sector_range_below_d_col_means_failure(room):
         seen += close.sum()
         assert (r.state_class[close] == FS).all()
     assert seen > 0  # the property was exercised
+
+
+def test_culled_sensing_equals_casting_every_ray_at_every_shape(room):
+    # the scanner skips (world, shape) pairs beyond range when B >= cull_from; the observations,
+    # sector ranges and wall flags must be exactly those of the dense cast
+    acts = np.random.default_rng(8).integers(0, 7, (150, 32))
+    dense = VecEnv(room, 32, seed=2)
+    dense.scanner.cull_from = 10**9
+    culled = VecEnv(room, 32, seed=2)
+    assert culled.num_worlds >= culled.scanner.cull_from
+    dense.reset(), culled.reset()
+    for a in acts:
+        r1, r2 = dense.step(a), culled.step(a)
+        np.testing.assert_array_equal(r1.obs, r2.obs)
+        np.testing.assert_array_equal(dense.sector_range, culled.sector_range)
+        np.testing.assert_array_equal(dense.wall, culled.wall)
+        np.testing.assert_array_equal(r1.reward, r2.reward)
+
+
+def moving_world(motion: dict):
+    return empty_world(**{"dynamic": {"obstacles": [
+        {"shape": "cylinder", "center": [5, 8], "radius": 0.3, "motion": motion}]},
+        "episode": {"dt": 0.25, "step_cap": 500}, "robot": {"start": {"x": 1, "y": 1}},
+        "missions": {"A": [[9, 1]]}})
+
+
+def test_bounce_reverses_at_the_arena_edge_and_keeps_its_speed():
+    # 0.25 m/step toward +x from x = 5: steps 1..18 reach 9.5; the 19th would pass 9.7 = 10 - r
+    env = VecEnv(moving_world({"kind": "bounce", "speed": 1.0, "heading_deg": 0}), 1,
+                 autoreset=False)
+    env.reset()
+    slot = env.layout.random.size - 1
+    xs = []
+    for _ in range(40):
+        env.step(np.array([2]))  # L60 keeps the robot circling near its start
+        xs.append(env.sim.center[0, slot, 0])
+    xs = np.array(xs)
+    assert xs.max() == pytest.approx(9.5) and (xs <= 9.7 + 1e-12).all()
+    moved = np.abs(np.diff(xs))
+    assert ((np.isclose(moved, 0.25)) | (moved == 0)).all()  # full steps, or the refused one
+    assert (moved == 0).sum() == 1 and xs[-1] < 9.5  # one refused step, then back leftwards
+    np.testing.assert_allclose(np.abs(env.sim.velocity[0, slot]), [1.0, 0.0], atol=1e-12)
+
+
+def test_patrol_visits_its_points_in_a_loop():
+    # (5, 8) -> (8, 8) -> (5, 8): 3 m each way at 0.25 m per step
+    env = VecEnv(moving_world({"kind": "patrol", "speed": 1.0, "points": [[8, 8], [5, 8]]}), 1,
+                 autoreset=False)
+    env.reset()
+    slot = env.layout.random.size - 1
+    pos = []
+    for _ in range(24):
+        env.step(np.array([2]))
+        pos.append(env.sim.center[0, slot].copy())
+    np.testing.assert_allclose(pos[11], [8, 8], atol=1e-12)
+    np.testing.assert_allclose(pos[23], [5, 8], atol=1e-12)
