@@ -78,7 +78,7 @@ class VecEnv:
         self.layout: Layout = build_layout(world)
         self.sim = Sim(world, self.layout, b)
         self.scanner = Scanner(world.sensors, self.layout.wall_a, self.layout.wall_b,
-                               self.layout.circles, self.layout.boxes)
+                               self.layout.circle_slots, self.layout.box_slots)
         self.world_key = crng.run_keys(seed)[crng.WORLD_STREAM]
         th = world.thresholds
         self.n_levels = world.levels

@@ -48,13 +48,22 @@ class Layout:
     keepout: np.ndarray  # (Q, 2) points random obstacles keep clear of (start, waypoints)
 
     @property
-    def circles(self) -> slice:
-        """The circle slots (they come first)."""
+    def circles(self) -> np.ndarray:
+        """Indices of the circle slots (they come first)."""
+        return np.flatnonzero(self.is_circle)
+
+    @property
+    def boxes(self) -> np.ndarray:
+        """Indices of the box slots (after the circles)."""
+        return np.flatnonzero(~self.is_circle)
+
+    @property
+    def circle_slots(self) -> slice:
+        """The circle slots as a slice: indexing with it is a view, never a copy."""
         return slice(0, int(self.is_circle.sum()))
 
     @property
-    def boxes(self) -> slice:
-        """The box slots (after the circles)."""
+    def box_slots(self) -> slice:
         return slice(int(self.is_circle.sum()), self.is_circle.size)
 
 
@@ -146,8 +155,8 @@ class Sim:
         self.goal_count = np.zeros((b, m), np.int64)
         self.patrol_index = np.zeros((b, m), np.int64)
         self.keys = np.zeros(b, np.uint64)
-        self._ci = layout.circles
-        self._bi = layout.boxes
+        self._ci = layout.circle_slots
+        self._bi = layout.box_slots
         self._moving = layout.motion != STATIC
         self._any_moving = bool(self._moving.any())
         # each action's end pose in the robot's frame, from the exact arc (GOAL: straight)
