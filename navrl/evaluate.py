@@ -7,6 +7,7 @@ policy, every rerun and every number of worlds B sees the same obstacle layouts 
 from __future__ import annotations
 
 import csv
+import difflib
 import io
 import math
 import time
@@ -17,6 +18,7 @@ import numpy as np
 
 from navrl.config import World
 from navrl.env import Episodes, VecEnv
+from navrl.errors import WorldError
 from navrl.reward import TERMS
 from navrl.spaces import COLLISION, OUTCOME_NAMES, SUCCESS, TIMEOUT
 
@@ -42,6 +44,17 @@ class EvalResult:
     @property
     def episodes(self) -> int:
         return len(self.records)
+
+
+def check_mission(world: World, mission: str | None) -> None:
+    """WorldError unless ``mission`` is None or one of the world's missions."""
+    names = [m.name for m in world.missions]
+    if mission is None or mission in names:
+        return
+    close = difflib.get_close_matches(mission, names, n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    raise WorldError(world.source, "missions", f"no mission '{mission}'{hint}; this world has "
+                                               f"{', '.join(names)}")
 
 
 def _concat(chunks: list[Episodes]) -> Episodes:
@@ -81,6 +94,7 @@ def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 6
     episode i + 1 would). ``progress(done, total)`` is called whenever cases finish.
     Raises RuntimeError if the records are not exactly one per case (a bug, not user input).
     """
+    check_mission(world, mission)
     n = int(episodes)
     b = max(1, min(int(worlds), n))
     t0 = time.perf_counter()
@@ -202,5 +216,5 @@ def csv_text(results: list[EvalResult]) -> str:
     return buf.getvalue()
 
 
-__all__ = ["evaluate", "EvalResult", "summarize_eval", "wilson", "spl_terms", "eval_rows",
-           "csv_text", "CSV_FIELDS", "Z95"]
+__all__ = ["evaluate", "check_mission", "EvalResult", "summarize_eval", "wilson", "spl_terms",
+           "eval_rows", "csv_text", "CSV_FIELDS", "Z95"]

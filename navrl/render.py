@@ -26,6 +26,7 @@ import numpy as np
 from navrl import geometry as geo
 from navrl.config import World
 from navrl.env import VecEnv
+from navrl.evaluate import check_mission
 from navrl.spaces import CLASS_NAMES, OUTCOME_NAMES, SUCCESS, TIMEOUT, action_name
 
 TRAIL, SENSOR, CYLINDER, BOX, WALL, CURRENT, ROBOT = ",", ".", "O", "X", "#", "*", "@"
@@ -122,7 +123,7 @@ def frame_rows(env: VecEnv, world_index: int = 0, width: int = 60, height: int =
     # obstacles at their current positions
     lay = env.layout
     pts = cv.centres()
-    ci, bi = lay.circles, lay.boxes
+    ci, bi = np.flatnonzero(lay.is_circle), np.flatnonzero(~lay.is_circle)
     if ci.size:
         d = geo.point_circles(pts, sim.center[b, ci], sim.radius[b, ci])  # (P, Mc)
         cv.fill((d <= 0).any(-1), CYLINDER)
@@ -188,6 +189,7 @@ def replay(world: World, policy, seed: int, case: int, steps: int | None = None,
     """Frames of evaluation case ``case`` (same seed and mission as ``evaluate``): the start,
     every ``every``-th step, and a final frame saying how the episode ended (or that it was
     stopped after ``steps`` steps)."""
+    check_mission(world, mission)
     env = VecEnv(world, 1, seed, mission=mission, autoreset=False)
     env.reset(np.array([case]))
     cap = int(env.step_cap[env.mission[0]])

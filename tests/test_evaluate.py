@@ -169,3 +169,80 @@ def test_csv_has_one_row_per_episode_and_terms_add_up_to_the_reward(room):
         terms = sum(float(r[f"r_{t}"]) for t in TERMS)
         assert terms == pytest.approx(float(r["total_reward"]), abs=1e-9)
         assert r["outcome"] in ("success", "collision", "timeout")
+
+
+# --------------------------------------------------------------------------- the CLI
+def _room_file(tmp_path):
+    import yaml
+
+    from conftest import ROOM
+
+    path = tmp_path / "room.yaml"
+    path.write_text(yaml.safe_dump(ROOM))
+    return str(path)
+
+
+def _navrl(argv, capsys):
+    """Run the console entry point in-process: (exit code, stdout, stderr)."""
+    from navrl.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    out = capsys.readouterr()
+    return exc.value.code or 0, out.out, out.err
+
+
+def test_cli_eval_json_parses_one_object_per_policy(tmp_path, capsys):
+    code, out, _ = _navrl(["eval", _room_file(tmp_path), "--policy", "goal", "--policy",
+                           "potential-field", "--episodes", "6", "--worlds", "3", "--json"],
+                          capsys)
+    assert code == 0
+    objs = [json.loads(line) for line in out.splitlines()]
+    assert [o["policy"] for o in objs] == ["goal", "potential-field"]
+    for o in objs:
+        assert o["episodes"] == 6
+        assert o["success_count"] + o["collision_count"] + o["timeout_count"] == 6
+        for key in ("success_rate", "collision_rate", "timeout_rate", "spl",
+                    "mean_total_reward", "failed_cases"):
+            assert key in o
+
+
+def test_cli_eval_table_and_csv(tmp_path, capsys):
+    out_csv = tmp_path / "eval.csv"
+    code, out, err = _navrl(["eval", _room_file(tmp_path), "--episodes", "5", "--worlds", "5",
+                             "--csv", str(out_csv)], capsys)
+    assert code == 0
+    for name in ("random", "goal", "potential-field"):  # the default: the three baselines
+        assert name in out
+    assert "success [95% CI]" in out and f"wrote {out_csv}" in err
+    rows = list(csv.DictReader(out_csv.open()))
+    assert len(rows) == 15 and {r["policy"] for r in rows} == {"random", "goal",
+                                                                "potential-field"}
+
+
+def test_cli_eval_refuses_weights_of_another_encoding_in_one_line(tmp_path, capsys):
+    from navrl.agent.weights import save_weights
+    from navrl.train import weights_metadata
+
+    world = make_world({"perception.encoding": "onehot"})
+    params = {"W1": np.zeros((24, 4)), "b1": np.zeros(4), "W2": np.zeros((4, 6)),
+              "b2": np.zeros(6)}
+    save_weights(tmp_path / "w.npz", params, weights_metadata(world, 24))
+    code, out, err = _navrl(["eval", _room_file(tmp_path), "--weights",
+                             str(tmp_path / "w.npz"), "--episodes", "2"], capsys)
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith("error: ")
+    assert "trained for state encoding 'onehot' (24 inputs)" in err
+
+
+def test_cli_eval_unknown_mission_or_policy_is_one_line(tmp_path, capsys):
+    code, _, err = _navrl(["eval", _room_file(tmp_path), "--mission", "Q"], capsys)
+    assert code == 2 and "no mission 'Q'" in err and err.count("\n") == 1
+    code, _, err = _navrl(["eval", _room_file(tmp_path), "--policy", "potentialfield"], capsys)
+    assert code == 2 and "did you mean 'potential-field'" in err
+
+
+def test_cli_eval_help_ends_with_an_example(capsys):
+    code, out, _ = _navrl(["eval", "--help"], capsys)
+    assert code == 0
+    assert out.strip().splitlines()[-1].strip().startswith("navrl eval ")
