@@ -282,6 +282,204 @@ def _train_report(result, world: World, quiet: bool) -> None:
     click.echo(f"wrote {result.out_dir}/weights.npz, episodes.csv, summary.json")
 
 
+# --------------------------------------------------------------------------- eval
+def _eval_progress(policy: str):
+    """A progress callback for evaluate: a live line on a terminal, nothing otherwise."""
+    if not sys.stderr.isatty():
+        return None, None
+    from rich.live import Live
+    from rich.text import Text
+
+    display = Live(Text(f"{policy}: starting ..."), console=_console(stderr=True),
+                   refresh_per_second=8, transient=True)
+
+    def callback(done: int, total: int) -> None:
+        display.update(Text(f"{policy}: {done}/{total} cases"))
+
+    return display, callback
+
+
+def _pct_ci(s: dict, name: str) -> str:
+    lo, hi = s[f"{name}_ci95"]
+    return f"{100 * s[f'{name}_rate']:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
+def _opt(value, fmt: str) -> str:
+    return "-" if value is None else format(value, fmt)
+
+
+def _eval_table(summaries: list[dict], title: str):
+    from rich.table import Table
+
+    table = Table(title=title, show_header=True)
+    for col in ("policy", "success [95% CI]", "collision [95% CI]", "timeout", "SPL",
+                "path/opt", "steps (succ.)", "waypoints", "min clear", "near-miss",
+                "mean reward", "failed cases"):
+        table.add_column(col, justify="left" if col in ("policy", "failed cases") else "right")
+    for s in summaries:
+        failed = s["failed_cases"]
+        shown = " ".join(str(c) for c in failed[:4]) + (" ..." if len(failed) > 4 else "")
+        table.add_row(s["policy"], _pct_ci(s, "success"), _pct_ci(s, "collision"),
+                      f"{100 * s['timeout_rate']:.1f}%", f"{s['spl']:.3f}",
+                      _opt(s["path_over_optimal"], ".3f"), _opt(s["mean_steps_success"], ".1f"),
+                      f"{s['mean_waypoints_reached']:.2f}/{s['mean_waypoints_total']:.0f}",
+                      f"{s['min_clearance']:.2f} m", f"{100 * s['near_miss_rate']:.1f}%",
+                      f"{s['mean_total_reward']:.2f}",
+                      f"{len(failed)}" + (f": {shown}" if failed else ""))
+    return table
+
+
+@cli.command("eval", context_settings=CONTEXT, epilog=example(
+    "navrl eval worlds/a.yaml --weights runs/a/weights.npz --policy learned "
+    "--policy potential-field --episodes 200 --csv eval.csv"))
+@click.argument("world_file", metavar="WORLD", type=click.Path())
+@click.option("--weights", type=click.Path(), help="Weights file for the learned policy.")
+@click.option("--policy", "policies", multiple=True, metavar="NAME",
+              help="learned, random, goal or potential-field (repeatable: one table row each, "
+                   "same cases). Default: learned with --weights, else the three baselines.")
+@click.option("--episodes", type=click.IntRange(1, 10_000_000), default=100, show_default=True,
+              help="Cases 0..N-1.")
+@click.option("--seed", type=click.IntRange(0), default=0, show_default=True,
+              help="Case i depends on (seed, i) alone.")
+@click.option("--mission", help="Mission for every case (default: the world's train.schedule).")
+@click.option("--worlds", type=click.IntRange(1, 65536), default=64, show_default=True,
+              help="Worlds stepped at once.")
+@click.option("--json", "as_json", is_flag=True, help="One JSON object per policy on stdout.")
+@click.option("--csv", "csv_path", type=click.Path(), help="Write one row per episode here.")
+def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...], episodes: int,
+                 seed: int, mission: str | None, worlds: int, as_json: bool,
+                 csv_path: str | None) -> None:
+    """Evaluate policies on the same N cases of WORLD: success, collision and timeout rates
+    with 95 % Wilson intervals, SPL, path over the optimal tour, clearance, near misses,
+    reward and the failed case ids (replay one with `navrl render --case N`)."""
+    from navrl.atomic import atomic_write_text
+    from navrl.evaluate import check_mission, csv_text, evaluate, summarize_eval
+    from navrl.policies import BASELINES, make_policy
+
+    world = load_world(world_file)
+    check_mission(world, mission)
+    names = list(policies) or (["learned"] if weights else list(BASELINES))
+    chosen = [make_policy(name, world, weights) for name in names]  # every check first
+    results, summaries = [], []
+    for name, policy in zip(names, chosen):
+        display, callback = _eval_progress(name)
+        if display is not None:
+            with display:
+                res = evaluate(world, policy, episodes, seed, worlds, mission, callback)
+        else:
+            res = evaluate(world, policy, episodes, seed, worlds, mission)
+        res.policy = name
+        results.append(res)
+        summaries.append(summarize_eval(res))
+    if as_json:
+        for s in summaries:
+            click.echo(json.dumps(s, allow_nan=False))
+    else:
+        from rich.console import Console
+
+        title = (f"navrl eval {world_file}: {episodes} cases, seed {seed}, mission "
+                 f"{mission or 'per train.schedule'}")
+        # piped: wide enough that no column is cut (a terminal uses its own width)
+        wide = None if sys.stdout.isatty() else 180
+        Console(highlight=False, width=wide).print(_eval_table(summaries, title))
+    if csv_path:
+        atomic_write_text(csv_path, csv_text(results))
+        click.echo(f"wrote {csv_path} ({episodes * len(results)} rows)", err=True)
+
+
+# --------------------------------------------------------------------------- render
+def _styled(frame):
+    from rich.text import Text
+
+    from navrl.render import STYLES
+
+    text = Text()
+    for i, line in enumerate(frame.header):
+        text.append(line + "\n", style="bold" if i == 0 or frame.final else "")
+    for j, row in enumerate(frame.rows):
+        start = 0
+        while start < len(row):  # one span per run of equally styled characters
+            style = STYLES.get(row[start], "")
+            end = start + 1
+            while end < len(row) and STYLES.get(row[end], "") == style:
+                end += 1
+            text.append(row[start:end], style=style)
+            start = end
+        if j < len(frame.rows) - 1:
+            text.append("\n")
+    return text
+
+
+@cli.command("render", context_settings=CONTEXT, epilog=example(
+    "navrl render worlds/a.yaml --policy potential-field --case 17 --every 10 --live"))
+@click.argument("world_file", metavar="WORLD", type=click.Path())
+@click.option("--weights", type=click.Path(), help="Weights file (policy learned).")
+@click.option("--policy", metavar="NAME", help="learned, random, goal or potential-field "
+              "(default: learned with --weights).")
+@click.option("--seed", type=click.IntRange(0), default=0, show_default=True)
+@click.option("--case", type=click.IntRange(0), default=0, show_default=True,
+              help="Replay evaluation case N exactly (same --seed and --mission as eval).")
+@click.option("--mission", help="Mission (default: the world's train.schedule).")
+@click.option("--steps", type=click.IntRange(1), help="Stop after this many steps.")
+@click.option("--every", type=click.IntRange(1), default=1, show_default=True,
+              help="Show every K-th step (the start and the end are always shown).")
+@click.option("--width", type=click.IntRange(8, 1000), default=60, show_default=True)
+@click.option("--height", type=click.IntRange(4, 1000), default=30, show_default=True)
+@click.option("--plain", is_flag=True, help="Plain ASCII, no colour (also when piped).")
+@click.option("--live", is_flag=True, help="Play the episode in place on the terminal "
+              "(piped: frames one after another).")
+@click.option("--delay", type=click.FloatRange(0), default=0.05, show_default=True,
+              help="--live: seconds between frames.")
+@click.option("--out", "out_path", type=click.Path(), help="Write the plain frames to FILE.")
+def render_command(world_file: str, weights: str | None, policy: str | None, seed: int,
+                   case: int, mission: str | None, steps: int | None, every: int, width: int,
+                   height: int, plain: bool, live: bool, delay: float,
+                   out_path: str | None) -> None:
+    """Draw an episode of WORLD as text frames: walls, boxes (X), cylinders (O), the robot (@)
+    and its heading, the seven sensor readings (.), waypoints (1-9, a-z; current *) and the
+    trail (,). The last frame says how the episode ended."""
+    import time
+
+    from navrl.atomic import atomic_write_text
+    from navrl.evaluate import check_mission
+    from navrl.policies import make_policy
+    from navrl.render import replay
+
+    if policy is None:
+        if weights is None:
+            raise click.UsageError("give --weights PATH or --policy NAME")
+        policy = "learned"
+    world = load_world(world_file)
+    check_mission(world, mission)
+    frames = replay(world, make_policy(policy, world, weights), seed, case, steps, every,
+                    mission, width, height)
+    if out_path:
+        texts = [f.text() for f in frames]
+        atomic_write_text(out_path, "\n\n".join(texts) + "\n")
+        click.echo(f"wrote {out_path} ({len(texts)} frames)", err=True)
+        return
+    tty = sys.stdout.isatty()
+    colour = tty and not plain
+    if live and tty:
+        from rich.live import Live
+
+        console = _console()
+        with Live(console=console, auto_refresh=False) as display:
+            for f in frames:
+                display.update(_styled(f) if colour else f.text(), refresh=True)
+                if not f.final:
+                    time.sleep(delay)
+        return
+    console = _console() if colour else None
+    for f in frames:
+        if console is not None:
+            console.print(_styled(f))
+        else:
+            click.echo(f.text())
+        if not f.final:
+            click.echo("")
+
+
 # --------------------------------------------------------------------------- entry point
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: run the click group, turning NavrlError into one line and exit 2."""
