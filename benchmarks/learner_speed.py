@@ -209,13 +209,30 @@ def measure_torch(torch, hidden: int, dtype: str, data: dict) -> tuple[dict[str,
 
 
 # --------------------------------------------------------------------------- hook
-def measure_train_step() -> list[dict] | None:
-    """HOOK for the trainer's owner: whole training steps per second (env step + act + learn).
+def measure_train_step(worlds: tuple[int, ...] = (1, 8), episodes: int = 6) -> list[dict]:
+    """Whole training steps per second on worlds/a.yaml: act (one batched forward + Boltzmann
+    + the hybrid rule), step every world, learn (Eq. 4, paper profile), log. ``per_s`` counts
+    environment steps (one per world per loop iteration), so B = 8 is comparable with B = 1."""
+    import tempfile
+    from pathlib import Path
 
-    Return a list of result dicts ``{"measure": "train_step", "impl": ..., "per_s": ...,
-    "hidden": ...}`` (any extra keys are printed too), or None to skip. Not measured yet.
-    """
-    return None
+    from navrl.config import apply_overrides, load_world
+    from navrl.train import Trainer
+
+    world_file = Path(__file__).resolve().parent.parent / "worlds" / "a.yaml"
+    rows = []
+    for b in worlds:
+        world = apply_overrides(load_world(world_file),
+                                [f"train.episodes={episodes * b}", f"train.worlds={b}",
+                                 "train.checkpoint_every=100000"])
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            res = Trainer(world, Path(tmp) / "run").run()
+            dt = time.perf_counter() - t0
+        rows.append({"measure": "train_step", "impl": "numpy", "hidden": world.agent.hidden,
+                     "worlds": b, "per_s": res.env_steps * b / dt,
+                     "env_steps": res.env_steps * b})
+    return rows
 
 
 # --------------------------------------------------------------------------- main
@@ -264,14 +281,15 @@ def main(argv: list[str] | None = None) -> None:
           f"median of {REPEATS} runs, per second (load average {os.getloadavg()[0]:.2f}: "
           "other processes share the CPUs)")
     print(f"{'measure':16} {'hidden':>6} {'numpy':>12} {'torch':>12} {'numpy/torch':>12}")
-    by_key = {(r["measure"], r["hidden"], r["impl"]): r["per_s"] for r in rows}
-    for (measure, hidden, impl), per_s in by_key.items():
+    by_key = {(r["measure"], r["hidden"], r.get("worlds"), r["impl"]): r["per_s"] for r in rows}
+    for (measure, hidden, worlds, impl), per_s in by_key.items():
         if impl != "numpy":
             continue
-        t = by_key.get((measure, hidden, "torch"))
+        t = by_key.get((measure, hidden, worlds, "torch"))
         t_text = f"{t:12,.0f}" if t else f"{'-':>12}"
         ratio = f"{per_s / t:11.1f}x" if t else f"{'-':>12}"
-        print(f"{measure:16} {hidden:6d} {per_s:12,.0f} {t_text} {ratio}")
+        name = f"{measure} B={worlds}" if worlds else measure
+        print(f"{name:16} {hidden:6d} {per_s:12,.0f} {t_text} {ratio}")
     if torch is not None:
         diffs = {r["hidden"]: r["max_abs_diff_vs_numpy_after_20_updates"] for r in rows
                  if r["impl"] == "torch"}
