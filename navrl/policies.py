@@ -117,18 +117,31 @@ class PotentialFieldPolicy(Policy):
 
 class LearnedPolicy(Policy):
     """Greedy on the trained network (one batched forward), with the paper's hybrid rule:
-    GOAL wherever the zone of the current observation is the Safe State."""
+    GOAL wherever the zone of the current observation is the Safe State.
+
+    The forward runs in float64 on at least two rows: a single row takes BLAS's
+    matrix-vector path and float32 kernels change with the batch size, and either rounds
+    Q-values differently from a batch, so near a tie case i would act differently with B = 1
+    (``navrl render``) than with B = 64 (``navrl eval``).
+    """
 
     name = "learned"
 
     def __init__(self, params: mlp.Params, activation: str, hybrid: bool = True):
-        self.params = params
+        self.params = {k: np.asarray(v, np.float64) for k, v in params.items()}
         self.activation = activation
         self.hybrid = hybrid
 
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        """obs (N, D) -> Q (N, A) float64, each row's bits independent of N."""
+        obs = np.asarray(obs, np.float64)
+        n = obs.shape[0]
+        q, _ = mlp.forward(self.params, np.repeat(obs, 2, axis=0) if n == 1 else obs,
+                           self.activation)
+        return q[:n]
+
     def __call__(self, env) -> np.ndarray:
-        q, _ = mlp.forward(self.params, env.obs, self.activation)
-        return hybrid_actions(q.argmax(axis=1), env.zone, self.hybrid)
+        return hybrid_actions(self.q_values(env.obs).argmax(axis=1), env.zone, self.hybrid)
 
 
 def make_policy(name: str, world: World, weights_path=None) -> Policy:

@@ -162,3 +162,19 @@ def test_learned_without_weights_and_unknown_names_are_user_errors():
         make_policy("learned", make_world())
     with pytest.raises(NavrlError, match="did you mean 'potential-field'"):
         make_policy("potential_field", make_world())
+
+
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
+def test_learned_q_values_of_a_world_do_not_depend_on_the_batch_size(dtype):
+    # bit for bit: one row alone takes BLAS's matrix-vector path, and float32 kernels change
+    # with the batch size; either would let a near-tie argmax differ between eval (B = 64)
+    # and render (B = 1)
+    from navrl.agent.mlp import init_params
+
+    rng = np.random.default_rng(7)
+    policy = LearnedPolicy(init_params(16, 32, NUM_ACTIONS, "tanh", rng, dtype), "tanh")
+    obs = rng.random((300, 16)).astype(dtype)
+    whole = policy.q_values(obs)
+    for n in (1, 2, 3, 5, 7, 64):
+        parts = [policy.q_values(obs[s:s + n]) for s in range(0, 300, n)]
+        np.testing.assert_array_equal(np.concatenate(parts), whole, err_msg=f"B={n}")

@@ -10,7 +10,8 @@ import pytest
 from conftest import make_world
 from navrl.env import VecEnv
 from navrl.evaluate import evaluate
-from navrl.policies import make_policy
+from navrl.agent.mlp import init_params
+from navrl.policies import LearnedPolicy, make_policy
 from navrl.render import frame_rows, render_frame, replay
 from navrl.spaces import OUTCOME_NAMES
 
@@ -102,16 +103,25 @@ def room():
     return make_world()
 
 
+def _policy(name, world):
+    if name != "learned":
+        return make_policy(name, world)
+    # an untrained network acting everywhere (no Safe-State rule): every step is its argmax;
+    # with these weights case 4 wanders 287 steps to the step cap, case 10 collides at 27
+    rng = np.random.default_rng(1)
+    return LearnedPolicy(init_params(16, 32, 6, "tanh", rng, "float32"), "tanh", hybrid=False)
+
+
 @pytest.fixture(scope="module")
 def room_eval(room):
-    return {name: evaluate(room, make_policy(name, room), 12, seed=4, worlds=5).records
-            for name in ("random", "potential-field")}
+    return {name: evaluate(room, _policy(name, room), 12, seed=4, worlds=5).records
+            for name in ("random", "potential-field", "learned")}
 
 
-@pytest.mark.parametrize("name", ["random", "potential-field"])
-@pytest.mark.parametrize("case", [3, 10])
+@pytest.mark.parametrize("name", ["random", "potential-field", "learned"])
+@pytest.mark.parametrize("case", [4, 10])
 def test_replaying_case_n_ends_as_evaluation_reported(room, room_eval, name, case):
-    frames = list(replay(room, make_policy(name, room), seed=4, case=case, every=25,
+    frames = list(replay(room, _policy(name, room), seed=4, case=case, every=25,
                          width=30, height=15))
     last = frames[-1]
     rec = room_eval[name]
