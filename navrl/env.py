@@ -18,7 +18,7 @@ from navrl import tour
 from navrl.config import World
 from navrl.perception import (distance_levels, observation_size, state_class, state_vector,
                               target_region, zone)
-from navrl.reward import TERMS, reward_terms
+from navrl.reward import TERMS, reward_table
 from navrl.sensors import Scan, Scanner
 from navrl.sim import Layout, Sim, build_layout
 from navrl.spaces import COLLISION, FS, SUCCESS, TIMEOUT, WS
@@ -132,7 +132,7 @@ class VecEnv:
         self.target_bearing = np.zeros(b)
         self.target_distance = np.zeros(b)
         self._ret = np.zeros(b)
-        self._terms = {t: np.zeros(b) for t in TERMS}
+        self._terms = np.zeros((len(TERMS), b))  # per-episode sums, rows in TERMS order
         self._min_clear = np.zeros(b)
         self._near = np.zeros(b, np.int64)
 
@@ -144,10 +144,11 @@ class VecEnv:
                   "target_bearing", "target_distance", "target")
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        """Every array that changes while stepping (for bit-exact checkpoints)."""
+        """Every array that changes while stepping (for bit-exact checkpoints); each leads
+        with the B axis except the scalar ``next_episode``."""
         d = {f"sim.{k}": getattr(self.sim, k).copy() for k in self._SIM_STATE}
         d.update({k: getattr(self, k).copy() for k in self._ENV_STATE})
-        d.update({f"term.{k}": v.copy() for k, v in self._terms.items()})
+        d["terms"] = self._terms.T.copy()  # (B, T): every array here leads with B
         d["next_episode"] = np.array(self.next_episode, np.int64)
         return d
 
@@ -156,7 +157,7 @@ class VecEnv:
             setattr(self.sim, k, np.array(d[f"sim.{k}"]))
         for k in self._ENV_STATE:
             setattr(self, k, np.array(d[k]))
-        self._terms = {k: np.array(d[f"term.{k}"]) for k in self._terms}
+        self._terms = np.ascontiguousarray(np.array(d["terms"]).T)
         self.sim._wall_gap = self.sim._pair_gap = self.sim._pair_reach = None  # caches: recomputed from positions
         self.next_episode = int(d["next_episode"])
 
@@ -238,8 +239,7 @@ class VecEnv:
         clear = self.sim.clearance()[rows]
         self.clearance[rows] = clear
         self._ret[rows] = 0.0
-        for v in self._terms.values():
-            v[rows] = 0.0
+        self._terms[:, rows] = 0.0
         self._min_clear[rows] = clear
         self._near[rows] = 0
 
@@ -261,9 +261,10 @@ class VecEnv:
         cls = state_class(clear, scan.target_distance, z, th.d_col, th.d_win)
 
         # reward (Table 1 as named terms)
-        terms = reward_terms(self.zone, cls, z, self.level, level, self.dmin, d_min,
+        table = reward_table(self.zone, cls, z, self.level, level, self.dmin, d_min,
                              prev_dist - scan.target_distance, th, self.world.reward)
-        reward = sum(terms.values())
+        reward = table.sum(0)
+        terms = dict(zip(TERMS, table))
 
         # missions and episode ends
         self.steps += 1
@@ -290,8 +291,7 @@ class VecEnv:
 
         # episode statistics
         self._ret += reward
-        for k, v in terms.items():
-            self._terms[k] += v
+        self._terms += table
         np.minimum(self._min_clear, clear, out=self._min_clear)
         self._near += clear < th.d_warn
 
@@ -316,7 +316,7 @@ class VecEnv:
         return Episodes(
             rows=rows, episode=self.episode[rows].copy(), mission=mission.copy(),
             outcome=outcome, total_reward=self._ret[rows].copy(),
-            terms={k: v[rows].copy() for k, v in self._terms.items()},
+            terms=dict(zip(TERMS, self._terms[:, rows])),
             steps=self.steps[rows].copy(), waypoints_reached=wp_reached,
             path_length=self.steps[rows] * self.world.robot.step_length,
             optimal_length=self.optimal[mission], min_clearance=self._min_clear[rows].copy(),

@@ -29,11 +29,16 @@ _APPROACH = np.array([[0.0, 0.0, -0.3, -1.0], [0.0, -0.3, -0.6, -1.0]])
 _EVADE = np.array([[0.3, 0.3], [0.7, 0.0]])
 
 
-def reward_terms(prev_zone: np.ndarray, cls: np.ndarray, zone: np.ndarray,
+def reward_terms(*args, **kwargs) -> dict[str, np.ndarray]:
+    """Named reward terms for B transitions: ``{name: (B,)}`` views of ``reward_table``."""
+    return dict(zip(TERMS, reward_table(*args, **kwargs)))
+
+
+def reward_table(prev_zone: np.ndarray, cls: np.ndarray, zone: np.ndarray,
                  prev_level: np.ndarray, level: np.ndarray,
                  prev_dmin: np.ndarray, dmin: np.ndarray, progress_m: np.ndarray,
-                 th: Thresholds, opts: Reward) -> dict[str, np.ndarray]:
-    """Named reward terms for B transitions.
+                 th: Thresholds, opts: Reward) -> np.ndarray:
+    """Reward terms for B transitions as one (T, B) array, rows in ``TERMS`` order.
 
     prev_zone, zone: SS/CS/DS of the states before and after; cls: class after (FS/WS/zone);
     prev_level, level: distance level of the sensed minimum; prev_dmin, dmin: that minimum [m];
@@ -61,7 +66,7 @@ def reward_terms(prev_zone: np.ndarray, cls: np.ndarray, zone: np.ndarray,
         table[NONE] = np.where(~fail & (zone != SS), -opts.step_cost, 0.0)
     if opts.progress:
         table[NONE + 1] = np.where(fail, 0.0, opts.progress * progress_m)
-    return dict(zip(TERMS, table))
+    return table
 
 
 def total(terms: dict[str, np.ndarray]) -> np.ndarray:
