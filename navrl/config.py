@@ -107,7 +107,8 @@ class Pose:
 @dataclass(frozen=True)
 class Robot:
     radius: float = f(0.2, "Robot disc radius [m].", gt=0, le=10)
-    wheel_base: float = f(0.3, "Distance between the two wheels [m].", gt=0, le=10)
+    wheel_base: float = f(0.3, "Distance between the two wheels [m]; sets each action's wheel "
+                               "speeds (geometry.wheel_speeds), not the arc itself.", gt=0, le=10)
     step_length: float = f(0.2, "Step length L: distance travelled per action [m].", gt=0, le=10)
     start: Pose = f(factory=lambda: Pose(1.0, 1.0, 0.0), doc="Start pose of every episode.")
 
@@ -161,6 +162,8 @@ class Episode:
 
 @dataclass(frozen=True)
 class Reward:
+    r7: float = f(0.6, "Reward for Dangerous -> Safe (R7), a transition Table 1 does not list; "
+                       "read like R5 (DS -> CS).", ge=-10, le=10)
     r6: float = f(0.0, "Reward for Cozy -> Dangerous (R6). The paper prints 0; -0.6 is the "
                        "lost-sign reading.", ge=-10, le=10)
     step_cost: float = f(0.0, "Cost subtracted each step spent in a non-safe state.", ge=0, le=10)
