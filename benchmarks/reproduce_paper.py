@@ -1,0 +1,206 @@
+"""Reproduce the paper's experiment and write docs/results.md from what this run measures.
+
+For every variant (the paper profile, dqn, ablations) and every seed: the 400-episode protocol
+on worlds/a.yaml (episodes 1-200 on mission A, 201-400 on mission B, learning carried across),
+its wall time and the Fig. 5 trend slopes over 1-400, 1-200 and 201-400; then a greedy
+evaluation of the trained network on 500 cases of each mission (the same cases for every
+variant, seed and baseline), beside the random, go-to-goal and potential-field baselines.
+
+    python benchmarks/reproduce_paper.py                    # 5 seeds, every variant
+    python benchmarks/reproduce_paper.py --seeds 2 --cases 100 --variants paper,dqn  # quicker
+    python benchmarks/reproduce_paper.py --jobs 2           # two training runs at a time
+
+Every number in the document it writes is one this script printed; the evaluation cases are
+fixed by --eval-seed (default 2026), which no training run uses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+ROOT = Path(__file__).resolve().parent.parent
+WORLD = ROOT / "worlds" / "a.yaml"
+
+# name -> (--set overrides, what it tests)
+VARIANTS: dict[str, tuple[list[str], str]] = {
+    "paper": ([], "the paper's method as SPEC.md reads it"),
+    "dqn": (["train.profile=dqn", "agent.alpha=1.0", "agent.optimizer=adam", "agent.lr=0.001",
+             "agent.loss=huber"], "replay, target network, double Q, Adam, Huber"),
+    "paper+r6": (["reward.r6=-0.6"], "ablation: R6 = -0.6 (the lost-sign reading)"),
+    "paper+step_cost": (["reward.step_cost=0.01"], "ablation: 0.01 per non-safe step"),
+    "paper-hybrid": (["agent.hybrid=false"], "ablation: the network acts everywhere"),
+}
+
+
+def train_one(job: tuple[str, list[str], int, str]) -> dict:
+    """One protocol run in its own process; returns its row (no network kept in memory)."""
+    name, overrides, seed, out_root = job
+    from navrl.chart import trend
+    from navrl.config import apply_overrides, load_world
+    from navrl.memory import tune_malloc
+    from navrl.train import Trainer, summarize
+
+    tune_malloc()
+    world = apply_overrides(load_world(WORLD), overrides + [f"train.seed={seed}"])
+    out = Path(out_root) / f"{name}-s{seed}"
+    t0 = time.perf_counter()
+    res = Trainer(world, out, force=True).run()
+    wall = time.perf_counter() - t0
+    rows = sorted(res.rows, key=lambda r: r["episode"])
+    rewards = [r["total_reward"] for r in rows]
+    s = summarize(rows)
+    return {"variant": name, "seed": seed, "run": str(out), "wall_s": wall,
+            "env_steps": res.env_steps * world.train.worlds,
+            "slope_all": trend(rewards)[0], "slope_a": trend(rewards[:200])[0],
+            "slope_b": trend(rewards[200:])[0], "train_success": s["success_rate"],
+            "train_collision": s["collision_rate"], "rewards": rewards}
+
+
+def eval_one(job: tuple[str, int, str | None, str, int, int]) -> dict:
+    """Greedy evaluation of one trained network (or one baseline) on one mission's cases."""
+    name, seed, weights, mission, cases, eval_seed = job
+    from navrl.config import load_world
+    from navrl.evaluate import evaluate, summarize_eval
+    from navrl.memory import tune_malloc
+    from navrl.policies import make_policy
+
+    tune_malloc()
+    world = load_world(WORLD)
+    policy = make_policy("learned" if weights else name, world, weights)
+    res = evaluate(world, policy, cases, seed=eval_seed, worlds=min(cases, 250), mission=mission)
+    s = summarize_eval(res)
+    return {"variant": name, "seed": seed, "mission": mission, "cases": cases,
+            "success": s["success_rate"], "collision": s["collision_rate"],
+            "timeout": s["timeout_rate"], "spl": s["spl"],
+            "path_over_optimal": s["path_over_optimal"], "waypoints": s["mean_waypoints_reached"],
+            "waypoints_total": s["mean_waypoints_total"], "eval_s": res.elapsed_s}
+
+
+def mean_sd(values: list[float]) -> str:
+    vals = [v for v in values if v is not None]
+    if not vals:
+        return "-"
+    if len(vals) == 1:
+        return f"{vals[0]:.3f}"
+    return f"{statistics.mean(vals):.3f} ± {statistics.stdev(vals):.3f}"
+
+
+def pct(values: list[float]) -> str:
+    vals = [100 * v for v in values if v is not None]
+    if len(vals) == 1:
+        return f"{vals[0]:.1f}%"
+    return f"{statistics.mean(vals):.1f} ± {statistics.stdev(vals):.1f}%"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--cases", type=int, default=500, help="evaluation cases per mission")
+    ap.add_argument("--eval-seed", type=int, default=2026)
+    ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--jobs", type=int, default=2, help="processes at a time")
+    ap.add_argument("--out", default=str(ROOT / "runs" / "reproduce"))
+    ap.add_argument("--doc", default=str(ROOT / "docs" / "results.md"))
+    ap.add_argument("--no-doc", action="store_true", help="print only")
+    args = ap.parse_args()
+    names = [v for v in args.variants.split(",") if v]
+    for v in names:
+        if v not in VARIANTS:
+            sys.exit(f"unknown variant {v!r}; known: {', '.join(VARIANTS)}")
+
+    t_start = time.perf_counter()
+    jobs = [(v, VARIANTS[v][0], s, args.out) for v in names for s in range(args.seeds)]
+    with ProcessPoolExecutor(args.jobs) as pool:
+        runs = list(pool.map(train_one, jobs))
+    for r in runs:
+        print(json.dumps({k: v for k, v in r.items() if k != "rewards"}), flush=True)
+
+    ejobs = [(r["variant"], r["seed"], str(Path(r["run"]) / "weights.npz"), m, args.cases,
+              args.eval_seed) for r in runs for m in ("A", "B")]
+    ejobs += [(b, 0, None, m, args.cases, args.eval_seed)
+              for b in ("random", "goal", "potential-field") for m in ("A", "B")]
+    with ProcessPoolExecutor(args.jobs) as pool:
+        evals = list(pool.map(eval_one, ejobs))
+    for e in evals:
+        print(json.dumps(e), flush=True)
+    total = time.perf_counter() - t_start
+
+    doc = render(args, names, runs, evals, total)
+    print(doc)
+    if not args.no_doc:
+        from navrl.atomic import atomic_write_text
+
+        atomic_write_text(args.doc, doc)
+        print(f"wrote {args.doc}")
+
+
+def render(args, names, runs, evals, total) -> str:
+    from navrl.chart import reward_chart
+
+    cmd = "python benchmarks/reproduce_paper.py " + " ".join(sys.argv[1:])
+    load = os.getloadavg()
+    lines = [
+        "# Results: the paper's experiment, reproduced and extended",
+        "",
+        f"Written by `{cmd.strip()}` in {total / 60:.1f} min on {platform.machine()} "
+        f"({os.cpu_count()} cores, Python {platform.python_version()}, load average "
+        f"{load[0]:.1f} at the end). Every number below is what that run printed; rerun the "
+        "command to regenerate this file.",
+        "",
+        f"Protocol: worlds/a.yaml, 400 episodes (1-200 mission A, optimal tour 204 m; 201-400 "
+        f"mission B, 166 m), 7 dynamic obstacles placed anew each episode; {args.seeds} training "
+        f"seeds per variant. Evaluation: the greedy policy (the Safe-State rule plus the "
+        f"network's argmax) on {args.cases} cases of each mission, cases seeded by "
+        f"(--eval-seed {args.eval_seed}, case index), the same cases for every row.",
+        "",
+        "## Fig. 5: total reward per training episode (paper profile, seed 0)",
+        "",
+        "```",
+    ]
+    first = next((r for r in runs if r["variant"] == names[0] and r["seed"] == 0), runs[0])
+    lines += [reward_chart(first["rewards"], title=f"total reward ({first['variant']})"), "```",
+              "", "## Trend slopes (total reward per episode), mean ± sd over seeds", "",
+              "| variant | what it tests | 1-400 | 1-200 (A) | 201-400 (B) | wall time per "
+              "run [s] | env steps per run |",
+              "|---|---|---|---|---|---|---|"]
+    for v in names:
+        rs = [r for r in runs if r["variant"] == v]
+        lines.append(f"| {v} | {VARIANTS[v][1]} | {mean_sd([r['slope_all'] for r in rs])} | "
+                     f"{mean_sd([r['slope_a'] for r in rs])} | "
+                     f"{mean_sd([r['slope_b'] for r in rs])} | "
+                     f"{mean_sd([r['wall_s'] for r in rs])} | "
+                     f"{statistics.mean([r['env_steps'] for r in rs]):,.0f} |")
+    lines += ["", "## Greedy evaluation, mean ± sd over training seeds", "",
+              "| policy | mission | success | collision | timeout | SPL | path / optimal "
+              "(successes) | waypoints | wall time per run [s] |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    order = names + ["random", "goal", "potential-field"]
+    for v in order:
+        for m in ("A", "B"):
+            es = [e for e in evals if e["variant"] == v and e["mission"] == m]
+            if not es:
+                continue
+            wall = [r["wall_s"] for r in runs if r["variant"] == v]
+            lines.append(
+                f"| {v} | {m} | {pct([e['success'] for e in es])} | "
+                f"{pct([e['collision'] for e in es])} | {pct([e['timeout'] for e in es])} | "
+                f"{mean_sd([e['spl'] for e in es])} | "
+                f"{mean_sd([e['path_over_optimal'] for e in es])} | "
+                f"{mean_sd([e['waypoints'] for e in es])} / {es[0]['waypoints_total']:.0f} | "
+                f"{mean_sd(wall) if wall else '-'} |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()
