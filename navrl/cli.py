@@ -342,7 +342,7 @@ def _eval_table(summaries: list[dict], title: str):
 @click.option("--seed", type=click.IntRange(0), default=0, show_default=True,
               help="Case i depends on (seed, i) alone.")
 @click.option("--mission", help="Mission for every case (default: the world's train.schedule).")
-@click.option("--worlds", type=click.IntRange(1, 65536), default=64, show_default=True,
+@click.option("--worlds", type=click.IntRange(1, 65536), default=1000, show_default=True,
               help="Worlds stepped at once.")
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per policy on stdout.")
 @click.option("--csv", "csv_path", type=click.Path(), help="Write one row per episode here.")
