@@ -268,7 +268,7 @@ class NavrlVectorEnv(VectorEnv):
             run_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31))
             if self.vec is None or run_seed != self.vec.seed:
                 self.vec = VecEnv(self.world, self.num_envs, run_seed, self.mission)
-        elif seed is None:
+        else:
             first = self.vec.next_episode
         episodes = np.asarray(options.get("episodes", first + np.arange(self.num_envs)),
                               np.int64)
