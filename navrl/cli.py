@@ -14,7 +14,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import json  # noqa: E402
-import math  # noqa: E402
 import sys  # noqa: E402
 from typing import Any  # noqa: E402
 
@@ -51,8 +50,7 @@ def world_summary(world: World) -> dict[str, Any]:
     missions = []
     for m in world.missions:
         length = tour.tour_length(world, m.name)
-        cap = world.episode.step_cap or math.ceil(
-            world.episode.step_cap_factor * length / world.robot.step_length)
+        cap = tour.step_cap(world, m.name)
         missions.append({"name": m.name, "waypoints": len(m.waypoints),
                          "optimal_length_m": round(length, 6), "step_cap": cap})
     boundary = 4 if world.arena.boundary_walls else 0

@@ -8,7 +8,6 @@ only on (run seed, e): see ``navrl.rng``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -97,9 +96,7 @@ class VecEnv:
             self.waypoints[i, : len(m.waypoints)] = m.waypoints
             self.n_waypoints[i] = len(m.waypoints)
             self.optimal[i] = tour.tour_length(world, m.name)
-            cap = world.episode.step_cap or math.ceil(
-                world.episode.step_cap_factor * self.optimal[i] / world.robot.step_length)
-            self.step_cap[i] = cap
+            self.step_cap[i] = tour.step_cap(world, m.name)
         if schedule is None:
             if mission is not None:
                 schedule = [(0, mission)]

@@ -22,7 +22,7 @@ from navrl.agent.weights import load_weights
 from navrl.config import World
 from navrl.errors import NavrlError
 from navrl.perception import observation_size
-from navrl.spaces import ACTION_TURN_DEG, GOAL, NUM_ACTIONS
+from navrl.spaces import ACTION_NAMES, ACTION_TURN_DEG, GOAL, NUM_ACTIONS
 
 POLICY_NAMES: tuple[str, ...] = ("learned", "random", "goal", "potential-field")
 BASELINES: tuple[str, ...] = ("random", "goal", "potential-field")
@@ -144,16 +144,20 @@ class LearnedPolicy(Policy):
         return hybrid_actions(self.q_values(env.obs).argmax(axis=1), env.zone, self.hybrid)
 
 
+def expected_weights(world: World) -> dict:
+    """What a weights file must match to drive ``world``: encoding, inputs, action set."""
+    return {"encoding": world.perception.encoding,
+            "n_inputs": observation_size(world.perception.encoding),
+            "actions": list(ACTION_NAMES)}
+
+
 def make_policy(name: str, world: World, weights_path=None) -> Policy:
     """A policy by name (see POLICY_NAMES) for ``world``; ``learned`` loads ``weights_path``
     and refuses weights trained for another state encoding or action set (WeightsError)."""
     if name == "learned":
         if weights_path is None:
             raise NavrlError("policy 'learned' needs a weights file (--weights PATH)")
-        # imported here: train sits above policies in the module order
-        from navrl.train import expected_for
-        expect = expected_for(world, observation_size(world.perception.encoding))
-        params, meta = load_weights(weights_path, expect=expect)
+        params, meta = load_weights(weights_path, expect=expected_weights(world))
         return LearnedPolicy(params, meta.get("activation", world.agent.activation),
                              bool(meta.get("hybrid", True)))
     if name == "random":

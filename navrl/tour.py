@@ -203,3 +203,12 @@ def _tour(world: World, name: str | None) -> float:
 def tour_length(world: World, mission_name: str | None = None) -> float:
     """Optimal length [m] of the mission's tour: start pose, then every waypoint in order."""
     return _tour(world, mission_name)
+
+
+def step_cap(world: World, mission_name: str | None = None) -> int:
+    """The episode's step cap: ``episode.step_cap`` if set, else
+    ceil(step_cap_factor x optimal tour length / L)."""
+    if world.episode.step_cap is not None:
+        return int(world.episode.step_cap)
+    length = tour_length(world, mission_name)
+    return math.ceil(world.episode.step_cap_factor * length / world.robot.step_length)

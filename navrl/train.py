@@ -27,6 +27,7 @@ from navrl.chart import trend
 from navrl.atomic import atomic_save_npz, atomic_write_text
 from navrl.config import World, parse_world, world_to_dict
 from navrl.env import Episodes, VecEnv
+from navrl.policies import expected_weights
 from navrl.errors import RunDirError, TrainingDiverged, WeightsError
 from navrl.reward import TERMS
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, SUCCESS
@@ -94,12 +95,6 @@ def weights_metadata(world: World, n_inputs: int) -> dict:
     }
 
 
-def expected_for(world: World, n_inputs: int) -> dict:
-    """What a weights file must match to drive this world."""
-    return {"encoding": world.perception.encoding, "n_inputs": n_inputs,
-            "actions": list(ACTION_NAMES)}
-
-
 def next_free_dir(base: Path) -> Path:
     """``base`` if it does not exist, else ``base-2``, ``base-3``, ..."""
     if not base.exists():
@@ -141,7 +136,7 @@ class Trainer:
         self.elapsed_before = 0.0
         self.obs = self.env.reset()
         if init_weights is not None and not resume:
-            params, _ = wfile.load_weights(init_weights, expect=expected_for(world, n_in))
+            params, _ = wfile.load_weights(init_weights, expect=expected_weights(world))
             for k, p in self.learner.params.items():
                 p[...] = params[k]
         self.explore_at_start[:] = self.explore_value()
@@ -381,4 +376,4 @@ def is_success(row: dict) -> bool:
 
 
 __all__ = ["Trainer", "TrainResult", "Progress", "summarize", "trend", "CSV_FIELDS",
-           "next_free_dir", "world_hash", "weights_metadata", "expected_for"]
+           "next_free_dir", "world_hash", "weights_metadata"]
