@@ -42,16 +42,19 @@ VARIANTS: dict[str, tuple[list[str], str]] = {
 }
 
 
-def train_one(job: tuple[str, list[str], int, str]) -> dict:
+def train_one(job: tuple[str, list[str], int, str, int]) -> dict:
     """One protocol run in its own process; returns its row (no network kept in memory)."""
-    name, overrides, seed, out_root = job
+    name, overrides, seed, out_root, episodes = job
     from navrl.chart import trend
     from navrl.config import apply_overrides, load_world
     from navrl.memory import tune_malloc
     from navrl.train import Trainer, summarize
 
     tune_malloc()
-    world = apply_overrides(load_world(WORLD), overrides + [f"train.seed={seed}"])
+    half = episodes // 2
+    protocol = [f"train.episodes={episodes}", "train.schedule=[{mission: A, from_episode: 1}, "
+                f"{{mission: B, from_episode: {half + 1}}}]"]
+    world = apply_overrides(load_world(WORLD), protocol + overrides + [f"train.seed={seed}"])
     out = Path(out_root) / f"{name}-s{seed}"
     t0 = time.perf_counter()
     res = Trainer(world, out, force=True).run()
@@ -61,8 +64,8 @@ def train_one(job: tuple[str, list[str], int, str]) -> dict:
     s = summarize(rows)
     return {"variant": name, "seed": seed, "run": str(out), "wall_s": wall,
             "env_steps": res.env_steps * world.train.worlds,
-            "slope_all": trend(rewards)[0], "slope_a": trend(rewards[:200])[0],
-            "slope_b": trend(rewards[200:])[0], "train_success": s["success_rate"],
+            "slope_all": trend(rewards)[0], "slope_a": trend(rewards[:half])[0],
+            "slope_b": trend(rewards[half:])[0], "train_success": s["success_rate"],
             "train_collision": s["collision_rate"], "rewards": rewards}
 
 
@@ -105,6 +108,8 @@ def pct(values: list[float]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--episodes", type=int, default=400,
+                    help="protocol length; mission B from the second half (a smoke test: 20)")
     ap.add_argument("--cases", type=int, default=500, help="evaluation cases per mission")
     ap.add_argument("--eval-seed", type=int, default=2026)
     ap.add_argument("--variants", default=",".join(VARIANTS))
@@ -119,7 +124,8 @@ def main() -> None:
             sys.exit(f"unknown variant {v!r}; known: {', '.join(VARIANTS)}")
 
     t_start = time.perf_counter()
-    jobs = [(v, VARIANTS[v][0], s, args.out) for v in names for s in range(args.seeds)]
+    jobs = [(v, VARIANTS[v][0], s, args.out, args.episodes) for v in names
+            for s in range(args.seeds)]
     with ProcessPoolExecutor(args.jobs) as pool:
         runs = list(pool.map(train_one, jobs))
     for r in runs:
@@ -157,8 +163,9 @@ def render(args, names, runs, evals, total) -> str:
         f"{load[0]:.1f} at the end). Every number below is what that run printed; rerun the "
         "command to regenerate this file.",
         "",
-        f"Protocol: worlds/a.yaml, 400 episodes (1-200 mission A, optimal tour 204 m; 201-400 "
-        f"mission B, 166 m), 7 dynamic obstacles placed anew each episode; {args.seeds} training "
+        f"Protocol: worlds/a.yaml, {args.episodes} episodes (1-{args.episodes // 2} mission A, "
+        f"optimal tour 204 m; {args.episodes // 2 + 1}-{args.episodes} mission B, 166 m), 7 "
+        f"dynamic obstacles placed anew each episode; {args.seeds} training "
         f"seeds per variant. Evaluation: the greedy policy (the Safe-State rule plus the "
         f"network's argmax) on {args.cases} cases of each mission, cases seeded by "
         f"(--eval-seed {args.eval_seed}, case index), the same cases for every row.",
@@ -170,8 +177,9 @@ def render(args, names, runs, evals, total) -> str:
     first = next((r for r in runs if r["variant"] == names[0] and r["seed"] == 0), runs[0])
     lines += [reward_chart(first["rewards"], title=f"total reward ({first['variant']})"), "```",
               "", "## Trend slopes (total reward per episode), mean ± sd over seeds", "",
-              "| variant | what it tests | 1-400 | 1-200 (A) | 201-400 (B) | wall time per "
-              "run [s] | env steps per run |",
+              f"| variant | what it tests | 1-{args.episodes} | 1-{args.episodes // 2} (A) | "
+              f"{args.episodes // 2 + 1}-{args.episodes} (B) | wall time per run [s] | "
+              "env steps per run |",
               "|---|---|---|---|---|---|---|"]
     for v in names:
         rs = [r for r in runs if r["variant"] == v]
