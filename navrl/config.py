@@ -121,7 +121,7 @@ class Sensors:
     rays_per_sector: int = f(3, "Rays cast per sector, spread evenly across it.", ge=1, le=64)
     range: float = f(2.0, "Sensor range d_bou [m]: the boundary of the Safe State.", gt=0,
                      le=100)
-    noise_std: float = f(0.0, "Standard deviation of Gaussian range noise [m].", ge=0)
+    noise_std: float = f(0.0, "Standard deviation of Gaussian range noise [m].", ge=0, le=100)
 
 
 @dataclass(frozen=True)
@@ -156,8 +156,10 @@ class Mission:
 @dataclass(frozen=True)
 class Episode:
     dt: float = f(0.5, "Time step [s]: one action lasts dt.", gt=0, le=60)
-    step_cap_factor: float = f(3.0, "Step cap = ceil(factor x optimal tour length / L).", gt=0)
-    step_cap: int | None = f(None, "Explicit step cap [steps]; overrides step_cap_factor.", ge=1)
+    step_cap_factor: float = f(3.0, "Step cap = ceil(factor x optimal tour length / L).", gt=0,
+                               le=1000)
+    step_cap: int | None = f(None, "Explicit step cap [steps]; overrides step_cap_factor.", ge=1,
+                             le=10_000_000)
 
 
 @dataclass(frozen=True)
@@ -198,7 +200,8 @@ class Agent:
     hybrid: bool = f(True, "Safe State: head straight for the waypoint (the paper's rule); "
                            "false lets the network act everywhere.")
     # dqn profile
-    replay_size: int = f(50000, "dqn: replay buffer capacity [transitions].", ge=1)
+    replay_size: int = f(50000, "dqn: replay buffer capacity [transitions].", ge=1,
+                         le=10_000_000)
     batch_size: int = f(64, "dqn: minibatch size.", ge=1, le=65536)
     learning_starts: int = f(1000, "dqn: transitions stored before learning starts.", ge=0)
     train_every: int = f(1, "dqn: environment steps between updates.", ge=1)
@@ -257,7 +260,10 @@ class World:
 # Everything below turns YAML (or ``--set key=value``) into the dataclasses above, generically:
 # it walks the fields with their type hints and metadata, so a new field needs no loader code.
 
-MAX_FILE_BYTES = 10 * 1024 * 1024
+# Pure-Python YAML parses ~30 KB/s and keeps ~400 bytes per input byte: 128 KiB is ~4 s and
+# ~55 MB at worst, and sixty times the largest bundled world.
+MAX_FILE_BYTES = 128 * 1024
+MAX_DEPTH = 32  # YAML nesting; a world needs 5, and deep nesting would exhaust the stack
 OVERRIDE_FILE = "--set"
 
 # A list of dataclasses written in YAML as a mapping: {name: value} -> Cls(name, value).
@@ -269,7 +275,9 @@ class _Refused(yaml.MarkedYAMLError):
 
 
 class _StrictLoader(yaml.SafeLoader):
-    """SafeLoader that refuses aliases (no alias bombs) and duplicate keys."""
+    """SafeLoader that refuses aliases (no alias bombs), duplicate keys and deep nesting."""
+
+    _depth = 0
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         if self.check_event(yaml.AliasEvent):
@@ -277,7 +285,22 @@ class _StrictLoader(yaml.SafeLoader):
             raise _Refused(
                 None, None, "aliases (*name) are not supported; write the value out",
                 event.start_mark)
-        return super().compose_node(parent, index)
+        if self._depth >= MAX_DEPTH:
+            raise _Refused(None, None, f"nested deeper than {MAX_DEPTH} levels",
+                           self.peek_event().start_mark)
+        self._depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def fetch_flow_collection_start(self, TokenClass: Any) -> None:
+        # the scanner looks ahead over a run of '[' or '{' (each could start a key): refuse
+        # deep flow nesting here, before that look-ahead turns quadratic
+        if self.flow_level >= MAX_DEPTH:
+            raise _Refused(None, None, f"nested deeper than {MAX_DEPTH} levels",
+                           self.get_mark())
+        super().fetch_flow_collection_start(TokenClass)
 
     def construct_mapping(self, node: Any, deep: bool = False) -> Any:
         seen: dict[Any, int] = {}
@@ -786,6 +809,19 @@ def _check_world(world: World, file: str) -> None:
             fail("dynamic.random", f"the largest obstacle (bounding radius {_fmt(bound)} m) "
                                    f"plus clearance {_fmt(rnd.clearance)} m does not fit in "
                                    f"the {_fmt(W)} x {_fmt(H)} m arena")
+        # even the smallest drawn obstacles, each keeping clearance / 2 all round, must fit
+        # packed as densely as discs can be (hexagonal, pi / sqrt(12) of the area)
+        low = min(rnd.radius[0] if "cylinder" in rnd.shapes else math.inf,
+                  math.hypot(rnd.length[0], rnd.width[0]) / 2 if "box" in rnd.shapes
+                  else math.inf)
+        need = rnd.count * math.pi * (low + rnd.clearance / 2) ** 2
+        room = math.pi / math.sqrt(12) * W * H
+        if need > room:
+            fail("dynamic.random.count", f"{rnd.count} obstacles of bounding radius >= "
+                                         f"{_fmt(low)} m with clearance {_fmt(rnd.clearance)} m "
+                                         f"need {_fmt(need)} m^2, more than the "
+                                         f"{_fmt(room)} m^2 that fit in the {_fmt(W)} x "
+                                         f"{_fmt(H)} m arena")
 
     # no tunnelling: one step of the robot plus one of the fastest obstacle stays under 2 d_col
     speeds = [(o.motion.speed, f"dynamic.obstacles[{i}].motion.speed")

@@ -3,6 +3,16 @@
 from __future__ import annotations
 
 
+def one_line(text: str, limit: int | None = None) -> str:
+    """``text`` safe to print as part of one line: control and other non-printable characters
+    (newlines, tabs, U+2028 ...) escaped, and cut to ``limit`` characters."""
+    if not text.isprintable():
+        text = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    if limit is not None and len(text) > limit:
+        text = text[: limit - 3] + "..."
+    return text
+
+
 class NavrlError(Exception):
     """Base class for every error the CLI turns into one line and exit code 2."""
 
@@ -17,8 +27,10 @@ class WorldError(NavrlError):
         self.file = str(file)
         self.key = key
         self.message = message
-        where = f"{self.file}: {key}: " if key else f"{self.file}: "
-        super().__init__(where + message)
+        # keys and messages may quote the user's text (a key with a newline, a 1 MB name)
+        where = f"{one_line(self.file)}: {one_line(key, 100)}: " if key else \
+            f"{one_line(self.file)}: "
+        super().__init__(where + one_line(message, 1000))
 
 
 class WeightsError(NavrlError):
@@ -27,7 +39,7 @@ class WeightsError(NavrlError):
     def __init__(self, file: str, message: str):
         self.file = str(file)
         self.message = message
-        super().__init__(f"{self.file}: {message}")
+        super().__init__(f"{one_line(self.file)}: {one_line(message, 1000)}")
 
 
 class RunDirError(NavrlError):

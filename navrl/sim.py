@@ -16,6 +16,7 @@ import numpy as np
 from navrl import geometry as geo
 from navrl import rng as crng
 from navrl.config import World
+from navrl.errors import WorldError
 from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG, GOAL
 
 STATIC, BOUNCE, WANDER, PATROL = 0, 1, 2, 3
@@ -267,9 +268,11 @@ class Sim:
                 todo = todo[~got]
                 if not todo.size:
                     break
-            if todo.size:
-                raise RuntimeError("could not place the random obstacles without overlap; "
-                                   "lower dynamic.random.count or clearance")
+            if todo.size:  # a user's world, not a bug: one line and exit 2, like the loader's
+                raise WorldError(self.world.source, "dynamic.random.count",
+                                 f"could not place obstacle {j + 1} of {n} without overlap "
+                                 f"after {_PLACEMENT_ROUNDS * c} tries; lower "
+                                 f"dynamic.random.count or dynamic.random.clearance")
         self.center[rows[:, None], slots] = chosen
         self.radius[rows[:, None], slots] = np.where(circ, radius, 0.0)
         self.half[rows[:, None], slots] = np.where(circ[..., None], 0.0, half)
