@@ -14,11 +14,17 @@ from typing import IO
 
 import numpy as np
 
+from navrl.errors import OutputError
+
 
 def _atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
+    """Raises OutputError (a NavrlError and an OSError) when the file cannot be written."""
     path = Path(path)
     folder = path.parent
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as e:
+        raise OutputError(str(path), e, path.exists()) from e
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
@@ -31,11 +37,13 @@ def _atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -
             mode = 0o644
         os.chmod(tmp, mode)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as e:
         try:
             os.unlink(tmp)
         except OSError:
             pass
+        if isinstance(e, OSError) and not isinstance(e, OutputError):
+            raise OutputError(str(path), e, path.exists()) from e
         raise
     _fsync_dir(folder)
 

@@ -46,5 +46,20 @@ class RunDirError(NavrlError):
     """An output folder that would be overwritten, or cannot be written."""
 
 
+class OutputError(NavrlError, OSError):
+    """A file navrl could not write (no space, no permission, a folder in the way); the
+    previous file, if any, is left as it was. Also an OSError, for callers that catch those."""
+
+    def __init__(self, file: str, exc: OSError, existed: bool):
+        super().__init__(exc.errno, exc.strerror or str(exc), str(file))
+        self.file = str(file)
+        self.reason = one_line(exc.strerror or str(exc) or type(exc).__name__, 200)
+        self.existed = existed
+
+    def __str__(self) -> str:
+        kept = "the previous file is unchanged" if self.existed else "nothing was written"
+        return f"{one_line(self.file)}: cannot write ({self.reason}); {kept}"
+
+
 class TrainingDiverged(NavrlError):
     """NaN or infinity appeared in the network or its targets."""
