@@ -164,6 +164,8 @@ class Sim:
         turn = np.append(np.radians(ACTION_TURN_DEG), 0.0)
         travel = np.append(ACTION_TRAVEL, 1.0) * self.step_length
         self._dx, self._dy, self._dh = geo.arc_endpoint(0.0, 0.0, 0.0, turn, travel)
+        limit = world.robot.goal_turn_max_deg
+        self._goal_turn_max = None if limit is None else math.radians(limit)
         self._eye = np.eye(m, dtype=bool)
         self._seek = (layout.motion == WANDER) | (layout.motion == PATROL)
         self._wall_gap: np.ndarray | None = None  # (B, M, S) at the current positions
@@ -287,15 +289,21 @@ class Sim:
         frame once and rotated into the world here."""
         pose = self.pose
         h = pose[:, 2]
+        dx, dy, dh = self._dx[actions], self._dy[actions], self._dh[actions]
         goal = actions == GOAL
         if goal.any():
             bearing = np.arctan2(target[:, 1] - pose[:, 1], target[:, 0] - pose[:, 0])
-            h = np.where(goal, bearing, h)
-        dx, dy = self._dx[actions], self._dy[actions]
+            if self._goal_turn_max is None:  # face the waypoint at once, then step straight
+                h = np.where(goal, bearing, h)
+            else:  # an arc turning toward it by at most the limit
+                turn = np.clip(geo.wrap_angle(bearing[goal] - h[goal]), -self._goal_turn_max,
+                               self._goal_turn_max)
+                dx[goal], dy[goal], dh[goal] = geo.arc_endpoint(0.0, 0.0, 0.0, turn,
+                                                                self.step_length)
         c, s = np.cos(h), np.sin(h)
         pose[:, 0] += c * dx - s * dy
         pose[:, 1] += s * dx + c * dy
-        pose[:, 2] = geo.wrap_angle(h + self._dh[actions])
+        pose[:, 2] = geo.wrap_angle(h + dh)
 
     # ------------------------------------------------------------------ obstacles
     def move_obstacles(self) -> None:

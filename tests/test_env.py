@@ -237,3 +237,20 @@ def test_patrol_visits_its_points_in_a_loop():
         pos.append(env.sim.center[0, slot].copy())
     np.testing.assert_allclose(pos[11], [8, 8], atol=1e-12)
     np.testing.assert_allclose(pos[23], [5, 8], atol=1e-12)
+
+
+def test_limited_goal_move_turns_at_most_the_limit_along_an_arc():
+    # waypoint straight behind: unlimited, the robot faces it and steps; limited to 60 deg,
+    # it drives the same arc as L60 or R60 (which one: the wrap puts -180 deg on the right)
+    behind = {"missions": {"A": [[0.5, 5]]}}
+    env = VecEnv(empty_world(**behind, **{"robot": {"start": {"x": 2, "y": 5},
+                                                     "goal_turn_max_deg": 60}}), 1)
+    ref = VecEnv(empty_world(**behind), 1)
+    env.reset(), ref.reset()
+    env.step(np.array([GOAL]))
+    ref.step(np.array([4]))  # R60
+    np.testing.assert_allclose(env.sim.pose[0], ref.sim.pose[0], atol=1e-12)
+    free = VecEnv(empty_world(**behind), 1)
+    free.reset()
+    free.step(np.array([GOAL]))
+    np.testing.assert_allclose(free.sim.pose[0], [1.8, 5.0, -math.pi], atol=1e-12)
