@@ -220,12 +220,12 @@ class Trainer:
                     if len(self.rows) >= next_ck and len(self.rows) < self.total:
                         self.save_checkpoint(time.perf_counter() - t0)
                         next_ck += self.world.train.checkpoint_every
+            elapsed = time.perf_counter() - t0
+            self.save_checkpoint(elapsed)
         except TrainingDiverged as e:
             ep = len(self.rows) + 1
             raise TrainingDiverged(f"training diverged in episode {ep}: {e}; the last good "
                                    f"checkpoint in {self.out} is kept") from None
-        elapsed = time.perf_counter() - t0
-        self.save_checkpoint(elapsed)
         if not interrupted:
             self._finish(self.elapsed_before + elapsed)
         return TrainResult(self.out, self.rows, self.elapsed_before + elapsed, self.env_steps,
@@ -277,6 +277,13 @@ class Trainer:
         return buf.getvalue()
 
     def save_checkpoint(self, elapsed: float) -> None:
+        # the learner scans its weights only every so many updates: never let a NaN that
+        # slipped in since then replace the last good checkpoint
+        for k, v in self.learner.params.items():
+            if not np.isfinite(v).all():
+                raise TrainingDiverged(f"non-finite values in network weights {k} at a "
+                                       "checkpoint; lower agent.lr or agent.alpha, or try "
+                                       "agent.loss=huber / agent.grad_clip")
         meta = {
             "format": CHECKPOINT_FORMAT, "navrl_version": __version__,
             "world_hash": world_hash(self.world), "env_steps": self.env_steps,

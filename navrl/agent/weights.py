@@ -19,7 +19,7 @@ import numpy as np
 from navrl import __version__
 from navrl.agent.mlp import PARAM_KEYS
 from navrl.atomic import atomic_save_npz
-from navrl.errors import WeightsError
+from navrl.errors import OutputError, WeightsError
 
 FORMAT_VERSION = 1
 SUPPORTED_FORMATS = (1,)
@@ -76,8 +76,8 @@ def save_weights(path: str | os.PathLike, params: dict[str, np.ndarray], metadat
     arrays[METADATA_KEY] = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
     try:
         atomic_save_npz(path, arrays)
-    except OSError as e:
-        raise WeightsError(path, f"cannot write: {_one_line(e.strerror or e)}") from None
+    except OutputError as e:  # "cannot write (reason); the previous file is unchanged"
+        raise WeightsError(path, str(e)[len(e.file) + 2:]) from None
     return meta
 
 
