@@ -168,6 +168,8 @@ class Episode:
 
 @dataclass(frozen=True)
 class Reward:
+    r1: float = f(-1.0, "Reward for reaching the Failure State (R1, a collision). Table 1: -1.",
+                  ge=-100, le=0)
     r7: float = f(0.6, "Reward for Dangerous -> Safe (R7), a transition Table 1 does not list; "
                        "read like R5 (DS -> CS).", ge=-10, le=10)
     r6: float = f(0.0, "Reward for Cozy -> Dangerous (R6). The paper prints 0; -0.6 is the "

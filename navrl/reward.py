@@ -55,7 +55,7 @@ def reward_table(prev_zone: np.ndarray, cls: np.ndarray, zone: np.ndarray,
 
     rule = np.where(fail, FAILURE, np.where(cls == WS, WINNING, np.where(
         approach, APPROACH, np.where(evade, EVADE, _ZONE_RULE[prev_zone, zone]))))
-    value = np.array([-1.0, 1.0, 0.6, opts.r6, opts.r7, 0.0, 0.0, 0.0])[rule]
+    value = np.array([opts.r1, 1.0, 0.6, opts.r6, opts.r7, 0.0, 0.0, 0.0])[rule]
     value = np.where(rule == APPROACH, _APPROACH[inside.view(np.int8), np.minimum(np.maximum(delta, 0), 3)],
                      np.where(rule == EVADE, _EVADE[was_inside.view(np.int8),
                                                     inside.view(np.int8)], value))
