@@ -31,22 +31,35 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parent.parent
 WORLD = ROOT / "worlds" / "a.yaml"
 
-# name -> (--set overrides, what it tests)
-VARIANTS: dict[str, tuple[list[str], str]] = {
-    "paper": ([], "the paper's method as SPEC.md reads it"),
-    "dqn": (["train.profile=dqn", "agent.alpha=1.0", "agent.optimizer=adam", "agent.lr=0.001",
-             "agent.loss=huber"], "replay, target network, double Q, Adam, Huber"),
-    "paper+r6": (["reward.r6=-0.6"], "ablation: R6 = -0.6 (the lost-sign reading)"),
-    "paper+step_cost": (["reward.step_cost=0.01"], "ablation: 0.01 per non-safe step"),
-    "paper-hybrid": (["agent.hybrid=false"], "ablation: the network acts everywhere"),
+# name -> (preset, extra --set overrides, what it tests); presets live in navrl.profiles
+VARIANTS: dict[str, tuple[str, list[str], str]] = {
+    "paper": ("paper", [], "the paper's method as SPEC.md reads it, one world"),
+    "paper-8": ("paper", ["train.worlds=8"], "the same, 8 worlds feeding one network"),
+    "paper-8+r6": ("paper", ["train.worlds=8", "reward.r6=-0.6"],
+                   "ablation of paper-8: R6 = -0.6 (the lost-sign reading)"),
+    "paper-8+step_cost": ("paper", ["train.worlds=8", "reward.step_cost=0.05"],
+                          "ablation of paper-8: 0.05 per non-safe step"),
+    "paper-8-hybrid": ("paper", ["train.worlds=8", "agent.hybrid=false"],
+                       "ablation of paper-8: the network acts everywhere"),
+    "dqn-8": ("dqn", ["train.worlds=8"], "replay, target network, double Q, Adam, Huber"),
+    "shaped": ("shaped", [], "paper-8 + R6, step cost, progress, V one-hot, 60 deg Safe-State "
+                             "turn"),
+    "shaped-dqn": ("shaped-dqn", [], "dqn-8 on the shaped world"),
 }
+
+
+def variant_world(name: str, extra: list[str]):
+    from navrl.config import load_world
+    from navrl.profiles import apply_preset
+
+    preset, overrides, _ = VARIANTS[name]
+    return apply_preset(load_world(WORLD), preset, overrides + extra)
 
 
 def train_one(job: tuple[str, list[str], int, str, int]) -> dict:
     """One protocol run in its own process; returns its row (no network kept in memory)."""
-    name, overrides, seed, out_root, episodes = job
+    name, seed, out_root, episodes = job
     from navrl.chart import trend
-    from navrl.config import apply_overrides, load_world
     from navrl.memory import tune_malloc
     from navrl.train import Trainer, summarize
 
@@ -54,7 +67,7 @@ def train_one(job: tuple[str, list[str], int, str, int]) -> dict:
     half = episodes // 2
     protocol = [f"train.episodes={episodes}", "train.schedule=[{mission: A, from_episode: 1}, "
                 f"{{mission: B, from_episode: {half + 1}}}]"]
-    world = apply_overrides(load_world(WORLD), protocol + overrides + [f"train.seed={seed}"])
+    world = variant_world(name, protocol + [f"train.seed={seed}"])
     out = Path(out_root) / f"{name}-s{seed}"
     t0 = time.perf_counter()
     res = Trainer(world, out, force=True).run()
@@ -78,7 +91,7 @@ def eval_one(job: tuple[str, int, str | None, str, int, int]) -> dict:
     from navrl.policies import make_policy
 
     tune_malloc()
-    world = load_world(WORLD)
+    world = variant_world(name, []) if weights else load_world(WORLD)
     policy = make_policy("learned" if weights else name, world, weights)
     res = evaluate(world, policy, cases, seed=eval_seed, worlds=min(cases, 250), mission=mission)
     s = summarize_eval(res)
@@ -124,8 +137,7 @@ def main() -> None:
             sys.exit(f"unknown variant {v!r}; known: {', '.join(VARIANTS)}")
 
     t_start = time.perf_counter()
-    jobs = [(v, VARIANTS[v][0], s, args.out, args.episodes) for v in names
-            for s in range(args.seeds)]
+    jobs = [(v, s, args.out, args.episodes) for v in names for s in range(args.seeds)]
     with ProcessPoolExecutor(args.jobs) as pool:
         runs = list(pool.map(train_one, jobs))
     for r in runs:
@@ -183,7 +195,7 @@ def render(args, names, runs, evals, total) -> str:
               "|---|---|---|---|---|---|---|"]
     for v in names:
         rs = [r for r in runs if r["variant"] == v]
-        lines.append(f"| {v} | {VARIANTS[v][1]} | {mean_sd([r['slope_all'] for r in rs])} | "
+        lines.append(f"| {v} | {VARIANTS[v][2]} | {mean_sd([r['slope_all'] for r in rs])} | "
                      f"{mean_sd([r['slope_a'] for r in rs])} | "
                      f"{mean_sd([r['slope_b'] for r in rs])} | "
                      f"{mean_sd([r['wall_s'] for r in rs])} | "

@@ -110,22 +110,24 @@ def check(ctx: click.Context, worlds: tuple[str, ...], as_json: bool) -> None:
 
 
 # --------------------------------------------------------------------------- train
-PROFILE_PRESETS: dict[str, list[str]] = {
-    # the paper profile is the config's defaults; dqn starts from the textbook DQN settings
-    "paper": [],
-    "dqn": ["agent.alpha=1.0", "agent.optimizer=adam", "agent.lr=0.001", "agent.loss=huber"],
-}
-
-
-def resolve_world(path: str, sets: tuple[str, ...], **train: Any) -> World:
-    """World file < profile preset < --set < explicit train flags, all validated alike."""
+def resolve_world(path: str, sets: tuple[str, ...] = (), profile: str | None = None,
+                  **train: Any) -> World:
+    """World file < preset (--profile, only when given) < --set < explicit train flags, all
+    validated alike."""
     from navrl.config import apply_overrides
+    from navrl.profiles import apply_preset
 
     world = load_world(path)
-    profile = train.get("profile") or world.train.profile
-    overrides = [f"train.profile={profile}"] + PROFILE_PRESETS[profile] + list(sets)
-    overrides += [f"train.{k}={v}" for k, v in train.items() if v is not None and k != "profile"]
-    return apply_overrides(world, overrides)
+    extra = list(sets) + [f"train.{k}={v}" for k, v in train.items() if v is not None]
+    return apply_overrides(world, extra) if profile is None else \
+        apply_preset(world, profile, extra)
+
+
+def _profile_option(what: str):
+    from navrl.profiles import PRESETS
+
+    return click.option("--profile", type=click.Choice(list(PRESETS)), help=what + " " + "; ".join(
+        f"{k}: {v[0]}" for k, v in PRESETS.items()) + ".")
 
 
 class _StopFlag:
@@ -165,8 +167,7 @@ def _progress_line(p) -> str:
 @click.option("--seed", type=int, help="Run seed (default: the world's train.seed).")
 @click.option("--out", "out_dir", type=click.Path(), help="Run folder (default: runs/<world>, "
               "numbered -2, -3 ... when it exists).")
-@click.option("--profile", type=click.Choice(["paper", "dqn"]), help="paper: online SGD on "
-              "Eq. 4 (the paper); dqn: replay, target network, minibatches.")
+@_profile_option("Preset applied over the world file (default: none, the file as written).")
 @click.option("--worlds", type=int, help="Worlds stepped at once, all feeding one network.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its checkpoint.")
 @click.option("--force", is_flag=True, help="Overwrite an existing run folder.")
@@ -344,9 +345,12 @@ def _eval_table(summaries: list[dict], title: str):
               help="Worlds stepped at once.")
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per policy on stdout.")
 @click.option("--csv", "csv_path", type=click.Path(), help="Write one row per episode here.")
+@_profile_option("The preset the weights were trained with.")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+              help="Override any config field (repeatable), as for train.")
 def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...], episodes: int,
                  seed: int, mission: str | None, worlds: int, as_json: bool,
-                 csv_path: str | None) -> None:
+                 csv_path: str | None, profile: str | None, sets: tuple[str, ...]) -> None:
     """Evaluate policies on the same N cases of WORLD: success, collision and timeout rates
     with 95 % Wilson intervals, SPL, path over the optimal tour, clearance, near misses,
     reward and the failed case ids (replay one with `navrl render --case N`)."""
@@ -354,7 +358,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     from navrl.evaluate import check_mission, csv_text, evaluate, summarize_eval
     from navrl.policies import BASELINES, make_policy
 
-    world = load_world(world_file)
+    world = resolve_world(world_file, sets, profile)
     check_mission(world, mission)
     names = list(policies) or (["learned"] if weights else list(BASELINES))
     chosen = [make_policy(name, world, weights) for name in names]  # every check first
@@ -429,10 +433,13 @@ def _styled(frame):
 @click.option("--delay", type=click.FloatRange(0), default=0.05, show_default=True,
               help="--live: seconds between frames.")
 @click.option("--out", "out_path", type=click.Path(), help="Write the plain frames to FILE.")
+@_profile_option("The preset the weights were trained with.")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+              help="Override any config field (repeatable), as for train.")
 def render_command(world_file: str, weights: str | None, policy: str | None, seed: int,
                    case: int, mission: str | None, steps: int | None, every: int, width: int,
                    height: int, plain: bool, live: bool, delay: float,
-                   out_path: str | None) -> None:
+                   out_path: str | None, profile: str | None, sets: tuple[str, ...]) -> None:
     """Draw an episode of WORLD as text frames: walls, boxes (X), cylinders (O), the robot (@)
     and its heading, the seven sensor readings (.), waypoints (1-9, a-z; current *) and the
     trail (,). The last frame says how the episode ended."""
@@ -447,7 +454,7 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
         if weights is None:
             raise click.UsageError("give --weights PATH or --policy NAME")
         policy = "learned"
-    world = load_world(world_file)
+    world = resolve_world(world_file, sets, profile)
     check_mission(world, mission)
     frames = replay(world, make_policy(policy, world, weights), seed, case, steps, every,
                     mission, width, height)

@@ -205,6 +205,9 @@ class Agent:
     explore_min: float = f(0.05, "Floor of the exploration value.", ge=0)
     hybrid: bool = f(True, "Safe State: head straight for the waypoint (the paper's rule); "
                            "false lets the network act everywhere.")
+    learn_safe_state: bool = f(False, "Also learn from Safe-State steps, each labelled with the "
+                                      "network action whose turn is nearest the move made; "
+                                      "false: only the network's own choices train (SPEC).")
     # dqn profile
     replay_size: int = f(50000, "dqn: replay buffer capacity [transitions].", ge=1,
                          le=10_000_000)

@@ -20,7 +20,7 @@ from navrl.agent import mlp
 from navrl.agent.qlearning import hybrid_actions
 from navrl.agent.weights import load_weights
 from navrl.config import World
-from navrl.errors import NavrlError
+from navrl.errors import NavrlError, WeightsError
 from navrl.perception import observation_size
 from navrl.spaces import ACTION_NAMES, ACTION_TURN_DEG, GOAL, NUM_ACTIONS
 
@@ -80,9 +80,10 @@ class PotentialFieldPolicy(Policy):
 
     attraction: float = 1.0
     """Weight of the unit vector toward the waypoint."""
-    repulsion: float = 1.0
-    """Weight of each sector's (1/d - 1/influence) push away from it [m]; 1.0 measured best
-    of 0.25..2 on tests/conftest.py's room (SPL 0.79 over 200 cases, 0.5 gave 0.77)."""
+    repulsion: float = 4.0
+    """Weight of each sector's (1/d - 1/influence) push away from it [m]. Tuned on worlds/a.yaml
+    mission A with cases of seed 2000 (never an evaluation seed here): success 0.36-0.54 at
+    0.5, 0.77-0.82 at 1, 0.92 at 2, 0.95-0.96 at 3-6."""
     influence: float | None = None
     """Range below which a sector repels [m]; None = the sensor range d_bou."""
     backoff: float | None = None
@@ -157,7 +158,18 @@ def make_policy(name: str, world: World, weights_path=None) -> Policy:
     if name == "learned":
         if weights_path is None:
             raise NavrlError("policy 'learned' needs a weights file (--weights PATH)")
-        params, meta = load_weights(weights_path, expect=expected_weights(world))
+        try:
+            params, meta = load_weights(weights_path, expect=expected_weights(world))
+        except WeightsError as e:
+            if "encoding" not in e.message:
+                raise
+            raise WeightsError(e.file, e.message + "; evaluate with the settings it was trained "
+                               "with (e.g. --profile shaped)") from None
+        trained = (meta.get("config") or {}).get("robot", {}).get("goal_turn_max_deg")
+        if "config" in meta and trained != world.robot.goal_turn_max_deg:
+            raise WeightsError(str(weights_path), f"trained with robot.goal_turn_max_deg="
+                               f"{trained}, this world has {world.robot.goal_turn_max_deg}: the "
+                               "Safe-State move differs; pass the same --profile or --set")
         return LearnedPolicy(params, meta.get("activation", world.agent.activation),
                              bool(meta.get("hybrid", True)))
     if name == "random":

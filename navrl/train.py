@@ -30,7 +30,7 @@ from navrl.env import Episodes, VecEnv
 from navrl.policies import expected_weights
 from navrl.errors import RunDirError, TrainingDiverged, WeightsError
 from navrl.reward import TERMS
-from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, SUCCESS
+from navrl.spaces import ACTION_NAMES, ACTION_TURN_DEG, GOAL, OUTCOME_NAMES, SUCCESS
 
 CHECKPOINT_FORMAT = 1
 CSV_FIELDS = (["episode", "seed", "world", "mission", "outcome", "total_reward"]
@@ -186,6 +186,7 @@ class Trainer:
     # ------------------------------------------------------------------ the loop
     def run(self) -> TrainResult:
         env, learner = self.env, self.learner
+        learn_safe = self.world.agent.learn_safe_state
         t0 = time.perf_counter()
         steps_at_t0 = self.env_steps
         interrupted = False
@@ -200,14 +201,16 @@ class Trainer:
                 obs = self.obs
                 explore = self.explore_value()
                 actions = learner.act(obs, env.zone, self.explore_rng, explore)
+                labels = nearest_turn_action(actions, env.target_bearing) \
+                    if learn_safe else actions
                 # step every world; sensing happens after everything has moved
                 res = env.step(actions)
                 self.env_steps += 1
                 # learn (Eq. 4) from the transitions the network chose
-                learn = (actions != GOAL) & env.active
+                learn = (labels != GOAL) & env.active
                 if res.episodes is not None:  # worlds that just ended were active
-                    learn[res.episodes.rows] = actions[res.episodes.rows] != GOAL
-                n, loss = learner.observe(obs, actions, res.reward, res.final_obs,
+                    learn[res.episodes.rows] = labels[res.episodes.rows] != GOAL
+                n, loss = learner.observe(obs, labels, res.reward, res.final_obs,
                                           res.terminated, learn)
                 if n:
                     share = loss / max(int(learn.sum()), 1)
@@ -352,6 +355,16 @@ class Trainer:
                         "profile": self.world.train.profile, "seed": self.seed})
         atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=2) + "\n")
         self._write_timing(elapsed)
+
+
+_TURNS = np.radians(ACTION_TURN_DEG[:5])  # F L30 L60 R30 R60
+
+
+def nearest_turn_action(actions: np.ndarray, bearing: np.ndarray) -> np.ndarray:
+    """GOAL rows relabelled with the forward action whose turn is nearest the waypoint
+    bearing (B,) [rad] (a turn beyond 60 deg takes L60 / R60); other rows unchanged."""
+    nearest = np.abs(bearing[:, None] - _TURNS).argmin(-1)
+    return np.where(actions == GOAL, nearest, actions)
 
 
 # --------------------------------------------------------------------------- summaries

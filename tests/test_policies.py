@@ -40,7 +40,7 @@ def free(n=1):
     return np.full((n, 7), D_BOU)
 
 
-PF = PotentialFieldPolicy(influence=D_BOU, backoff=0.6)
+PF = PotentialFieldPolicy(repulsion=1.0, influence=D_BOU, backoff=0.6)  # the formula test works at 1
 
 
 @pytest.mark.parametrize("bearing, expected", [
