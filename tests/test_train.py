@@ -118,3 +118,23 @@ def test_init_weights_start_from_a_previous_run(tmp_path):
     t = Trainer(small(**{"train.seed": 2}), tmp_path / "b", init_weights=tmp_path / "a" / "weights.npz")
     for k in params:
         np.testing.assert_array_equal(t.learner.params[k], params[k])
+
+
+def test_safe_state_steps_are_labelled_with_the_nearest_forward_turn():
+    from navrl.spaces import GOAL
+    from navrl.train import nearest_turn_action
+
+    deg = np.radians
+    actions = np.array([GOAL, GOAL, GOAL, GOAL, GOAL, 5])
+    bearing = deg(np.array([0.0, 14.0, 16.0, -50.0, 170.0, 40.0]))
+    # F, F, L30, R60, L60 (beyond 60 deg takes the sharpest turn); a network action stays
+    np.testing.assert_array_equal(nearest_turn_action(actions, bearing), [0, 0, 1, 4, 2, 5])
+
+
+def test_learning_in_the_safe_state_trains_more_transitions(tmp_path):
+    plain = Trainer(small(), tmp_path / "a")
+    plain.run()
+    both = Trainer(small(**{"agent.learn_safe_state": True}), tmp_path / "b")
+    both.run()
+    assert sum(r["updates"] for r in both.rows) > sum(r["updates"] for r in plain.rows)
+    assert sum(r["updates"] for r in both.rows) == sum(r["steps"] for r in both.rows)
