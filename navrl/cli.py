@@ -269,14 +269,19 @@ def _train_report(result, world: World, quiet: bool) -> None:
                    + ("; " + "; ".join(segments) if len(segments) > 1 else ""))
         from rich.table import Table
 
-        table = Table(title=f"navrl train {world.source}", show_header=True)
-        for col in ("episodes", "success", "collision", "timeout", "mean reward",
-                    "mean waypoints", "env steps", "wall time"):
-            table.add_column(col, justify="right")
-        table.add_row(str(s["episodes"]), f"{100 * s['success_rate']:.1f}%",
-                      f"{100 * s['collision_rate']:.1f}%", f"{100 * s['timeout_rate']:.1f}%",
-                      f"{s['mean_total_reward']:.2f}", f"{s['mean_waypoints_reached']:.2f}",
-                      f"{result.env_steps * world.train.worlds:,}", f"{result.elapsed_s:.1f} s")
+        table = Table(title=f"navrl train {world.source}", show_header=False)
+        table.add_column("measure")
+        table.add_column("value", justify="right")
+        for name, value in (
+                ("episodes", str(s["episodes"])),
+                ("success / collision / timeout",
+                 f"{100 * s['success_rate']:.1f}% / {100 * s['collision_rate']:.1f}% / "
+                 f"{100 * s['timeout_rate']:.1f}%"),
+                ("mean total reward", f"{s['mean_total_reward']:.2f}"),
+                ("mean waypoints reached", f"{s['mean_waypoints_reached']:.2f}"),
+                ("env steps", f"{result.env_steps * world.train.worlds:,}"),
+                ("wall time", f"{result.elapsed_s:.1f} s")):
+            table.add_row(name, value)
         _console().print(table)
     click.echo(f"wrote {result.out_dir}/weights.npz, episodes.csv, summary.json")
 
