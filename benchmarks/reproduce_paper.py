@@ -75,7 +75,10 @@ def train_one(job: tuple[str, list[str], int, str, int]) -> dict:
     rows = sorted(res.rows, key=lambda r: r["episode"])
     rewards = [r["total_reward"] for r in rows]
     s = summarize(rows)
-    return {"variant": name, "seed": seed, "run": str(out), "wall_s": wall,
+    from navrl.reward import TERMS
+
+    terms = {t: sum(r[f"r_{t}"] for r in rows) / len(rows) for t in TERMS}
+    return {"variant": name, "seed": seed, "run": str(out), "wall_s": wall, "terms": terms,
             "env_steps": res.env_steps * world.train.worlds,
             "slope_all": trend(rewards)[0], "slope_a": trend(rewards[:half])[0],
             "slope_b": trend(rewards[half:])[0], "train_success": s["success_rate"],
@@ -130,6 +133,8 @@ def main() -> None:
     ap.add_argument("--out", default=str(ROOT / "runs" / "reproduce"))
     ap.add_argument("--doc", default=str(ROOT / "docs" / "results.md"))
     ap.add_argument("--no-doc", action="store_true", help="print only")
+    ap.add_argument("--ship", metavar="DIR", help="copy seed 0's weights of paper and shaped "
+                    "to DIR/a-paper.npz and DIR/a-shaped.npz")
     args = ap.parse_args()
     names = [v for v in args.variants.split(",") if v]
     for v in names:
@@ -153,7 +158,19 @@ def main() -> None:
         print(json.dumps(e), flush=True)
     total = time.perf_counter() - t_start
 
-    doc = render(args, names, runs, evals, total)
+    shipped = {}
+    if args.ship:
+        import shutil
+
+        Path(args.ship).mkdir(parents=True, exist_ok=True)
+        for v in ("paper", "shaped"):
+            src = next((r for r in runs if r["variant"] == v and r["seed"] == 0), None)
+            if src is not None:
+                dst = Path(args.ship) / f"a-{v}.npz"
+                shutil.copyfile(Path(src["run"]) / "weights.npz", dst)
+                shipped[v] = dst
+                print(f"shipped {dst}", flush=True)
+    doc = render(args, names, runs, evals, total, shipped)
     print(doc)
     if not args.no_doc:
         from navrl.atomic import atomic_write_text
@@ -162,8 +179,9 @@ def main() -> None:
         print(f"wrote {args.doc}")
 
 
-def render(args, names, runs, evals, total) -> str:
+def render(args, names, runs, evals, total, shipped=None) -> str:
     from navrl.chart import reward_chart
+    from navrl.reward import TERMS
 
     cmd = "python benchmarks/reproduce_paper.py " + " ".join(sys.argv[1:])
     load = os.getloadavg()
@@ -218,8 +236,71 @@ def render(args, names, runs, evals, total) -> str:
                 f"{mean_sd([e['path_over_optimal'] for e in es])} | "
                 f"{mean_sd([e['waypoints'] for e in es])} / {es[0]['waypoints_total']:.0f} | "
                 f"{mean_sd(wall) if wall else '-'} |")
-    lines.append("")
+    lines += ["", "## Where the training reward goes: mean per episode, by term, mean over seeds",
+              "", "| variant | total | " + " | ".join(TERMS) + " |",
+              "|---|---:|" + "---:|" * len(TERMS)]
+    for v in names:
+        rs = [r for r in runs if r["variant"] == v]
+        tot = statistics.mean(statistics.mean(r["rewards"]) for r in rs)
+        lines.append(f"| {v} | {tot:.2f} | " + " | ".join(
+            f"{statistics.mean(r['terms'][t] for r in rs):.2f}" for t in TERMS) + " |")
+    lines += ["", reading(names, runs, evals, args, shipped or {}), ""]
     return "\n".join(lines)
+
+
+def reading(names, runs, evals, args, shipped) -> str:
+    """The findings, with every number taken from this run's rows."""
+    def ev(v, m, key):
+        vals = [e[key] for e in evals if e["variant"] == v and e["mission"] == m]
+        return statistics.mean(vals) if vals else float("nan")
+
+    def wall(v):
+        return statistics.mean(r["wall_s"] for r in runs if r["variant"] == v)
+
+    learned = [v for v in names]
+    best = max(learned, key=lambda v: ev(v, "A", "success"))
+    out = ["## Reading the results", ""]
+    if "paper" in names:
+        rs = [r for r in runs if r["variant"] == "paper"]
+        t = {k: statistics.mean(r["terms"][k] for r in rs) for k in rs[0]["terms"]}
+        slope = statistics.mean(r["slope_all"] for r in rs)
+        rises = "rises" if slope > 0 else "does not rise"
+        out.append(
+            f"- **Fig. 5{' reproduces, and it is not navigation' if slope > 0 else ''}.** The "
+            f"paper profile's total reward {rises} over the {args.episodes} episodes (slope "
+            f"{slope:+.3f} per episode, mean of {len(rs)} seeds; the paper's trend line rises), "
+            "while its "
+            f"greedy policy succeeds on {100 * ev('paper', 'A', 'success'):.1f} % of mission A. "
+            f"The rise is paid by the evading ({t['evade']:.1f} per episode) and DS -> CS "
+            f"({t['ds_to_cs']:.1f}) terms, against {t['winning']:.2f} for reaching waypoints: "
+            "Table 1 as printed rewards dodging around obstacles, not reaching the goal "
+            "(SPEC.md's farming risk, measured).")
+    out.append(
+        f"- **Targets.** Mission A, greedy: the best learned variant here is `{best}` with "
+        f"{100 * ev(best, 'A', 'success'):.1f} % success and {100 * ev(best, 'A', 'collision'):.1f}"
+        f" % collisions (mean over seeds), short of the >= 95 % / <= 3 % target; the "
+        f"potential-field baseline on the same sensors and actions reaches "
+        f"{100 * ev('potential-field', 'A', 'success'):.1f} % / "
+        f"{100 * ev('potential-field', 'A', 'collision'):.1f} %, so the world allows it. What holds "
+        "the learners back: Table 1's farming (above), the Safe-State rule's instant turn (the "
+        "`shaped` rows limit it to 60 deg; docs/paper.md has the measurement), and the "
+        "variance between training seeds (the ± columns).")
+    if "paper" in names:
+        fast = min((v for v in names if v != "paper"), key=wall, default=None)
+        out.append(
+            f"- **Time.** The {args.episodes}-episode protocol with one world (the paper profile) "
+            f"took {wall('paper'):.0f} s per run here "
+            f"({'over' if wall('paper') > 60 else 'within'} the 60 s target); with 8 worlds feeding one "
+            f"network" + (f" (`{fast}`) {wall(fast):.0f} s" if fast else "") + ". Runs went "
+            f"{args.jobs} at a time on the 2 cores.")
+    for v, path in shipped.items():
+        shown = path.resolve().relative_to(ROOT) if path.resolve().is_relative_to(ROOT) else path
+        out.append(f"- **Shipped weights** `{shown}` are `{v}` seed 0: on these "
+                   f"cases mission A " + ", ".join(
+                       f"{100 * e['success']:.1f} % success, {100 * e['collision']:.1f} % "
+                       f"collisions" for e in evals if e["variant"] == v and e["seed"] == 0
+                       and e["mission"] == "A") + ".")
+    return "\n".join(out)
 
 
 if __name__ == "__main__":
