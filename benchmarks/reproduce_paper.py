@@ -278,7 +278,9 @@ def reading(names, runs, evals, args, shipped) -> str:
     out.append(
         f"- **Targets.** Mission A, greedy: the best learned variant here is `{best}` with "
         f"{100 * ev(best, 'A', 'success'):.1f} % success and {100 * ev(best, 'A', 'collision'):.1f}"
-        f" % collisions (mean over seeds), short of the >= 95 % / <= 3 % target; the "
+        f" % collisions (mean over seeds), "
+        f"{'meeting' if ev(best, 'A', 'success') >= 0.95 and ev(best, 'A', 'collision') <= 0.03 else 'short of'}"
+        " the >= 95 % / <= 3 % target; the "
         f"potential-field baseline on the same sensors and actions reaches "
         f"{100 * ev('potential-field', 'A', 'success'):.1f} % / "
         f"{100 * ev('potential-field', 'A', 'collision'):.1f} %, so the world allows it. What holds "
