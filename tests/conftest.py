@@ -35,3 +35,22 @@ def make_world(overrides: dict | None = None, base: dict = ROOM):
 @pytest.fixture
 def room():
     return make_world()
+
+
+def room_file(tmp_path) -> str:
+    """ROOM written as a world file; its path."""
+    import yaml
+
+    path = tmp_path / "room.yaml"
+    path.write_text(yaml.safe_dump(ROOM))
+    return str(path)
+
+
+def run_navrl(argv, capsys):
+    """Run the console entry point in-process: (exit code, stdout, stderr)."""
+    from navrl.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    out = capsys.readouterr()
+    return exc.value.code or 0, out.out, out.err

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import make_world
+from conftest import make_world, room_file, run_navrl
 from navrl.env import Episodes
 from navrl.evaluate import (CSV_FIELDS, EvalResult, _check_one_per_case, csv_text, evaluate,
                             summarize_eval, wilson)
@@ -172,28 +172,10 @@ def test_csv_has_one_row_per_episode_and_terms_add_up_to_the_reward(room):
 
 
 # --------------------------------------------------------------------------- the CLI
-def _room_file(tmp_path):
-    import yaml
-
-    from conftest import ROOM
-
-    path = tmp_path / "room.yaml"
-    path.write_text(yaml.safe_dump(ROOM))
-    return str(path)
-
-
-def _navrl(argv, capsys):
-    """Run the console entry point in-process: (exit code, stdout, stderr)."""
-    from navrl.cli import main
-
-    with pytest.raises(SystemExit) as exc:
-        main(argv)
-    out = capsys.readouterr()
-    return exc.value.code or 0, out.out, out.err
 
 
 def test_cli_eval_json_parses_one_object_per_policy(tmp_path, capsys):
-    code, out, _ = _navrl(["eval", _room_file(tmp_path), "--policy", "goal", "--policy",
+    code, out, _ = run_navrl(["eval", room_file(tmp_path), "--policy", "goal", "--policy",
                            "potential-field", "--episodes", "6", "--worlds", "3", "--json"],
                           capsys)
     assert code == 0
@@ -209,7 +191,7 @@ def test_cli_eval_json_parses_one_object_per_policy(tmp_path, capsys):
 
 def test_cli_eval_table_and_csv(tmp_path, capsys):
     out_csv = tmp_path / "eval.csv"
-    code, out, err = _navrl(["eval", _room_file(tmp_path), "--episodes", "5", "--worlds", "5",
+    code, out, err = run_navrl(["eval", room_file(tmp_path), "--episodes", "5", "--worlds", "5",
                              "--csv", str(out_csv)], capsys)
     assert code == 0
     for name in ("random", "goal", "potential-field"):  # the default: the three baselines
@@ -228,7 +210,7 @@ def test_cli_eval_refuses_weights_of_another_encoding_in_one_line(tmp_path, caps
     params = {"W1": np.zeros((24, 4)), "b1": np.zeros(4), "W2": np.zeros((4, 6)),
               "b2": np.zeros(6)}
     save_weights(tmp_path / "w.npz", params, weights_metadata(world, 24))
-    code, out, err = _navrl(["eval", _room_file(tmp_path), "--weights",
+    code, out, err = run_navrl(["eval", room_file(tmp_path), "--weights",
                              str(tmp_path / "w.npz"), "--episodes", "2"], capsys)
     assert code == 2 and out == ""
     assert err.count("\n") == 1 and err.startswith("error: ")
@@ -236,13 +218,13 @@ def test_cli_eval_refuses_weights_of_another_encoding_in_one_line(tmp_path, caps
 
 
 def test_cli_eval_unknown_mission_or_policy_is_one_line(tmp_path, capsys):
-    code, _, err = _navrl(["eval", _room_file(tmp_path), "--mission", "Q"], capsys)
+    code, _, err = run_navrl(["eval", room_file(tmp_path), "--mission", "Q"], capsys)
     assert code == 2 and "no mission 'Q'" in err and err.count("\n") == 1
-    code, _, err = _navrl(["eval", _room_file(tmp_path), "--policy", "potentialfield"], capsys)
+    code, _, err = run_navrl(["eval", room_file(tmp_path), "--policy", "potentialfield"], capsys)
     assert code == 2 and "did you mean 'potential-field'" in err
 
 
 def test_cli_eval_help_ends_with_an_example(capsys):
-    code, out, _ = _navrl(["eval", "--help"], capsys)
+    code, out, _ = run_navrl(["eval", "--help"], capsys)
     assert code == 0
     assert out.strip().splitlines()[-1].strip().startswith("navrl eval ")

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import make_world
+from conftest import make_world, room_file, run_navrl
 from navrl.env import VecEnv
 from navrl.evaluate import evaluate
 from navrl.agent.mlp import init_params
@@ -160,35 +160,18 @@ def test_header_shows_step_class_action_reward_and_waypoint(room):
 
 
 # --------------------------------------------------------------------------- the CLI
-def _room_file(tmp_path):
-    import yaml
-
-    from conftest import ROOM
-
-    path = tmp_path / "room.yaml"
-    path.write_text(yaml.safe_dump(ROOM))
-    return str(path)
-
-
-def _navrl(argv, capsys):
-    from navrl.cli import main
-
-    with pytest.raises(SystemExit) as exc:
-        main(argv)
-    out = capsys.readouterr()
-    return exc.value.code or 0, out.out, out.err
 
 
 def test_cli_render_of_case_n_ends_as_cli_eval_reported(tmp_path, capsys):
     import csv
 
-    world = _room_file(tmp_path)
-    code, _, _ = _navrl(["eval", world, "--policy", "potential-field", "--episodes", "6",
+    world = room_file(tmp_path)
+    code, _, _ = run_navrl(["eval", world, "--policy", "potential-field", "--episodes", "6",
                          "--seed", "7", "--worlds", "4", "--csv", str(tmp_path / "e.csv")],
                         capsys)
     assert code == 0
     row = list(csv.DictReader((tmp_path / "e.csv").open()))[5]
-    code, out, _ = _navrl(["render", world, "--policy", "potential-field", "--seed", "7",
+    code, out, _ = run_navrl(["render", world, "--policy", "potential-field", "--seed", "7",
                            "--case", "5", "--every", "1000", "--width", "30", "--height",
                            "15"], capsys)
     assert code == 0
@@ -199,7 +182,7 @@ def test_cli_render_of_case_n_ends_as_cli_eval_reported(tmp_path, capsys):
 
 
 def test_cli_render_out_writes_the_frames(tmp_path, capsys):
-    code, _, err = _navrl(["render", _room_file(tmp_path), "--policy", "goal", "--steps", "4",
+    code, _, err = run_navrl(["render", room_file(tmp_path), "--policy", "goal", "--steps", "4",
                            "--every", "2", "--out", str(tmp_path / "f.txt")], capsys)
     assert code == 0 and "3 frames" in err
     text = (tmp_path / "f.txt").read_text()
@@ -207,7 +190,7 @@ def test_cli_render_out_writes_the_frames(tmp_path, capsys):
 
 
 def test_cli_render_needs_a_policy_and_help_ends_with_an_example(tmp_path, capsys):
-    code, _, err = _navrl(["render", _room_file(tmp_path)], capsys)
+    code, _, err = run_navrl(["render", room_file(tmp_path)], capsys)
     assert code == 2 and "--weights PATH or --policy NAME" in err
-    code, out, _ = _navrl(["render", "--help"], capsys)
+    code, out, _ = run_navrl(["render", "--help"], capsys)
     assert code == 0 and out.strip().splitlines()[-1].strip().startswith("navrl render ")
