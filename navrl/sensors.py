@@ -66,7 +66,7 @@ class Scanner:
     (world, shape) pairs within range are cast; the result is the same (tests check both).
     """
 
-    cull_from = 16
+    cull_from = 1  # measured: culling pays even for one world (3,183-3,503 vs 2,954-2,964 steps/s)
 
     def __init__(self, cfg: Sensors, wall_a: np.ndarray, wall_b: np.ndarray,
                  circles, boxes):
