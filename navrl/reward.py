@@ -8,6 +8,8 @@ value is 0 as printed (R3, R4, R8) have no term: they can never contribute.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from navrl.config import Reward, Thresholds
@@ -47,26 +49,38 @@ def reward_table(prev_zone: np.ndarray, cls: np.ndarray, zone: np.ndarray,
     b = cls.shape[0]
     fail = cls == FS
     delta = prev_level - level  # > 0: the nearest obstacle came closer by delta levels
-    inside = dmin < th.d_warn
-    was_inside = prev_dmin < th.d_warn
     same = (prev_zone == zone) & (zone != SS)
     approach = same & (zone == DS) & (delta >= 1)
     evade = same & (delta <= -1)  # non-safe -> the same non-safe zone, moving away
 
     rule = np.where(fail, FAILURE, np.where(cls == WS, WINNING, np.where(
         approach, APPROACH, np.where(evade, EVADE, _ZONE_RULE[prev_zone, zone]))))
-    value = np.array([opts.r1, 1.0, 0.6, opts.r6, opts.r7, 0.0, 0.0, 0.0])[rule]
-    value = np.where(rule == APPROACH, _APPROACH[inside.view(np.int8), np.minimum(np.maximum(delta, 0), 3)],
-                     np.where(rule == EVADE, _EVADE[was_inside.view(np.int8),
-                                                    inside.view(np.int8)], value))
+    value = _values(opts)[rule]
+    # the graded rules, looked up only where they occur (most steps have neither)
+    if approach.any() or evade.any():
+        inside = (dmin < th.d_warn).view(np.int8)
+        value = np.where(rule == APPROACH, _APPROACH[inside, np.minimum(np.maximum(delta, 0), 3)],
+                         np.where(rule == EVADE, _EVADE[(prev_dmin < th.d_warn).view(np.int8),
+                                                        inside], value))
     table = np.zeros((len(TERMS), b))
-    table[rule, np.arange(b)] = value
+    table[rule, _arange(b)] = value
     table[NONE] = 0.0  # row 7 is step_cost: NONE rows landed there, clear them
     if opts.step_cost:
         table[NONE] = np.where(~fail & (zone != SS), -opts.step_cost, 0.0)
     if opts.progress:
         table[NONE + 1] = np.where(fail, 0.0, opts.progress * progress_m)
     return table
+
+
+@functools.lru_cache(maxsize=16)
+def _values(opts: Reward) -> np.ndarray:
+    """Each rule's value, indexed by rule id (graded rules filled in per transition)."""
+    return np.array([opts.r1, 1.0, 0.6, opts.r6, opts.r7, 0.0, 0.0, 0.0])
+
+
+@functools.lru_cache(maxsize=16)
+def _arange(b: int) -> np.ndarray:
+    return np.arange(b)
 
 
 def total(terms: dict[str, np.ndarray]) -> np.ndarray:
