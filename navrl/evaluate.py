@@ -75,7 +75,7 @@ def _concat(chunks: list[Episodes]) -> Episodes:
 def _shrink(env: VecEnv, rows: np.ndarray, mission: str | None) -> VecEnv:
     """A VecEnv holding only worlds ``rows`` of ``env``, mid-episode, bit for bit.
 
-    Once a world has run out of cases it still costs a full step; when half the worlds are
+    Once a world has run out of cases it still costs a full step; when a quarter of them are
     idle the rest move to a smaller env through the checkpoint state (``state_dict``).
     """
     small = VecEnv(env.world, rows.size, env.seed, mission=mission,
@@ -113,7 +113,7 @@ def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 6
             if progress is not None:
                 progress(done, n)
             idle = ~env.active
-            if idle.sum() * 2 >= env.num_worlds and not idle.all():
+            if idle.sum() * 4 >= env.num_worlds and not idle.all():
                 env = _shrink(env, np.flatnonzero(env.active), mission)
 
     records = _concat(chunks) if chunks else None
