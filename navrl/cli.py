@@ -161,7 +161,12 @@ def _progress_line(p) -> str:
             f"{p.steps_per_s:,.0f} steps/s  ETA {p.eta_s:5.0f}s")
 
 
-@cli.command(context_settings=CONTEXT)
+@cli.command(context_settings=CONTEXT, epilog=example(
+    "navrl train worlds/a.yaml",
+    "navrl train worlds/tiny.yaml --episodes 200 --seed 3 --out runs/tiny",
+    "navrl train worlds/a.yaml --profile shaped",
+    "navrl train worlds/a.yaml --profile dqn --worlds 8 --set agent.hidden=64",
+    "navrl train worlds/a.yaml --out runs/a --resume"))
 @click.argument("world_file", metavar="WORLD", type=click.Path())
 @click.option("--episodes", type=int, help="Training episodes (default: the world's train.episodes).")
 @click.option("--seed", type=int, help="Run seed (default: the world's train.seed).")
@@ -186,13 +191,6 @@ def train(world_file: str, episodes: int | None, seed: int | None, out_dir: str 
     config.yaml (the resolved settings), summary.json and checkpoint.npz. Ctrl-C or SIGTERM
     saves a checkpoint; --resume continues it to the same result as an uninterrupted run.
     On worlds/a.yaml the defaults are the paper's protocol: 400 episodes, mission A then B.
-
-    \b
-    Examples:
-      navrl train worlds/a.yaml
-      navrl train worlds/tiny.yaml --episodes 200 --seed 3 --out runs/tiny
-      navrl train worlds/a.yaml --profile dqn --worlds 8 --set agent.hidden=64
-      navrl train worlds/a.yaml --out runs/a --resume
     """
     from pathlib import Path
 
