@@ -7,6 +7,11 @@ line ``error: <message>`` on stderr and exit code 2, never a traceback.
 from __future__ import annotations
 
 import os
+import signal
+
+# Ctrl-C while the modules below load (NumPy, click, rich: ~0.3 s) would print Python's
+# traceback; nothing has been written yet, so leave quietly. Restored once they are loaded.
+signal.signal(signal.SIGINT, lambda signum, frame: os._exit(130))
 
 # The networks here are tiny: BLAS threads only contend (a busy 2-core machine made 2-thread
 # OpenBLAS 30x slower in benchmarks/learner_speed.py). Set before NumPy is first imported.
@@ -22,6 +27,8 @@ import click  # noqa: E402
 from navrl import tour  # noqa: E402
 from navrl.config import World, load_world  # noqa: E402
 from navrl.errors import NavrlError  # noqa: E402
+
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
 
