@@ -163,17 +163,10 @@ class VecEnv:
         """Mission index of each (0-based) episode index, from the schedule."""
         return self._sched_mission[np.searchsorted(self._sched_start, episodes, "right") - 1]
 
-    def targets(self) -> np.ndarray:
-        """(B, 2) current waypoint of every world (the last one once the tour is done)."""
-        wp = np.minimum(self.wp, self.n_waypoints[self.mission] - 1)
-        return self.waypoints[self.mission, wp]
-
     def _update_targets(self, rows) -> None:
+        """Refresh ``self.target`` (the current waypoint; the last once the tour is done)."""
         wp = np.minimum(self.wp[rows], self.n_waypoints[self.mission[rows]] - 1)
         self.target[rows] = self.waypoints[self.mission[rows], wp]
-
-    def episode_keys(self) -> np.ndarray:
-        return self.sim.keys
 
     def _sense(self, rows, near: tuple | None = None) -> tuple[np.ndarray, ...]:
         """Scan worlds ``rows`` (a slice or index array) toward their current waypoints;

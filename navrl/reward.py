@@ -81,10 +81,3 @@ def _values(opts: Reward) -> np.ndarray:
 @functools.lru_cache(maxsize=16)
 def _arange(b: int) -> np.ndarray:
     return np.arange(b)
-
-
-def total(terms: dict[str, np.ndarray]) -> np.ndarray:
-    out = np.zeros_like(terms["failure"])
-    for v in terms.values():
-        out += v
-    return out

@@ -30,7 +30,7 @@ from navrl.env import Episodes, VecEnv
 from navrl.policies import expected_weights
 from navrl.errors import RunDirError, TrainingDiverged, WeightsError
 from navrl.reward import TERMS
-from navrl.spaces import ACTION_NAMES, ACTION_TURN_DEG, GOAL, OUTCOME_NAMES, SUCCESS
+from navrl.spaces import ACTION_NAMES, ACTION_TURN_DEG, GOAL, OUTCOME_NAMES
 
 CHECKPOINT_FORMAT = 1
 CSV_FIELDS = (["episode", "seed", "world", "mission", "outcome", "total_reward"]
@@ -390,9 +390,6 @@ def summarize(rows: list[dict]) -> dict:
             for m in missions}
     return out
 
-
-def is_success(row: dict) -> bool:
-    return row["outcome"] == OUTCOME_NAMES[SUCCESS]
 
 
 __all__ = ["Trainer", "TrainResult", "Progress", "summarize", "trend", "CSV_FIELDS",
