@@ -220,13 +220,13 @@ class VecEnv:
         self.done[rows] = False
         self._update_targets(rows)
         self.sim.reset_rows(rows, crng.episode_keys(self.world_key, episodes))
-        scan, d_min, level = self._sense(rows)
+        clear, *near = self.sim.contact(rows)
+        scan, d_min, level = self._sense(rows, near)
         self.obs[rows] = self._observe(scan)
         self._keep_scan(scan, rows)
         self.dmin[rows] = d_min
         self.level[rows] = level
         self.zone[rows] = zone(d_min, self._d_bou, self._th.d_cozy)
-        clear = self.sim.clearance()[rows]
         self.clearance[rows] = clear
         self._ret[rows] = 0.0
         self._terms[:, rows] = 0.0

@@ -59,6 +59,19 @@ def _culled_min(kernel, origin: np.ndarray, dirs: np.ndarray, dist: np.ndarray, 
     return out
 
 
+def _sector_min(rays: np.ndarray, sectors: int, per: int) -> np.ndarray:
+    """(B, >= sectors x per) rays laid out sector by sector (``per`` each; any further
+    columns are ignored) -> (B, sectors) minimum per sector.
+
+    Folds the sector's rays with strided slices: NumPy's reduction over a short last axis
+    costs several times more."""
+    n = sectors * per
+    out = rays[:, 0:n:per].copy()
+    for i in range(1, per):
+        np.minimum(out, rays[:, i:n:per], out=out)
+    return out
+
+
 class Scanner:
     """Casts every sensor ray of B worlds in one batch.
 
@@ -127,11 +140,12 @@ class Scanner:
             ctr = step.astype(np.uint64)[:, None] * np.uint64(k) + np.arange(k, dtype=np.uint64)
             noise = self.cfg.noise_std * crng.normal(keys, crng.NOISE, ctr)
             rays = np.minimum(np.maximum(rays + noise, 0.0), self.range)
-        shape = (b, self.cfg.sectors, self.cfg.rays_per_sector)
-        sector = rays.reshape(shape).min(-1)
-        # the sector's nearest hit is a wall when its nearest wall is no farther than its
-        # nearest obstacle
-        wall = wall_hit[:, :k].reshape(shape).min(-1) <= obst_hit[:, :k].reshape(shape).min(-1)
-        wall &= sector < self.range
+        ns, per = self.cfg.sectors, self.cfg.rays_per_sector
+        sector = _sector_min(rays, ns, per)
+        # the sector's nearest hit is a wall when its nearest wall is in range and no farther
+        # than its nearest obstacle (noiseless hits: noise never makes a wall appear)
+        near_wall = _sector_min(wall_hit, ns, per)
+        wall = near_wall <= _sector_min(obst_hit, ns, per)
+        wall &= near_wall < self.range
         bearing = (t_angle - pose[:, 2] + math.pi) % (2 * math.pi) - math.pi
         return Scan(rays, sector, wall, visible, t_dist, bearing)

@@ -127,6 +127,16 @@ def build_layout(world: World) -> Layout:
                   np.array(keep).reshape(-1, 2))
 
 
+def _norm(v: np.ndarray) -> np.ndarray:
+    """Euclidean length over the last axis of 2-vectors (as np.linalg.norm, without its
+    wrapper's cost)."""
+    return _norm_xy(v[..., 0], v[..., 1])
+
+
+def _norm_xy(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.sqrt(x * x + y * y)
+
+
 class Sim:
     """Physical state of B worlds.
 
@@ -239,37 +249,54 @@ class Sim:
         w, h = lay.arena
         gap = cfg.clearance
         keep_r = max(self.world.robot.radius, self.world.thresholds.d_win)
+
+        def candidates(keys: np.ndarray, j: np.ndarray, round_: int, bnd: np.ndarray):
+            """Round ``round_``'s C candidate centres for slots ``j`` (J, 1) of worlds with
+            ``keys`` (T,) and bounding radii ``bnd`` (T, J, 1), each checked against what
+            never moves (fixed obstacles, walls, keep-out points): pos (T, J, C, 2), ok."""
+            ctr = np.uint64(1 << 24) + np.uint64(2) * (
+                (np.uint64(round_ * c) + np.arange(c, dtype=np.uint64)) * np.uint64(n)
+                + j.astype(np.uint64))  # (J, C)
+            ux = crng.uniform(keys, crng.PLACEMENT, ctr[None])
+            uy = crng.uniform(keys, crng.PLACEMENT, ctr[None] + np.uint64(1))
+            pos = np.stack([bnd + ux * (w - 2 * bnd), bnd + uy * (h - 2 * bnd)], -1)
+            # distances with the fixed things on a leading axis: folding it is elementwise
+            px, py = pos[None, ..., 0], pos[None, ..., 1]
+            d = _norm_xy(px - lay.keepout[:, 0, None, None, None],
+                         py - lay.keepout[:, 1, None, None, None])  # (Q, T, J, C)
+            ok = np.minimum.reduce(d, axis=0) >= bnd + keep_r + gap
+            if lay.wall_a.size:
+                a, b = lay.wall_a[:, None, None, None], lay.wall_b[:, None, None, None]
+                d = geo.segment_point_distance(a, b, pos[None])  # (S, T, J, C)
+                ok &= np.minimum.reduce(d, axis=0) >= bnd + gap
+            if others_c.size:
+                d = _norm_xy(px - others_c[:, 0, None, None, None],
+                             py - others_c[:, 1, None, None, None])  # (F, T, J, C)
+                ok &= np.logical_and.reduce(d >= bnd + others_b[:, None, None, None] + gap, axis=0)
+            return pos, ok
+
+        # Placement is sequential by nature (each obstacle avoids those placed before it). The
+        # first round's candidates of every slot are drawn and checked against the fixed
+        # geometry at once; the loop over slots then only checks them against the obstacles
+        # placed before, and draws further rounds for the few worlds where none fits.
+        pos0, ok0 = candidates(keys, np.arange(n)[:, None], 0, bound[..., None])
         chosen = np.zeros((r, n, 2))
-        # Placement is sequential by nature (each obstacle avoids those placed before it): the
-        # one loop over obstacles, at reset only, vectorised over worlds and candidates.
         for j in range(n):
-            todo = np.arange(r)
-            for round_ in range(_PLACEMENT_ROUNDS):
-                ctr = np.uint64(1 << 24) + np.uint64(2) * (
-                    (np.uint64(round_ * c) + np.arange(c, dtype=np.uint64)) * np.uint64(n)
-                    + np.uint64(j))  # (C,)
-                ux = crng.uniform(keys[todo], crng.PLACEMENT, ctr[None])
-                uy = crng.uniform(keys[todo], crng.PLACEMENT, ctr[None] + np.uint64(1))
-                bnd = bound[todo, j][:, None]  # (T, 1)
-                pos = np.stack([bnd + ux * (w - 2 * bnd), bnd + uy * (h - 2 * bnd)], -1)
-                ok = np.ones(pos.shape[:2], bool)  # (T, C)
-                if others_c.size:
-                    d = np.linalg.norm(pos[:, :, None] - others_c, axis=-1)
-                    ok &= (d >= bnd[..., None] + others_b + gap).all(-1)
-                if j:
-                    d = np.linalg.norm(pos[:, :, None] - chosen[todo, None, :j], axis=-1)
-                    ok &= (d >= bnd[..., None] + bound[todo, None, :j] + gap).all(-1)
-                if lay.wall_a.size:
-                    d = geo.point_segments(pos, lay.wall_a, lay.wall_b)
-                    ok &= (d >= bnd[..., None] + gap).all(-1)
-                d = np.linalg.norm(pos[:, :, None] - lay.keepout, axis=-1)
-                ok &= (d >= bnd[..., None] + keep_r + gap).all(-1)
-                pick = ok.argmax(1)
-                got = ok[np.arange(todo.size), pick]
-                chosen[todo[got], j] = pos[np.flatnonzero(got), pick[got]]
-                todo = todo[~got]
+            ok = ok0[:, j]
+            if j:
+                d = _norm(pos0[:, j, :, None] - chosen[:, None, :j])
+                ok = ok & (d >= bound[:, j, None, None] + bound[:, None, :j] + gap).all(-1)
+            todo = self._pick(chosen, j, np.arange(r), pos0[:, j], ok)
+            for round_ in range(1, _PLACEMENT_ROUNDS):
                 if not todo.size:
                     break
+                bnd = bound[todo, j][:, None, None]  # (T, 1, 1)
+                pos, ok = candidates(keys[todo], np.array([[j]]), round_, bnd)
+                pos, ok = pos[:, 0], ok[:, 0]
+                if j:
+                    d = _norm(pos[:, :, None] - chosen[todo, None, :j])
+                    ok &= (d >= bnd[:, 0, :, None] + bound[todo, None, :j] + gap).all(-1)
+                todo = self._pick(chosen, j, todo, pos, ok)
             if todo.size:  # a user's world, not a bug: one line and exit 2, like the loader's
                 raise WorldError(self.world.source, "dynamic.random.count",
                                  f"could not place obstacle {j + 1} of {n} without overlap "
@@ -280,6 +307,16 @@ class Sim:
         self.half[rows[:, None], slots] = np.where(circ[..., None], 0.0, half)
         self.heading[rows[:, None], slots] = np.where(circ, 0.0, heading)
         self.speed[rows[:, None], slots] = speed
+
+    @staticmethod
+    def _pick(chosen: np.ndarray, j: int, todo: np.ndarray, pos: np.ndarray,
+              ok: np.ndarray) -> np.ndarray:
+        """Place slot j of worlds ``todo`` (T,) at their first valid candidate of ``pos``
+        (T, C, 2) (``ok`` (T, C)); returns the worlds where none was valid."""
+        pick = ok.argmax(1)
+        got = ok[np.arange(todo.size), pick]
+        chosen[todo[got], j] = pos[np.flatnonzero(got), pick[got]]
+        return todo[~got]
 
     # ------------------------------------------------------------------ robot
     def move_robot(self, actions: np.ndarray, target: np.ndarray) -> None:
@@ -419,26 +456,28 @@ class Sim:
         self.velocity = np.where(bounce[..., None], refl, v)
 
     # ------------------------------------------------------------------ contact
-    def contact(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Exact distances from the robot's centre to every surface, all around.
+    def contact(self, rows=slice(None)) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Exact distances from the robot's centre to every surface, all around, in worlds
+        ``rows`` (a slice or index array; R of them).
 
-        Returns ``(clearance (B,), walls (B, S), circles (B, Mc), boxes (B, Mb))``: signed
+        Returns ``(clearance (R,), walls (R, S), circles (R, Mc), boxes (R, Mb))``: signed
         (negative inside an obstacle); clearance is their minimum (inf when there is nothing).
         """
-        p = self.pose[:, :2]
-        lay, b = self.layout, self.num_worlds
+        p = self.pose[rows, :2]
+        lay, b = self.layout, p.shape[0]
         walls = geo.point_segments(p, lay.wall_a, lay.wall_b) if lay.wall_a.size \
             else np.zeros((b, 0))
+        center = self.center[rows]
         ci, bi = self._ci, self._bi
-        circles = geo.point_circles(p, self.center[:, ci], self.radius[:, ci])
-        boxes = geo.point_boxes(p, self.center[:, bi], self.half[:, bi], self.heading[:, bi])
+        circles = geo.point_circles(p, center[:, ci], self.radius[rows, ci])
+        boxes = geo.point_boxes(p, center[:, bi], self.half[rows, bi], self.heading[rows, bi])
         d = np.full(b, np.inf)
         for part in (walls, circles, boxes):
             if part.shape[1]:
                 np.minimum(d, part.min(-1), out=d)
         return d, walls, circles, boxes
 
-    def clearance(self) -> np.ndarray:
-        """(B,) exact distance from the robot's centre to the nearest surface (walls, cylinders,
-        boxes), all around; negative when the centre is inside an obstacle."""
-        return self.contact()[0]
+    def clearance(self, rows=slice(None)) -> np.ndarray:
+        """(R,) exact distance from the robot's centre to the nearest surface (walls, cylinders,
+        boxes) in worlds ``rows``, all around; negative when the centre is inside an obstacle."""
+        return self.contact(rows)[0]

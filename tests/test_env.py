@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import make_world
+from navrl.config import apply_overrides
 from navrl.env import VecEnv
 from navrl.spaces import FS, GOAL, SUCCESS, TIMEOUT
 
@@ -183,9 +184,13 @@ def test_sector_range_below_d_col_means_failure(room):
     assert seen > 0  # the property was exercised
 
 
-def test_culled_sensing_equals_casting_every_ray_at_every_shape(room):
+@pytest.mark.parametrize("noise", [0.0, 0.1])
+def test_culled_sensing_equals_casting_every_ray_at_every_shape(room, noise):
     # the scanner skips (world, shape) pairs beyond range when B >= cull_from; the observations,
-    # sector ranges and wall flags must be exactly those of the dense cast
+    # sector ranges and wall flags must be exactly those of the dense cast. With range noise a
+    # ray that sees nothing can read below range: its sector's wall flag must not depend on
+    # which out-of-range shapes were cast (it once did: culled said wall, dense said not).
+    room = apply_overrides(room, [f"sensors.noise_std={noise}"])
     acts = np.random.default_rng(8).integers(0, 7, (150, 32))
     dense = VecEnv(room, 32, seed=2)
     dense.scanner.cull_from = 10**9
