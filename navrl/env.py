@@ -155,7 +155,7 @@ class VecEnv:
         for k in self._ENV_STATE:
             setattr(self, k, np.array(d[k]))
         self._terms = np.ascontiguousarray(np.array(d["terms"]).T)
-        self.sim._wall_gap = self.sim._pair_gap = self.sim._pair_reach = None  # caches: recomputed from positions
+        self.sim.invalidate_caches()
         self.next_episode = int(d["next_episode"])
 
     # ------------------------------------------------------------------ helpers

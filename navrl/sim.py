@@ -137,6 +137,17 @@ def _norm_xy(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.sqrt(x * x + y * y)
 
 
+def _pair_sq(c: np.ndarray) -> np.ndarray:
+    """Squared distances between the centres c (B, M, 2) of one world: (M_j, B, M_i)."""
+    x, y = c[..., 0], c[..., 1]
+    dx = x[None] - x.T[:, :, None]
+    dy = y[None] - y.T[:, :, None]
+    dx *= dx
+    dy *= dy
+    dx += dy
+    return dx
+
+
 class Sim:
     """Physical state of B worlds.
 
@@ -176,17 +187,20 @@ class Sim:
         self._dx, self._dy, self._dh = geo.arc_endpoint(0.0, 0.0, 0.0, turn, travel)
         limit = world.robot.goal_turn_max_deg
         self._goal_turn_max = None if limit is None else math.radians(limit)
-        self._eye = np.eye(m, dtype=bool)
+        self._eye_j, self._eye_i = np.diag_indices(m)
         self._seek = (layout.motion == WANDER) | (layout.motion == PATROL)
-        self._wall_gap: np.ndarray | None = None  # (B, M, S) at the current positions
-        self._pair_gap: np.ndarray | None = None  # (B, M, M) squared, current positions
-        self._pair_reach: np.ndarray | None = None  # (B, M, M) (b_i + b_j)^2; reset-time only
+        # Caches of move_obstacles, at the current positions, with the other shape on the
+        # leading axis (folding it is elementwise, unlike NumPy's short-last-axis reductions):
+        # wall clearances (S', B, M), squared pair distances (M, B, M) and (b_i + b_j)^2
+        # (M, B, M), which changes only at reset. None = compute from the positions.
+        self._wall_gap: np.ndarray | None = None
+        self._pair_gap: np.ndarray | None = None
+        self._pair_reach: np.ndarray | None = None
 
     # ------------------------------------------------------------------ reset
     def reset_rows(self, rows: np.ndarray, keys: np.ndarray) -> None:
         """Start new episodes in worlds ``rows`` (R,), drawing with episode ``keys`` (R,)."""
         lay = self.layout
-        self._wall_gap = self._pair_gap = self._pair_reach = None
         self.keys[rows] = keys
         self.pose[rows] = lay.start
         r = rows.size
@@ -213,6 +227,34 @@ class Sim:
             goal[:, wander] = self._wander_goals(keys, np.zeros((r, wander.sum()), np.int64),
                                                  np.flatnonzero(wander), bound[:, wander])
         self.goal[rows] = goal
+        self._refresh_caches(rows)
+
+    def invalidate_caches(self) -> None:
+        """Forget move_obstacles' caches (after positions were set from outside)."""
+        self._wall_gap = self._pair_gap = self._pair_reach = None
+
+    def _refresh_caches(self, rows: np.ndarray) -> None:
+        """Bring the caches of worlds ``rows`` up to date after their obstacles were placed."""
+        c = self.center[rows]
+        if self._wall_gap is not None:
+            self._wall_gap[:, rows] = self._wall_gaps(c)
+        if self._pair_gap is not None:
+            self._pair_gap[:, rows] = _pair_sq(c)
+        if self._pair_reach is not None:
+            self._pair_reach[:, rows] = self._reach(self.bound[rows])
+
+    def _wall_gaps(self, c: np.ndarray) -> np.ndarray:
+        """Clearance of centres c (B, M, 2) from each interior wall: (S', B, M)."""
+        lay = self.layout
+        return geo.segment_point_distance(lay.inner_a[:, None, None], lay.inner_b[:, None, None],
+                                          c[None])
+
+    def _reach(self, bound: np.ndarray) -> np.ndarray:
+        """(b_i + b_j)^2 as (M_j, B, M_i), -1 for i = j (never a contact)."""
+        reach = bound[None] + bound.T[:, :, None]
+        reach *= reach
+        reach[self._eye_j, :, self._eye_i] = -1.0
+        return reach
 
     def _wander_goals(self, keys: np.ndarray, counts: np.ndarray, slots: np.ndarray,
                       bound: np.ndarray) -> np.ndarray:
@@ -354,7 +396,7 @@ class Sim:
         c, g = self.center, self.goal
         seek = self._seek
         to_goal = g - c
-        dist = np.hypot(to_goal[..., 0], to_goal[..., 1])
+        dist = geo.norm2(to_goal[..., 0], to_goal[..., 1])
         arrive = seek & (dist <= self.speed * dt)
         # static slots have speed 0 and velocity 0: they stay where they are
         vel = np.where(seek[..., None], to_goal * (self.speed / np.maximum(dist, 1e-12))[..., None],
@@ -373,29 +415,20 @@ class Sim:
         edge = out_lo_x | out_hi_x | out_lo_y | out_hi_y
         # interior walls: blocked when the new clearance is below the bounding radius, shrinking
         if lay.inner_a.size:
-            wd_new = geo.point_segments(new, lay.inner_a, lay.inner_b)  # (B, M, S)
-            wd_old = self._wall_gap if self._wall_gap is not None else \
-                geo.point_segments(c, lay.inner_a, lay.inner_b)
-            w_hit = (wd_new < bound[..., None]) & (wd_new < wd_old)
-            wall = w_hit.any(-1)
+            wd_new = self._wall_gaps(new)  # (S', B, M)
+            wd_old = self._wall_gaps(c) if self._wall_gap is None else self._wall_gap
+            w_hit = (wd_new < bound) & (wd_new < wd_old)
+            wall = np.logical_or.reduce(w_hit, axis=0)
         else:
             wall = np.zeros_like(edge)
         # obstacles: pairwise by bounding circles (squared distances), closing in
-        dx = nx[:, :, None] - nx[:, None]
-        dy = ny[:, :, None] - ny[:, None]
-        od2 = dx * dx
-        od2 += dy * dy
+        od2 = _pair_sq(new)  # (M_j, B, M_i)
         if self._pair_gap is None:
-            ox = c[..., 0][:, :, None] - c[..., 0][:, None]
-            oy = c[..., 1][:, :, None] - c[..., 1][:, None]
-            self._pair_gap = ox * ox + oy * oy
-        if self._pair_reach is None:  # (b_i + b_j)^2, -1 on the diagonal: never a contact
-            reach = bound[:, :, None] + bound[:, None]
-            reach *= reach
-            reach[:, self._eye] = -1.0
-            self._pair_reach = reach
+            self._pair_gap = _pair_sq(c)
+        if self._pair_reach is None:
+            self._pair_reach = self._reach(bound)
         o_hit = (od2 < self._pair_reach) & (od2 < self._pair_gap)
-        blocked = (edge | wall | o_hit.any(-1)) & self._moving
+        blocked = (edge | wall | np.logical_or.reduce(o_hit, axis=0)) & self._moving
         if lay.inner_a.size:
             self._wall_gap = wd_new
         self._pair_gap = od2
@@ -404,12 +437,12 @@ class Sim:
             bounce = blocked & (lay.motion == BOUNCE)
             if bounce.any():
                 self._reflect(bounce, new, out_lo_x | out_hi_x, out_lo_y | out_hi_y,
-                              w_hit if lay.inner_a.size else None, o_hit)
+                              (w_hit, wd_new) if lay.inner_a.size else None, o_hit)
             keep = blocked[..., None]
             new = np.where(keep, c, new)
             if lay.inner_a.size:
-                self._wall_gap = np.where(keep, wd_old, wd_new)
-            self._pair_gap = None  # recomputed from the positions next step
+                self._wall_gap = np.where(blocked, wd_old, wd_new)
+            self._pair_gap = _pair_sq(new)
             arrive |= blocked & (lay.motion == WANDER)  # a blocked wanderer picks a new goal
         self.center = new
 
@@ -429,18 +462,21 @@ class Sim:
                 self.goal[bi, mi] = lay.patrol_points[mi, nxt]
 
     def _reflect(self, bounce: np.ndarray, new: np.ndarray, edge_x: np.ndarray,
-                 edge_y: np.ndarray, w_hit: np.ndarray | None, o_hit: np.ndarray) -> None:
+                 edge_y: np.ndarray, walls: tuple | None, o_hit: np.ndarray) -> None:
         """Bouncing obstacles that were blocked: mirror the velocity off the arena's edge, or
-        off the nearest blocking wall or obstacle (about the contact normal)."""
+        off the nearest blocking wall or obstacle (about the contact normal). ``walls`` =
+        (blocking (S', B, M), clearances (S', B, M)); ``o_hit`` (M_j, B, M_i)."""
         lay, v = self.layout, self.velocity
         bound = self.bound
         normal = np.zeros_like(new)
         gap = np.full(bound.shape, np.inf)
-        if w_hit is not None:
-            wgap = np.where(w_hit, self._wall_gap - bound[..., None], np.inf)
+        if walls is not None:
+            w_hit, w_gap = (np.moveaxis(a, 0, -1) for a in walls)  # (B, M, S')
+            wgap = np.where(w_hit, w_gap - bound[..., None], np.inf)
             wi = wgap.argmin(-1)
             gap = np.take_along_axis(wgap, wi[..., None], -1)[..., 0]
             normal = new - geo.closest_on_segments(new, lay.inner_a[wi], lay.inner_b[wi])
+        o_hit = np.moveaxis(o_hit, 0, -1)  # (B, M_i, M_j)
         diff = new[:, :, None] - new[:, None]
         og2 = np.where(o_hit, (diff * diff).sum(-1), np.inf)
         oi = og2.argmin(-1)
