@@ -86,6 +86,7 @@ class Scanner:
         self.cfg = cfg
         self.offsets = ray_offsets(cfg)
         self.n_rays = self.offsets.size
+        self._cos, self._sin = np.cos(self.offsets), np.sin(self.offsets)
         self.wall_a, self.wall_b = wall_a, wall_b
         self.ci, self.bi = circles, boxes
         self.range = cfg.range
@@ -104,10 +105,15 @@ class Scanner:
         to_t = target - origin
         t_dist = np.hypot(to_t[:, 0], to_t[:, 1])
         t_angle = np.arctan2(to_t[:, 1], to_t[:, 0])
-        angles = np.empty((b, k + 1))
-        angles[:, :k] = pose[:, 2:3] + self.offsets
-        angles[:, k] = t_angle
-        dirs = np.stack([np.cos(angles), np.sin(angles)], -1)  # (B, K+1, 2)
+        # unit directions (B, K+1, 2): the rays by the angle-sum identity (two trig calls per
+        # world, not per ray), then the line of sight (east when standing on the waypoint)
+        dirs = np.empty((b, k + 1, 2))
+        ch, sh = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
+        np.subtract(ch * self._cos, sh * self._sin, out=dirs[:, :k, 0])
+        np.add(sh * self._cos, ch * self._sin, out=dirs[:, :k, 1])
+        there = t_dist == 0.0
+        np.divide(to_t, (t_dist + there)[:, None], out=dirs[:, k])
+        dirs[:, k, 0] += there
         ci, bi = self.ci, self.bi
         has_w = self.wall_a.size > 0
         has_c, has_b = center[:, ci].shape[1] > 0, center[:, bi].shape[1] > 0
