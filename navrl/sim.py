@@ -442,7 +442,16 @@ class Sim:
             new = np.where(keep, c, new)
             if lay.inner_a.size:
                 self._wall_gap = np.where(blocked, wd_old, wd_new)
-            self._pair_gap = _pair_sq(new)
+            # pairs with a blocked member: distances at its kept position
+            bw, bm = np.nonzero(blocked)
+            x, y = new[bw, :, 0], new[bw, :, 1]  # (K, M) the blocked obstacles' worlds
+            dx = x - new[bw, bm, 0][:, None]
+            dy = y - new[bw, bm, 1][:, None]
+            dx *= dx
+            dy *= dy
+            dx += dy
+            od2[:, bw, bm] = dx.T
+            od2[bm, bw, :] = dx
             arrive |= blocked & (lay.motion == WANDER)  # a blocked wanderer picks a new goal
         self.center = new
 
