@@ -61,6 +61,7 @@ BUNDLED_WORLDS = Path(__file__).resolve().parent.parent / "worlds"
 #: Registered ids of the bundled worlds -> file name in ``BUNDLED_WORLDS``.
 WORLD_IDS: dict[str, str] = {
     "navrl/A-v0": "a.yaml",
+    "navrl/Anchor-v0": "anchor.yaml",
     "navrl/B-v0": "b.yaml",
     "navrl/Corridor-v0": "corridor.yaml",
     "navrl/Crowded-v0": "crowded.yaml",
