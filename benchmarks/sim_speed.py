@@ -1,6 +1,11 @@
 """Simulator speed: env-steps/s of VecEnv.step on worlds/a.yaml by batch size and obstacle count,
 and ir-sim's anchor scenario side by side when ir-sim is installed.
 
+worlds/anchor.yaml is that anchor scenario in navrl's terms (10 x 10 m, boundary walls only, 7
+wandering obstacles, 7 rays over 180 deg, 3 m range): its rows are the like-for-like comparison;
+the worlds/a.yaml rows are the paper's setting (20 x 20 m, 8 walls, 9 obstacles, 21 rays plus
+the line of sight). Both run navrl's whole step (state, class, reward, missions).
+
 Each configuration runs in a fresh process (glibc's allocator state differs between processes on
 these VMs: RESULTS.md finding F1), warms up, then times ``--repeats`` runs and reports the median.
 Actions are uniformly random over the six actions (as the ir-sim anchor drives random wheel
@@ -26,10 +31,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 WORLD = ROOT / "worlds" / "a.yaml"
+ANCHOR_WORLD = ROOT / "worlds" / "anchor.yaml"
 IRSIM_SCRIPT = ROOT.parent / "shared" / "anchors" / "irsim_bench.py"
 
 
-def one(worlds: int, obstacles: int, steps: int, repeats: int, tune: bool) -> dict:
+def one(path: str, worlds: int, obstacles: int, steps: int, repeats: int, tune: bool) -> dict:
     """Time one configuration in this process."""
     import numpy as np
 
@@ -39,7 +45,7 @@ def one(worlds: int, obstacles: int, steps: int, repeats: int, tune: bool) -> di
 
     if tune:
         tune_malloc()
-    world = apply_overrides(load_world(WORLD), [f"dynamic.random.count={obstacles}"])
+    world = apply_overrides(load_world(path), [f"dynamic.random.count={obstacles}"])
     env = VecEnv(world, worlds, seed=0)
     env.reset()
     rng = np.random.default_rng(0)
@@ -54,15 +60,17 @@ def one(worlds: int, obstacles: int, steps: int, repeats: int, tune: bool) -> di
             if r.episodes is not None:
                 resets += len(r.episodes)
         rates.append(steps * worlds / (time.perf_counter() - t0))
-    return {"bench": "sim_speed", "worlds": worlds, "obstacles": obstacles,
+    return {"bench": "sim_speed", "world": Path(path).name, "worlds": worlds,
+            "obstacles": obstacles,
             "malloc_tuned": tune, "steps": steps, "repeats": repeats,
             "env_steps_per_s": statistics.median(rates), "min": min(rates), "max": max(rates),
             "resets_per_1000_env_steps": 1000 * resets / (steps * worlds * repeats)}
 
 
-def in_subprocess(worlds: int, obstacles: int, steps: int, repeats: int, tune: bool) -> dict:
+def in_subprocess(worlds: int, obstacles: int, steps: int, repeats: int, tune: bool,
+                  path: Path = WORLD) -> dict:
     cmd = [sys.executable, __file__, "--one", str(worlds), str(obstacles), str(steps),
-           str(repeats)] + (["--tune"] if tune else [])
+           str(repeats), "--world", str(path)] + (["--tune"] if tune else [])
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -84,9 +92,10 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--one", nargs=4, type=int, help=argparse.SUPPRESS)
     ap.add_argument("--tune", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--world", default=str(WORLD), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(one(*args.one, tune=args.tune)))
+        print(json.dumps(one(args.world, *args.one, tune=args.tune)))
         return
 
     batch = [1, 16, 256, 1024] if args.quick else [1, 16, 256, 1024, 4096]
@@ -103,6 +112,8 @@ def main() -> None:
     for n in counts:
         if n != 7:
             rows.append(in_subprocess(256, n, steps_for(256), args.repeats, True))
+    for b in (1, 1024):
+        rows.append(in_subprocess(b, 7, steps_for(b), args.repeats, True, ANCHOR_WORLD))
     anchor = irsim(1000 if args.quick else 2000, 3 if args.quick else 5)
 
     if args.json:
@@ -114,13 +125,13 @@ def main() -> None:
         return
 
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}; world {WORLD.relative_to(ROOT)}")
+          f"{platform.python_version()}")
     ref = anchor["median"] if anchor else None
-    head = f"{'worlds':>7} {'obstacles':>9} {'malloc':>7} {'env-steps/s':>12} {'min':>10} " \
+    head = f"{'world':<12} {'worlds':>7} {'obstacles':>9} {'malloc':>7} {'env-steps/s':>12} {'min':>10} " \
            f"{'max':>10} {'resets/1k':>9}" + (f" {'x ir-sim':>9}" if ref else "")
     print(head)
     for r in rows:
-        line = (f"{r['worlds']:>7} {r['obstacles']:>9} {'tuned' if r['malloc_tuned'] else 'plain':>7}"
+        line = (f"{r['world']:<12} {r['worlds']:>7} {r['obstacles']:>9} {'tuned' if r['malloc_tuned'] else 'plain':>7}"
                 f" {r['env_steps_per_s']:>12,.0f} {r['min']:>10,.0f} {r['max']:>10,.0f}"
                 f" {r['resets_per_1000_env_steps']:>9.1f}")
         if ref:
