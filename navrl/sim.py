@@ -21,8 +21,9 @@ from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG, GOAL
 
 STATIC, BOUNCE, WANDER, PATROL = 0, 1, 2, 3
 _MOTION_IDS = {"static": STATIC, "bounce": BOUNCE, "wander": WANDER, "patrol": PATROL}
-_PLACEMENT_CANDIDATES = 16  # layouts drawn per world per round; the first valid one is used
+_PLACEMENT_CANDIDATES = 16  # positions drawn per world per round; the first valid one is used
 _PLACEMENT_ROUNDS = 64
+_FIRST_TRIES = 8  # of the first round, tested for every slot at once (about half pass)
 
 
 @dataclass(frozen=True)
@@ -292,13 +293,12 @@ class Sim:
         gap = cfg.clearance
         keep_r = max(self.world.robot.radius, self.world.thresholds.d_win)
 
-        def candidates(keys: np.ndarray, j: np.ndarray, round_: int, bnd: np.ndarray):
-            """Round ``round_``'s C candidate centres for slots ``j`` (J, 1) of worlds with
+        def candidates(keys: np.ndarray, j: np.ndarray, tries: np.ndarray, bnd: np.ndarray):
+            """Candidate centres number ``tries`` (C,) for slots ``j`` (J, 1) of worlds with
             ``keys`` (T,) and bounding radii ``bnd`` (T, J, 1), each checked against what
             never moves (fixed obstacles, walls, keep-out points): pos (T, J, C, 2), ok."""
             ctr = np.uint64(1 << 24) + np.uint64(2) * (
-                (np.uint64(round_ * c) + np.arange(c, dtype=np.uint64)) * np.uint64(n)
-                + j.astype(np.uint64))  # (J, C)
+                tries.astype(np.uint64) * np.uint64(n) + j.astype(np.uint64))  # (J, C)
             ux = crng.uniform(keys, crng.PLACEMENT, ctr[None])
             uy = crng.uniform(keys, crng.PLACEMENT, ctr[None] + np.uint64(1))
             pos = np.stack([bnd + ux * (w - 2 * bnd), bnd + uy * (h - 2 * bnd)], -1)
@@ -317,28 +317,40 @@ class Sim:
                 ok &= np.logical_and.reduce(d >= bnd + others_b[:, None, None, None] + gap, axis=0)
             return pos, ok
 
-        # Placement is sequential by nature (each obstacle avoids those placed before it). The
-        # first round's candidates of every slot are drawn and checked against the fixed
-        # geometry at once; the loop over slots then only checks them against the obstacles
-        # placed before, and draws further rounds for the few worlds where none fits.
-        pos0, ok0 = candidates(keys, np.arange(n)[:, None], 0, bound[..., None])
+        def apart(ok: np.ndarray, pos: np.ndarray, todo: np.ndarray, j: int) -> np.ndarray:
+            """ok (T, C) and clear of the obstacles placed before slot j in worlds ``todo``."""
+            if not j:
+                return ok
+            d = _norm(pos[:, :, None] - chosen[todo, None, :j])
+            return ok & (d >= bound[todo, j, None, None] + bound[todo, None, :j] + gap).all(-1)
+
+        # Placement is sequential by nature (each obstacle avoids those placed before it), but
+        # try t of a slot is the same whatever came before, so any order of testing that picks
+        # the first valid try gives the same layout. The first tries of every slot are checked
+        # against the fixed geometry at once (and the rest of the first round for the few
+        # worlds where some slot has no valid one yet); then, slot by slot, against the
+        # obstacles placed before, with further tries where none fits.
+        slot_ids = np.arange(n)[:, None]
+        pos0 = np.zeros((r, n, c, 2))
+        ok0 = np.zeros((r, n, c), bool)
+        pos0[:, :, :_FIRST_TRIES], ok0[:, :, :_FIRST_TRIES] = candidates(
+            keys, slot_ids, np.arange(_FIRST_TRIES), bound[..., None])
+        needy = np.flatnonzero(~ok0.any(-1).all(-1))
+        if needy.size:
+            pos0[needy, :, _FIRST_TRIES:], ok0[needy, :, _FIRST_TRIES:] = candidates(
+                keys[needy], slot_ids, np.arange(_FIRST_TRIES, c), bound[needy][..., None])
         chosen = np.zeros((r, n, 2))
+        total = _PLACEMENT_ROUNDS * c
+        everyone = np.arange(r)
         for j in range(n):
-            ok = ok0[:, j]
-            if j:
-                d = _norm(pos0[:, j, :, None] - chosen[:, None, :j])
-                ok = ok & (d >= bound[:, j, None, None] + bound[:, None, :j] + gap).all(-1)
-            todo = self._pick(chosen, j, np.arange(r), pos0[:, j], ok)
-            for round_ in range(1, _PLACEMENT_ROUNDS):
+            todo = self._pick(chosen, j, everyone, pos0[:, j], apart(ok0[:, j], pos0[:, j], everyone, j))
+            for lo in range(_FIRST_TRIES, total, c):  # re-testing a failed try changes nothing
                 if not todo.size:
                     break
                 bnd = bound[todo, j][:, None, None]  # (T, 1, 1)
-                pos, ok = candidates(keys[todo], np.array([[j]]), round_, bnd)
+                pos, ok = candidates(keys[todo], np.array([[j]]), np.arange(lo, min(lo + c, total)), bnd)
                 pos, ok = pos[:, 0], ok[:, 0]
-                if j:
-                    d = _norm(pos[:, :, None] - chosen[todo, None, :j])
-                    ok &= (d >= bnd[:, 0, :, None] + bound[todo, None, :j] + gap).all(-1)
-                todo = self._pick(chosen, j, todo, pos, ok)
+                todo = self._pick(chosen, j, todo, pos, apart(ok, pos, todo, j))
             if todo.size:  # a user's world, not a bug: one line and exit 2, like the loader's
                 raise WorldError(self.world.source, "dynamic.random.count",
                                  f"could not place obstacle {j + 1} of {n} without overlap "
