@@ -15,6 +15,7 @@ import numpy as np
 from navrl import rng as crng
 from navrl import tour
 from navrl.config import World
+from navrl.folds import min_last
 from navrl.perception import (distance_levels, observation_size, state_class, state_vector,
                               target_region, zone)
 from navrl.reward import TERMS, reward_table
@@ -175,7 +176,7 @@ class VecEnv:
         scan = self.scanner.scan(s.pose[rows], s.center[rows], s.radius[rows], s.half[rows],
                                  s.heading[rows], self.target[rows], s.keys[rows],
                                  self.steps[rows], near)
-        d_min = scan.sector_range.min(-1)
+        d_min = min_last(scan.sector_range)
         return scan, d_min, distance_levels(d_min, self._th.level_width, self.n_levels)
 
     def _keep_scan(self, scan: Scan, rows) -> None:

@@ -30,9 +30,9 @@ _TINY = 1e-30
 
 
 def norm2(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """sqrt(x^2 + y^2) elementwise: np.hypot's value to within an ulp at ten times its speed
-    (measured here: 60 vs 613 us for 37,000 elements). Safe for lengths far from float limits,
-    as every length of a world is."""
+    """sqrt(x^2 + y^2) elementwise: np.hypot's value to within an ulp at about ten times its
+    speed here (``python benchmarks/numpy_costs.py``: 60 vs 567 us for 37,000 elements). Safe
+    for lengths far from float limits, as every length of a world is."""
     r = x * x
     r += y * y
     return np.sqrt(r, out=r)

@@ -16,6 +16,7 @@ import numpy as np
 from navrl import geometry as geo
 from navrl import rng as crng
 from navrl.config import Sensors
+from navrl.folds import min_last
 
 
 @dataclass
@@ -130,13 +131,14 @@ class Scanner:
                                                  center[:, bi], half[:, bi], heading[:, bi]),
                            out=obst_hit)
         else:
-            wall_hit = geo.ray_segments(origin, dirs, self.wall_a, self.wall_b).min(-1) \
+            wall_hit = min_last(geo.ray_segments(origin, dirs, self.wall_a, self.wall_b)) \
                 if has_w else np.full((b, k + 1), np.inf)
-            obst_hit = geo.ray_circles(origin, dirs, center[:, ci], radius[:, ci]).min(-1) \
+            obst_hit = min_last(geo.ray_circles(origin, dirs, center[:, ci], radius[:, ci])) \
                 if has_c else np.full((b, k + 1), np.inf)
             if has_b:
-                np.minimum(obst_hit, geo.ray_boxes(origin, dirs, center[:, bi], half[:, bi],
-                                                   heading[:, bi]).min(-1), out=obst_hit)
+                np.minimum(obst_hit, min_last(geo.ray_boxes(origin, dirs, center[:, bi],
+                                                            half[:, bi], heading[:, bi])),
+                           out=obst_hit)
         hit = np.minimum(wall_hit, obst_hit)
         np.minimum(hit, self.range, out=hit)
         visible = hit[:, k] >= np.minimum(t_dist, self.range)

@@ -17,6 +17,7 @@ from navrl import geometry as geo
 from navrl import rng as crng
 from navrl.config import World
 from navrl.errors import WorldError
+from navrl.folds import min_last
 from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG, GOAL
 
 STATIC, BOUNCE, WANDER, PATROL = 0, 1, 2, 3
@@ -531,7 +532,7 @@ class Sim:
         d = np.full(b, np.inf)
         for part in (walls, circles, boxes):
             if part.shape[1]:
-                np.minimum(d, part.min(-1), out=d)
+                np.minimum(d, min_last(part), out=d)
         return d, walls, circles, boxes
 
     def clearance(self, rows=slice(None)) -> np.ndarray:

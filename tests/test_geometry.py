@@ -598,3 +598,20 @@ def test_rays_shared_by_all_worlds_broadcast_like_per_world_rays():
 def test_wrap_angle_leaves_in_range_values_bit_identical():
     a = np.linspace(-math.pi, math.pi, 1001)[:-1]
     np.testing.assert_array_equal(g.wrap_angle(a), a)
+
+
+# a world's coordinate differences: 0, or far above the squares' underflow (|v| > 1e-154)
+_COORD_DIFF = st.one_of(st.just(0.0), st.floats(1e-100, 1e3), st.floats(-1e3, -1e-100))
+
+
+@settings(max_examples=200, deadline=None)
+@given(hnp.arrays(np.float64, st.integers(1, 64), elements=_COORD_DIFF),
+       hnp.arrays(np.float64, st.integers(1, 64), elements=_COORD_DIFF))
+def test_norm2_is_hypot_to_within_two_ulps(x, y):
+    n = min(x.size, y.size)
+    x, y = x[:n], y[:n]
+    ref = np.array([math.hypot(a, b) for a, b in zip(x, y)])
+    got = g.norm2(x, y)
+    # sqrt of a rounded sum of rounded squares: at most ~1.5 ulp from the exact length
+    assert np.all(np.abs(got - ref) <= 2 * np.spacing(ref) + 1e-300)
+    np.testing.assert_array_equal(g.norm2(np.array([3.0, 0.0]), np.array([4.0, 0.0])), [5.0, 0.0])

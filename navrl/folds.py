@@ -1,0 +1,18 @@
+"""Reductions over a short last axis, as folds over its columns.
+
+NumPy reduces a short last axis slowly: ``x.min(-1)`` of a (1024, 8) array took 52 us here,
+folding its 8 columns with ``np.minimum`` 8 us (``python benchmarks/numpy_costs.py`` measures
+both). The minimum is exact, so the fold gives the same bits as the reduction.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def min_last(x: np.ndarray) -> np.ndarray:
+    """``x.min(-1)`` for x (..., N) with N >= 1, by folding the N columns."""
+    out = x[..., 0].copy()
+    for i in range(1, x.shape[-1]):
+        np.minimum(out, x[..., i], out=out)
+    return out

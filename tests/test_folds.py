@@ -1,0 +1,26 @@
+"""navrl.folds against NumPy's own reductions: a fold of the minimum is exact, so bit-equal."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from navrl.folds import min_last
+
+
+@settings(max_examples=200, deadline=None)
+@given(hnp.arrays(np.float64, hnp.array_shapes(min_dims=1, max_dims=3, min_side=1, max_side=9),
+                  elements=st.floats(allow_nan=False)))
+def test_min_last_equals_numpy_min_over_the_last_axis(x):
+    got = min_last(x)
+    assert got.shape == x.shape[:-1]
+    np.testing.assert_array_equal(got, x.min(-1))
+
+
+def test_min_last_does_not_alias_its_input():
+    x = np.array([[3.0, 1.0], [2.0, 5.0]])
+    out = min_last(x)
+    out[:] = -1.0
+    np.testing.assert_array_equal(x, [[3.0, 1.0], [2.0, 5.0]])
