@@ -10,8 +10,15 @@ from __future__ import annotations
 import numpy as np
 
 
+# Below this many rows NumPy's reduction is the cheaper one: a fold makes N calls.
+FOLD_FROM_ROWS = 64
+
+
 def min_last(x: np.ndarray) -> np.ndarray:
-    """``x.min(-1)`` for x (..., N) with N >= 1, by folding the N columns."""
+    """``x.min(-1)`` for x (..., N) with N >= 1, by folding the N columns when there are at
+    least ``FOLD_FROM_ROWS`` rows."""
+    if x.size < FOLD_FROM_ROWS * x.shape[-1]:
+        return x.min(-1)
     out = x[..., 0].copy()
     for i in range(1, x.shape[-1]):
         np.minimum(out, x[..., i], out=out)

@@ -14,13 +14,14 @@ from navrl.folds import min_last
 @given(hnp.arrays(np.float64, hnp.array_shapes(min_dims=1, max_dims=3, min_side=1, max_side=9),
                   elements=st.floats(allow_nan=False)))
 def test_min_last_equals_numpy_min_over_the_last_axis(x):
-    got = min_last(x)
+    got = min_last(np.repeat(x[None], 70, 0))[0]  # past FOLD_FROM_ROWS: the fold itself
     assert got.shape == x.shape[:-1]
     np.testing.assert_array_equal(got, x.min(-1))
+    np.testing.assert_array_equal(min_last(x), x.min(-1))
 
 
 def test_min_last_does_not_alias_its_input():
-    x = np.array([[3.0, 1.0], [2.0, 5.0]])
+    x = np.tile([[3.0, 1.0], [2.0, 5.0]], (40, 1))
     out = min_last(x)
     out[:] = -1.0
-    np.testing.assert_array_equal(x, [[3.0, 1.0], [2.0, 5.0]])
+    np.testing.assert_array_equal(x, np.tile([[3.0, 1.0], [2.0, 5.0]], (40, 1)))
