@@ -183,6 +183,7 @@ class Sim:
         self._bi = layout.box_slots
         self._moving = layout.motion != STATIC
         self._any_moving = bool(self._moving.any())
+        self._any_bounce = bool((layout.motion == BOUNCE).any())
         # each action's end pose in the robot's frame, from the exact arc (GOAL: straight)
         turn = np.append(np.radians(ACTION_TURN_DEG), 0.0)
         travel = np.append(ACTION_TRAVEL, 1.0) * self.step_length
@@ -274,16 +275,13 @@ class Sim:
         n, c = slots.size, _PLACEMENT_CANDIDATES
         circ = lay.is_circle[slots]
         r = rows.size
-        k = np.arange(n)[None]
-
-        def draw(field: int, lo_hi: tuple[float, float]) -> np.ndarray:
-            u = crng.uniform(keys, crng.PLACEMENT, (k * 8 + field))
-            return lo_hi[0] + u * (lo_hi[1] - lo_hi[0])
-
-        radius = draw(0, cfg.radius)
-        half = np.stack([draw(1, cfg.length) / 2, draw(2, cfg.width) / 2], -1)
-        heading = draw(3, (0.0, math.pi))
-        speed = draw(4, cfg.speed) if cfg.motion != "static" else np.zeros((r, n))
+        # fields 0-4 of slot k (counter 8 k + field): radius, length, width, heading, speed
+        u = crng.uniform(keys, crng.PLACEMENT, (np.arange(n)[:, None] * 8 + np.arange(5))[None])
+        lo, hi = np.array([cfg.radius, cfg.length, cfg.width, (0.0, math.pi), cfg.speed]).T
+        u = lo + u * (hi - lo)  # (R, n, 5)
+        radius, heading = u[..., 0], u[..., 3]
+        half = u[..., 1:3] / 2
+        speed = u[..., 4] if cfg.motion != "static" else np.zeros((r, n))
         bound = np.where(circ, radius, np.hypot(half[..., 0], half[..., 1]))  # (R, n)
 
         fixed = ~lay.random
@@ -412,8 +410,9 @@ class Sim:
         dist = geo.norm2(to_goal[..., 0], to_goal[..., 1])
         arrive = seek & (dist <= self.speed * dt)
         # static slots have speed 0 and velocity 0: they stay where they are
-        vel = np.where(seek[..., None], to_goal * (self.speed / np.maximum(dist, 1e-12))[..., None],
-                       self.velocity)
+        vel = to_goal * (self.speed / np.maximum(dist, 1e-12))[..., None]
+        if self._any_bounce:  # static slots: speed 0, so vel 0 either way
+            vel = np.where(seek[..., None], vel, self.velocity)
         new = c + vel * dt
         new[arrive] = g[arrive]
         bound = self.bound
