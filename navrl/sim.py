@@ -140,10 +140,10 @@ def _norm_xy(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def _pair_sq(c: np.ndarray) -> np.ndarray:
-    """Squared distances between the centres c (B, M, 2) of one world: (M_j, B, M_i)."""
-    x, y = c[..., 0], c[..., 1]
-    dx = x[None] - x.T[:, :, None]
-    dy = y[None] - y.T[:, :, None]
+    """Squared distances between the centres c (B, M, 2) of one world: (M_j, M_i, B)."""
+    x, y = c[..., 0].T.copy(), c[..., 1].T.copy()  # (M, B): worlds innermost, long loops
+    dx = x[None] - x[:, None]
+    dy = y[None] - y[:, None]
     dx *= dx
     dy *= dy
     dx += dy
@@ -193,9 +193,10 @@ class Sim:
         self._eye_j, self._eye_i = np.diag_indices(m)
         self._seek = (layout.motion == WANDER) | (layout.motion == PATROL)
         # Caches of move_obstacles, at the current positions, with the other shape on the
-        # leading axis (folding it is elementwise, unlike NumPy's short-last-axis reductions):
-        # wall clearances (S', B, M), squared pair distances (M, B, M) and (b_i + b_j)^2
-        # (M, B, M), which changes only at reset. None = compute from the positions.
+        # leading axis (folding it is elementwise, unlike NumPy's short-last-axis reductions)
+        # and the worlds last (long inner loops): wall clearances (S', M, B), squared pair
+        # distances (M_j, M_i, B) and (b_i + b_j)^2 (M_j, M_i, B), which changes only at
+        # reset. None = compute from the positions.
         self._wall_gap: np.ndarray | None = None
         self._pair_gap: np.ndarray | None = None
         self._pair_reach: np.ndarray | None = None
@@ -240,23 +241,24 @@ class Sim:
         """Bring the caches of worlds ``rows`` up to date after their obstacles were placed."""
         c = self.center[rows]
         if self._wall_gap is not None:
-            self._wall_gap[:, rows] = self._wall_gaps(c)
+            self._wall_gap[..., rows] = self._wall_gaps(c)
         if self._pair_gap is not None:
-            self._pair_gap[:, rows] = _pair_sq(c)
+            self._pair_gap[..., rows] = _pair_sq(c)
         if self._pair_reach is not None:
-            self._pair_reach[:, rows] = self._reach(self.bound[rows])
+            self._pair_reach[..., rows] = self._reach(self.bound[rows])
 
     def _wall_gaps(self, c: np.ndarray) -> np.ndarray:
-        """Clearance of centres c (B, M, 2) from each interior wall: (S', B, M)."""
+        """Clearance of centres c (B, M, 2) from each interior wall: (S', M, B)."""
         lay = self.layout
         return geo.segment_point_distance(lay.inner_a[:, None, None], lay.inner_b[:, None, None],
-                                          c[None])
+                                          c.transpose(1, 0, 2)[None])
 
     def _reach(self, bound: np.ndarray) -> np.ndarray:
-        """(b_i + b_j)^2 as (M_j, B, M_i), -1 for i = j (never a contact)."""
-        reach = bound[None] + bound.T[:, :, None]
+        """(b_i + b_j)^2 as (M_j, M_i, B), -1 for i = j (never a contact)."""
+        bt = bound.T
+        reach = bt[None] + bt[:, None]
         reach *= reach
-        reach[self._eye_j, :, self._eye_i] = -1.0
+        reach[self._eye_j, self._eye_i] = -1.0
         return reach
 
     def _wander_goals(self, keys: np.ndarray, counts: np.ndarray, slots: np.ndarray,
@@ -427,20 +429,20 @@ class Sim:
         edge = out_lo_x | out_hi_x | out_lo_y | out_hi_y
         # interior walls: blocked when the new clearance is below the bounding radius, shrinking
         if lay.inner_a.size:
-            wd_new = self._wall_gaps(new)  # (S', B, M)
+            wd_new = self._wall_gaps(new)  # (S', M, B)
             wd_old = self._wall_gaps(c) if self._wall_gap is None else self._wall_gap
-            w_hit = (wd_new < bound) & (wd_new < wd_old)
-            wall = np.logical_or.reduce(w_hit, axis=0)
+            w_hit = (wd_new < bound.T) & (wd_new < wd_old)
+            wall = np.logical_or.reduce(w_hit, axis=0).T
         else:
             wall = np.zeros_like(edge)
         # obstacles: pairwise by bounding circles (squared distances), closing in
-        od2 = _pair_sq(new)  # (M_j, B, M_i)
+        od2 = _pair_sq(new)  # (M_j, M_i, B)
         if self._pair_gap is None:
             self._pair_gap = _pair_sq(c)
         if self._pair_reach is None:
             self._pair_reach = self._reach(bound)
         o_hit = (od2 < self._pair_reach) & (od2 < self._pair_gap)
-        blocked = (edge | wall | np.logical_or.reduce(o_hit, axis=0)) & self._moving
+        blocked = (edge | wall | np.logical_or.reduce(o_hit, axis=0).T) & self._moving
         if lay.inner_a.size:
             self._wall_gap = wd_new
         self._pair_gap = od2
@@ -453,7 +455,7 @@ class Sim:
             keep = blocked[..., None]
             new = np.where(keep, c, new)
             if lay.inner_a.size:
-                self._wall_gap = np.where(blocked, wd_old, wd_new)
+                self._wall_gap = np.where(blocked.T, wd_old, wd_new)
             # pairs with a blocked member: distances at its kept position
             bw, bm = np.nonzero(blocked)
             x, y = new[bw, :, 0], new[bw, :, 1]  # (K, M) the blocked obstacles' worlds
@@ -462,8 +464,8 @@ class Sim:
             dx *= dx
             dy *= dy
             dx += dy
-            od2[:, bw, bm] = dx.T
-            od2[bm, bw, :] = dx
+            od2[:, bm, bw] = dx.T
+            od2[bm, :, bw] = dx
             arrive |= blocked & (lay.motion == WANDER)  # a blocked wanderer picks a new goal
         self.center = new
 
@@ -486,18 +488,18 @@ class Sim:
                  edge_y: np.ndarray, walls: tuple | None, o_hit: np.ndarray) -> None:
         """Bouncing obstacles that were blocked: mirror the velocity off the arena's edge, or
         off the nearest blocking wall or obstacle (about the contact normal). ``walls`` =
-        (blocking (S', B, M), clearances (S', B, M)); ``o_hit`` (M_j, B, M_i)."""
+        (blocking (S', M, B), clearances (S', M, B)); ``o_hit`` (M_j, M_i, B)."""
         lay, v = self.layout, self.velocity
         bound = self.bound
         normal = np.zeros_like(new)
         gap = np.full(bound.shape, np.inf)
         if walls is not None:
-            w_hit, w_gap = (np.moveaxis(a, 0, -1) for a in walls)  # (B, M, S')
+            w_hit, w_gap = (a.transpose(2, 1, 0) for a in walls)  # (B, M, S')
             wgap = np.where(w_hit, w_gap - bound[..., None], np.inf)
             wi = wgap.argmin(-1)
             gap = np.take_along_axis(wgap, wi[..., None], -1)[..., 0]
             normal = new - geo.closest_on_segments(new, lay.inner_a[wi], lay.inner_b[wi])
-        o_hit = np.moveaxis(o_hit, 0, -1)  # (B, M_i, M_j)
+        o_hit = o_hit.transpose(2, 1, 0)  # (B, M_i, M_j)
         diff = new[:, :, None] - new[:, None]
         og2 = np.where(o_hit, (diff * diff).sum(-1), np.inf)
         oi = og2.argmin(-1)
