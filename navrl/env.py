@@ -118,6 +118,7 @@ class VecEnv:
         self.done = np.zeros(b, bool)
         self.target = np.zeros((b, 2))  # current waypoint per world
         self.next_episode = 0
+        self._ahead_until = 0  # episodes below this had their starts drawn ahead
         self.obs = np.zeros((b, self.obs_size))
         self.zone = np.zeros(b, np.int64)
         self.level = np.zeros(b, np.int64)
@@ -133,6 +134,8 @@ class VecEnv:
         self._terms = np.zeros((len(TERMS), b))  # per-episode sums, rows in TERMS order
         self._min_clear = np.zeros(b)
         self._near = np.zeros(b, np.int64)
+
+    PREFETCH = 256  # episode starts drawn ahead at a time by autoreset (0: none)
 
     # ------------------------------------------------------------------ state
     _SIM_STATE = ("pose", "center", "velocity", "speed", "bound", "radius", "half", "heading",
@@ -201,6 +204,8 @@ class VecEnv:
             episodes = np.arange(self.num_worlds)
         episodes = np.asarray(episodes, np.int64)
         self.next_episode = int(episodes.max()) + 1
+        self._ahead_until = 0
+        self.sim.drop_prefetched()
         self.active[:] = True
         if self.episode_limit is not None:
             self.active[:] = episodes < self.episode_limit
@@ -322,4 +327,17 @@ class VecEnv:
             self.done[rows[~keep]] = True
             rows, episodes = rows[keep], episodes[keep]
         if rows.size:
+            self._prefetch(episodes)
             self._start(rows, episodes)
+
+    def _prefetch(self, episodes: np.ndarray) -> None:
+        """Autoreset starts episodes in order: draw their starting layouts ``PREFETCH`` at a
+        time (a few resets per step would each pay the drawing's fixed cost)."""
+        if self.PREFETCH <= 0 or int(episodes[-1]) < self._ahead_until:
+            return
+        lo = max(int(episodes[0]), self._ahead_until)
+        hi = max(int(episodes[-1]) + 1, lo + self.PREFETCH)
+        if self.episode_limit is not None:
+            hi = min(hi, self.episode_limit)
+        self.sim.prefetch(crng.episode_keys(self.world_key, np.arange(lo, hi)))
+        self._ahead_until = hi

@@ -197,41 +197,73 @@ class Sim:
         # and the worlds last (long inner loops): wall clearances (S', M, B), squared pair
         # distances (M_j, M_i, B) and (b_i + b_j)^2 (M_j, M_i, B), which changes only at
         # reset. None = compute from the positions.
+        self._ahead: dict[str, np.ndarray] = {}  # start states drawn ahead (prefetch)
+        self._ahead_index: dict[int, int] = {}  # episode key -> row of self._ahead
         self._wall_gap: np.ndarray | None = None
         self._pair_gap: np.ndarray | None = None
         self._pair_reach: np.ndarray | None = None
 
     # ------------------------------------------------------------------ reset
+    # the obstacle arrays an episode starts from (pure functions of its key), in reset order
+    _START = ("center", "radius", "half", "heading", "speed", "bound", "velocity", "goal")
+
     def reset_rows(self, rows: np.ndarray, keys: np.ndarray) -> None:
         """Start new episodes in worlds ``rows`` (R,), drawing with episode ``keys`` (R,)."""
-        lay = self.layout
         self.keys[rows] = keys
-        self.pose[rows] = lay.start
-        r = rows.size
-        self.center[rows] = lay.center0
-        self.radius[rows] = lay.radius0
-        self.half[rows] = lay.half0
-        self.heading[rows] = lay.heading0
-        self.speed[rows] = lay.speed0
+        self.pose[rows] = self.layout.start
         self.goal_count[rows] = 0
         self.patrol_index[rows] = 0
+        found = [self._ahead_index.pop(int(k), -1) for k in keys] if self._ahead_index else []
+        if found and min(found) >= 0:  # every start drawn ahead: copy them
+            got = np.array(found)
+            for name in self._START:
+                getattr(self, name)[rows] = self._ahead[name][got]
+        else:
+            for name, value in self.start_state(keys).items():
+                getattr(self, name)[rows] = value
+        self._refresh_caches(rows)
+
+    def prefetch(self, keys: np.ndarray) -> None:
+        """Draw the start states of episodes ``keys`` (E,) ahead, in one batch: the fixed cost
+        of drawing is paid once, and ``reset_rows`` copies each when its episode starts (the
+        same arrays either way: a start is a pure function of its key). Starts drawn ahead
+        and not used yet are kept."""
+        keep = np.fromiter(self._ahead_index.values(), np.int64, len(self._ahead_index))
+        fresh = self.start_state(keys)
+        self._ahead = {name: np.concatenate([self._ahead[name][keep], fresh[name]])
+                       if self._ahead else fresh[name] for name in self._START}
+        order = [int(k) for k in self._ahead_index] + [int(k) for k in keys]
+        self._ahead_index = {k: i for i, k in enumerate(order)}
+
+    def drop_prefetched(self) -> None:
+        self._ahead, self._ahead_index = {}, {}
+
+    def start_state(self, keys: np.ndarray) -> dict[str, np.ndarray]:
+        """The obstacle arrays (E, M, ...) that episodes with ``keys`` (E,) start from."""
+        lay = self.layout
+        r = keys.size
+        st = {"center": np.repeat(lay.center0[None], r, 0),
+              "radius": np.repeat(lay.radius0[None], r, 0),
+              "half": np.repeat(lay.half0[None], r, 0),
+              "heading": np.repeat(lay.heading0[None], r, 0),
+              "speed": np.repeat(lay.speed0[None], r, 0)}
         if lay.random.any():
-            self._place_random(rows, keys)
-        bound = np.where(lay.is_circle, self.radius[rows], np.hypot(*np.moveaxis(self.half[rows], -1, 0)))
-        self.bound[rows] = bound
+            self._place_random(st, keys)
+        bound = np.where(lay.is_circle, st["radius"], np.hypot(*np.moveaxis(st["half"], -1, 0)))
+        st["bound"] = bound
         # initial velocities and goals
         u = crng.uniform(keys, crng.HEADING, np.arange(lay.motion.size)[None])
         direction = np.where(np.isnan(lay.bounce_heading0), 2 * np.pi * u, lay.bounce_heading0)
-        vel = self.speed[rows][..., None] * np.stack([np.cos(direction), np.sin(direction)], -1)
+        vel = st["speed"][..., None] * np.stack([np.cos(direction), np.sin(direction)], -1)
         vel[:, lay.motion != BOUNCE] = 0.0
-        self.velocity[rows] = vel
+        st["velocity"] = vel
         goal = np.broadcast_to(lay.patrol_points[:, 0], (r,) + lay.patrol_points[:, 0].shape).copy()
         wander = lay.motion == WANDER
         if wander.any():
             goal[:, wander] = self._wander_goals(keys, np.zeros((r, wander.sum()), np.int64),
                                                  np.flatnonzero(wander), bound[:, wander])
-        self.goal[rows] = goal
-        self._refresh_caches(rows)
+        st["goal"] = goal
+        return st
 
     def invalidate_caches(self) -> None:
         """Forget move_obstacles' caches (after positions were set from outside)."""
@@ -270,13 +302,14 @@ class Sim:
         uy = crng.uniform(keys, crng.WANDER, ctr * np.uint64(2) + np.uint64(1))
         return np.stack([bound + ux * (w - 2 * bound), bound + uy * (h - 2 * bound)], -1)
 
-    def _place_random(self, rows: np.ndarray, keys: np.ndarray) -> None:
-        """Draw sizes, speeds, headings and non-overlapping positions for the random slots."""
+    def _place_random(self, st: dict[str, np.ndarray], keys: np.ndarray) -> None:
+        """Draw sizes, speeds, headings and non-overlapping positions for the random slots of
+        the start states ``st`` (E, M, ...) of episodes ``keys`` (E,)."""
         lay, cfg = self.layout, self.world.dynamic.random
         slots = np.flatnonzero(lay.random)
         n, c = slots.size, _PLACEMENT_CANDIDATES
         circ = lay.is_circle[slots]
-        r = rows.size
+        r = keys.size
         # fields 0-4 of slot k (counter 8 k + field): radius, length, width, heading, speed
         u = crng.uniform(keys, crng.PLACEMENT, (np.arange(n)[:, None] * 8 + np.arange(5))[None])
         lo, hi = np.array([cfg.radius, cfg.length, cfg.width, (0.0, math.pi), cfg.speed]).T
@@ -357,11 +390,11 @@ class Sim:
                                  f"could not place obstacle {j + 1} of {n} without overlap "
                                  f"after {_PLACEMENT_ROUNDS * c} tries; lower "
                                  f"dynamic.random.count or dynamic.random.clearance")
-        self.center[rows[:, None], slots] = chosen
-        self.radius[rows[:, None], slots] = np.where(circ, radius, 0.0)
-        self.half[rows[:, None], slots] = np.where(circ[..., None], 0.0, half)
-        self.heading[rows[:, None], slots] = np.where(circ, 0.0, heading)
-        self.speed[rows[:, None], slots] = speed
+        st["center"][:, slots] = chosen
+        st["radius"][:, slots] = np.where(circ, radius, 0.0)
+        st["half"][:, slots] = np.where(circ[..., None], 0.0, half)
+        st["heading"][:, slots] = np.where(circ, 0.0, heading)
+        st["speed"][:, slots] = speed
 
     @staticmethod
     def _pick(chosen: np.ndarray, j: int, todo: np.ndarray, pos: np.ndarray,

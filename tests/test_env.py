@@ -131,6 +131,29 @@ def test_episode_depends_only_on_seed_and_episode_index(room):
         np.testing.assert_array_equal(one.obs[0], four.obs[2])
 
 
+def test_starts_drawn_ahead_equal_starts_drawn_at_reset(room):
+    # autoreset draws episode starts PREFETCH at a time; a start is a pure function of its
+    # key, so the run must equal one that draws each start when its episode begins
+    acts = np.random.default_rng(6).integers(0, 7, (400, 6))
+    ahead = VecEnv(room, 6, seed=12)
+    ahead.PREFETCH = 5  # several prefetch batches, and starts left over between them
+    plain = VecEnv(room, 6, seed=12)
+    plain.PREFETCH = 0
+    a, b = rollout(ahead, acts), rollout(plain, acts)
+    assert ahead.next_episode > 30  # many resets happened
+    for x, y in zip(a, b):
+        for u, v in zip(x, y):
+            np.testing.assert_array_equal(u, v)
+    for k, v in plain.state_dict().items():
+        np.testing.assert_array_equal(ahead.state_dict()[k], v, err_msg=k)
+    # a reset to other episodes after drawing ahead starts exactly those episodes
+    ahead.reset(np.arange(100, 106))
+    fresh = VecEnv(room, 6, seed=12)
+    fresh.reset(np.arange(100, 106))
+    np.testing.assert_array_equal(ahead.sim.center, fresh.sim.center)
+    np.testing.assert_array_equal(ahead.obs, fresh.obs)
+
+
 def test_random_obstacles_never_overlap_and_keep_clear_of_start_and_waypoints(room):
     env = VecEnv(room, 256, seed=0)
     env.reset()
