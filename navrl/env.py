@@ -118,7 +118,11 @@ class VecEnv:
         self.done = np.zeros(b, bool)
         self.target = np.zeros((b, 2))  # current waypoint per world
         self.next_episode = 0
-        self._ahead_until = 0  # episodes below this had their starts drawn ahead
+        # first states drawn ahead by autoreset: arrays (N, ...), episode -> row, and the
+        # episode below which all were drawn
+        self._ahead: dict[str, np.ndarray] = {}
+        self._ahead_index: dict[int, int] = {}
+        self._ahead_until = 0
         self.obs = np.zeros((b, self.obs_size))
         self.zone = np.zeros(b, np.int64)
         self.level = np.zeros(b, np.int64)
@@ -204,8 +208,7 @@ class VecEnv:
             episodes = np.arange(self.num_worlds)
         episodes = np.asarray(episodes, np.int64)
         self.next_episode = int(episodes.max()) + 1
-        self._ahead_until = 0
-        self.sim.drop_prefetched()
+        self._ahead, self._ahead_index, self._ahead_until = {}, {}, 0
         self.active[:] = True
         if self.episode_limit is not None:
             self.active[:] = episodes < self.episode_limit
@@ -218,6 +221,31 @@ class VecEnv:
         self.active[rows] = True
         self._start(rows, np.asarray(episodes, np.int64))
 
+    # what an episode's first state sets besides the obstacles (see first_states)
+    _FIRST = ("obs", "sector_range", "wall", "target_bearing", "target_distance", "dmin",
+              "level", "zone", "clearance")
+
+    def first_states(self, episodes: np.ndarray) -> dict[str, np.ndarray]:
+        """Everything episodes start from, a pure function of their indices (E,): the episode
+        keys, the obstacles' start states (``Sim.start_state``) and the first observation with
+        the sensing behind it, as (E, ...) arrays. Computed on a scratch Sim of E worlds."""
+        e = episodes.size
+        keys = crng.episode_keys(self.world_key, episodes)
+        sim = Sim(self.world, self.layout, e)
+        first = sim.start_state(keys)
+        sim.reset_rows(np.arange(e), keys, first)
+        target = self.waypoints[self.mission_of(episodes), 0]
+        clear, *near = sim.contact()
+        scan = self.scanner.scan(sim.pose, sim.center, sim.radius, sim.half, sim.heading, target,
+                                 keys, np.zeros(e, np.int64), near)
+        d_min = min_last(scan.sector_range)
+        first.update(keys=keys, obs=self._observe(scan), sector_range=scan.sector_range,
+                     wall=scan.wall, target_bearing=scan.target_bearing,
+                     target_distance=scan.target_distance, dmin=d_min,
+                     level=distance_levels(d_min, self._th.level_width, self.n_levels),
+                     zone=zone(d_min, self._d_bou, self._th.d_cozy), clearance=clear)
+        return first
+
     def _start(self, rows: np.ndarray, episodes: np.ndarray) -> None:
         self.episode[rows] = episodes
         self.mission[rows] = self.mission_of(episodes)
@@ -225,19 +253,26 @@ class VecEnv:
         self.steps[rows] = 0
         self.done[rows] = False
         self._update_targets(rows)
-        self.sim.reset_rows(rows, crng.episode_keys(self.world_key, episodes))
-        clear, *near = self.sim.contact(rows)
-        scan, d_min, level = self._sense(rows, near)
-        self.obs[rows] = self._observe(scan)
-        self._keep_scan(scan, rows)
-        self.dmin[rows] = d_min
-        self.level[rows] = level
-        self.zone[rows] = zone(d_min, self._d_bou, self._th.d_cozy)
-        self.clearance[rows] = clear
+        first = self._drawn_ahead(episodes)
+        if first is None:
+            first = self.first_states(episodes)
+        self.sim.reset_rows(rows, first["keys"], first)
+        for name in self._FIRST:
+            getattr(self, name)[rows] = first[name]
+        clear = first["clearance"]
         self._ret[rows] = 0.0
         self._terms[:, rows] = 0.0
         self._min_clear[rows] = clear
         self._near[rows] = 0
+
+    def _drawn_ahead(self, episodes: np.ndarray) -> dict[str, np.ndarray] | None:
+        """The first states of ``episodes`` when all were drawn ahead (each is used once)."""
+        if not self._ahead_index:
+            return None
+        got = [self._ahead_index.pop(int(e), -1) for e in episodes]
+        if min(got) < 0:
+            return None
+        return {k: v[got] for k, v in self._ahead.items()}
 
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray) -> StepResult:
@@ -331,13 +366,19 @@ class VecEnv:
             self._start(rows, episodes)
 
     def _prefetch(self, episodes: np.ndarray) -> None:
-        """Autoreset starts episodes in order: draw their starting layouts ``PREFETCH`` at a
-        time (a few resets per step would each pay the drawing's fixed cost)."""
+        """Autoreset starts episodes in order: draw their first states ``PREFETCH`` at a time
+        (a few resets per step would each pay the fixed cost of drawing and sensing). States
+        drawn ahead and not used yet are kept."""
         if self.PREFETCH <= 0 or int(episodes[-1]) < self._ahead_until:
             return
         lo = max(int(episodes[0]), self._ahead_until)
         hi = max(int(episodes[-1]) + 1, lo + self.PREFETCH)
         if self.episode_limit is not None:
             hi = min(hi, self.episode_limit)
-        self.sim.prefetch(crng.episode_keys(self.world_key, np.arange(lo, hi)))
+        fresh = self.first_states(np.arange(lo, hi))
+        keep = np.fromiter(self._ahead_index.values(), np.int64, len(self._ahead_index))
+        self._ahead = {k: np.concatenate([self._ahead[k][keep], v]) if self._ahead else v
+                       for k, v in fresh.items()}
+        order = list(self._ahead_index) + list(range(lo, hi))
+        self._ahead_index = {e: i for i, e in enumerate(order)}
         self._ahead_until = hi

@@ -197,8 +197,6 @@ class Sim:
         # and the worlds last (long inner loops): wall clearances (S', M, B), squared pair
         # distances (M_j, M_i, B) and (b_i + b_j)^2 (M_j, M_i, B), which changes only at
         # reset. None = compute from the positions.
-        self._ahead: dict[str, np.ndarray] = {}  # start states drawn ahead (prefetch)
-        self._ahead_index: dict[int, int] = {}  # episode key -> row of self._ahead
         self._wall_gap: np.ndarray | None = None
         self._pair_gap: np.ndarray | None = None
         self._pair_reach: np.ndarray | None = None
@@ -207,36 +205,19 @@ class Sim:
     # the obstacle arrays an episode starts from (pure functions of its key), in reset order
     _START = ("center", "radius", "half", "heading", "speed", "bound", "velocity", "goal")
 
-    def reset_rows(self, rows: np.ndarray, keys: np.ndarray) -> None:
-        """Start new episodes in worlds ``rows`` (R,), drawing with episode ``keys`` (R,)."""
+    def reset_rows(self, rows: np.ndarray, keys: np.ndarray,
+                   start: dict[str, np.ndarray] | None = None) -> None:
+        """Start new episodes in worlds ``rows`` (R,), drawing with episode ``keys`` (R,);
+        ``start``: their ``start_state(keys)`` when it was drawn already."""
         self.keys[rows] = keys
         self.pose[rows] = self.layout.start
         self.goal_count[rows] = 0
         self.patrol_index[rows] = 0
-        found = [self._ahead_index.pop(int(k), -1) for k in keys] if self._ahead_index else []
-        if found and min(found) >= 0:  # every start drawn ahead: copy them
-            got = np.array(found)
-            for name in self._START:
-                getattr(self, name)[rows] = self._ahead[name][got]
-        else:
-            for name, value in self.start_state(keys).items():
-                getattr(self, name)[rows] = value
+        if start is None:
+            start = self.start_state(keys)
+        for name in self._START:
+            getattr(self, name)[rows] = start[name]
         self._refresh_caches(rows)
-
-    def prefetch(self, keys: np.ndarray) -> None:
-        """Draw the start states of episodes ``keys`` (E,) ahead, in one batch: the fixed cost
-        of drawing is paid once, and ``reset_rows`` copies each when its episode starts (the
-        same arrays either way: a start is a pure function of its key). Starts drawn ahead
-        and not used yet are kept."""
-        keep = np.fromiter(self._ahead_index.values(), np.int64, len(self._ahead_index))
-        fresh = self.start_state(keys)
-        self._ahead = {name: np.concatenate([self._ahead[name][keep], fresh[name]])
-                       if self._ahead else fresh[name] for name in self._START}
-        order = [int(k) for k in self._ahead_index] + [int(k) for k in keys]
-        self._ahead_index = {k: i for i, k in enumerate(order)}
-
-    def drop_prefetched(self) -> None:
-        self._ahead, self._ahead_index = {}, {}
 
     def start_state(self, keys: np.ndarray) -> dict[str, np.ndarray]:
         """The obstacle arrays (E, M, ...) that episodes with ``keys`` (E,) start from."""
