@@ -55,8 +55,15 @@ from navrl.perception import observation_size, zone
 from navrl.render import render_frame
 from navrl.spaces import CLASS_NAMES, GOAL, NUM_ACTIONS, OUTCOME_NAMES, SS, action_name
 
-#: The repository's ``worlds/`` folder (present in a source checkout / editable install).
-BUNDLED_WORLDS = Path(__file__).resolve().parent.parent / "worlds"
+def bundled_worlds(package: Path) -> Path:
+    """The bundled worlds' folder for the ``navrl`` package at ``package``: ``navrl/worlds``
+    when installed from a wheel, else the checkout's ``worlds/`` beside the package."""
+    installed = package / "worlds"
+    return installed if installed.is_dir() else package.parent / "worlds"
+
+
+#: The bundled world files (``worlds/*.yaml`` of the repository).
+BUNDLED_WORLDS = bundled_worlds(Path(__file__).resolve().parent)
 
 #: Registered ids of the bundled worlds -> file name in ``BUNDLED_WORLDS``.
 WORLD_IDS: dict[str, str] = {
@@ -81,8 +88,8 @@ def resolve_world(world: str | Path | World, overrides: Sequence[str] = ()) -> W
     if not isinstance(world, World):
         path = Path(world)
         if not path.exists() and path.parent == BUNDLED_WORLDS:
-            raise NavrlError(f"{path}: the bundled worlds come with a source checkout of navrl "
-                             "(pip install -e .); pass world=PATH to a world file instead, e.g. "
+            raise NavrlError(f"{path}: the bundled worlds are missing from this install of "
+                             "navrl; pass world=PATH to a world file instead, e.g. "
                              f"gymnasium.make('{ANY_WORLD_ID}', world='my_world.yaml')")
         world = load_world(path)
     overrides = list(overrides)

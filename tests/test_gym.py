@@ -21,7 +21,7 @@ from navrl.env import VecEnv  # noqa: E402
 from navrl.errors import NavrlError  # noqa: E402
 from navrl.evaluate import evaluate  # noqa: E402
 from navrl.gym import (ANY_WORLD_ID, BUNDLED_WORLDS, WORLD_IDS, NavrlEnv,  # noqa: E402
-                       NavrlVectorEnv, resolve_world)
+                       NavrlVectorEnv, bundled_worlds, resolve_world)
 from navrl.policies import RandomPolicy  # noqa: E402
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES  # noqa: E402
 
@@ -82,6 +82,18 @@ def test_any_world_file_by_path_and_make_vec_uses_the_batch():
     assert isinstance(venv, NavrlVectorEnv) and venv.vec is None
     venv.reset(seed=0)
     assert venv.vec.num_worlds == 3
+
+
+def test_bundled_worlds_come_from_the_package_when_installed_from_a_wheel(tmp_path):
+    # a wheel installs worlds/ as navrl/worlds (pyproject's package-dir); a checkout has
+    # worlds/ beside the package
+    checkout = tmp_path / "repo"
+    (checkout / "navrl").mkdir(parents=True)
+    (checkout / "worlds").mkdir()
+    assert bundled_worlds(checkout / "navrl") == checkout / "worlds"
+    (checkout / "navrl" / "worlds").mkdir()
+    assert bundled_worlds(checkout / "navrl") == checkout / "navrl" / "worlds"
+    assert (BUNDLED_WORLDS / "a.yaml").is_file()
 
 
 def test_missing_bundled_world_says_how_to_pass_a_path():
