@@ -14,6 +14,7 @@ speeds); finished worlds reset inside ``step`` and that cost is included.
     python benchmarks/sim_speed.py            # the table
     python benchmarks/sim_speed.py --json     # one JSON object per line
     python benchmarks/sim_speed.py --quick    # fewer configurations, shorter runs
+    python benchmarks/sim_speed.py --rounds 5 # more paired ir-sim / navrl rounds
 """
 
 from __future__ import annotations
@@ -90,6 +91,7 @@ def main() -> None:
     ap.add_argument("--json", action="store_true", help="one JSON object per line")
     ap.add_argument("--quick", action="store_true", help="fewer configurations, shorter runs")
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=3, help="paired ir-sim / navrl rounds")
     ap.add_argument("--one", nargs=4, type=int, help=argparse.SUPPRESS)
     ap.add_argument("--tune", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--world", default=str(WORLD), help=argparse.SUPPRESS)
@@ -114,34 +116,58 @@ def main() -> None:
             rows.append(in_subprocess(256, n, steps_for(256), args.repeats, True))
     for b in (1, 1024):
         rows.append(in_subprocess(b, 7, steps_for(b), args.repeats, True, ANCHOR_WORLD))
-    anchor = irsim(1000 if args.quick else 2000, 3 if args.quick else 5)
+
+    # The targets' ratios, paired: each round times ir-sim, then the four target rows right
+    # after it, so the machine's drift (ir-sim alone has read 687 to 1,207 steps/s in runs of
+    # this script) is shared by both sides of each ratio.
+    paired: list[dict] = []
+    irsim_runs: list[float] = []
+    if importlib.util.find_spec("irsim") is not None and IRSIM_SCRIPT.is_file():
+        for round_ in range(args.rounds):
+            ref = irsim(1000 if args.quick else 2000, 3)["median"]
+            irsim_runs.append(ref)
+            for path in (WORLD, ANCHOR_WORLD):
+                for b in (1, 1024):
+                    r = in_subprocess(b, 7, steps_for(b), 3, True, path)
+                    paired.append({"bench": "sim_speed_vs_irsim", "round": round_,
+                                   "world": r["world"], "worlds": b, "obstacles": 7,
+                                   "env_steps_per_s": r["env_steps_per_s"],
+                                   "irsim_steps_per_s": ref,
+                                   "ratio": r["env_steps_per_s"] / ref})
+    ref = statistics.median(irsim_runs) if irsim_runs else None
 
     if args.json:
-        for r in rows:
+        for r in rows + paired:
             print(json.dumps(r))
-        if anchor is not None:
-            print(json.dumps({"bench": "irsim", "irsim_steps_per_s": anchor["median"],
+        if ref is not None:
+            print(json.dumps({"bench": "irsim", "irsim_steps_per_s": ref, "runs": irsim_runs,
                               "obstacles": 7, "worlds": 1}))
         return
 
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
-    ref = anchor["median"] if anchor else None
-    head = f"{'world':<12} {'worlds':>7} {'obstacles':>9} {'malloc':>7} {'env-steps/s':>12} {'min':>10} " \
-           f"{'max':>10} {'resets/1k':>9}" + (f" {'x ir-sim':>9}" if ref else "")
+    head = f"{'world':<12} {'worlds':>7} {'obstacles':>9} {'malloc':>7} {'env-steps/s':>12} " \
+           f"{'min':>10} {'max':>10} {'resets/1k':>9}"
     print(head)
     for r in rows:
-        line = (f"{r['world']:<12} {r['worlds']:>7} {r['obstacles']:>9} {'tuned' if r['malloc_tuned'] else 'plain':>7}"
-                f" {r['env_steps_per_s']:>12,.0f} {r['min']:>10,.0f} {r['max']:>10,.0f}"
-                f" {r['resets_per_1000_env_steps']:>9.1f}")
-        if ref:
-            line += f" {r['env_steps_per_s'] / ref:>9.1f}"
-        print(line)
-    if anchor:
-        print(f"ir-sim {anchor.get('moving_obstacles', 7)} moving obstacles (dash), 1 world: "
-              f"{anchor['median']:,.0f} steps/s (median of {len(anchor['steps_per_s'])} runs)")
-    else:
+        print(f"{r['world']:<12} {r['worlds']:>7} {r['obstacles']:>9} "
+              f"{'tuned' if r['malloc_tuned'] else 'plain':>7} {r['env_steps_per_s']:>12,.0f} "
+              f"{r['min']:>10,.0f} {r['max']:>10,.0f} {r['resets_per_1000_env_steps']:>9.1f}")
+    if ref is None:
         print("ir-sim not installed (pip install ir-sim): no side-by-side ratio")
+        return
+    print(f"\nside by side with ir-sim (7 moving obstacles, dash, 1 world), {args.rounds} rounds "
+          f"of ir-sim then navrl (tuned); ir-sim read "
+          + ", ".join(f"{x:,.0f}" for x in irsim_runs) + " steps/s")
+    print(f"{'world':<12} {'worlds':>7} {'env-steps/s (median)':>21} {'x ir-sim per round':>26} "
+          f"{'median':>7}")
+    for path in (WORLD, ANCHOR_WORLD):
+        for b in (1, 1024):
+            mine = [p for p in paired if p["world"] == path.name and p["worlds"] == b]
+            ratios = [p["ratio"] for p in mine]
+            print(f"{path.name:<12} {b:>7} "
+                  f"{statistics.median(p['env_steps_per_s'] for p in mine):>21,.0f} "
+                  f"{', '.join(f'{x:.1f}' for x in ratios):>26} {statistics.median(ratios):>7.1f}")
 
 
 if __name__ == "__main__":
