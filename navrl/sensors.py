@@ -16,7 +16,7 @@ import numpy as np
 from navrl import geometry as geo
 from navrl import rng as crng
 from navrl.config import Sensors
-from navrl.folds import min_last
+from navrl.folds import FOLD_FROM_ROWS, min_last
 
 
 @dataclass
@@ -55,8 +55,11 @@ def _culled_min(kernel, origin: np.ndarray, dirs: np.ndarray, dist: np.ndarray, 
     if bi.size:
         args = [(a[si] if shared else a[bi, si])[:, None] for a in shape]
         hits = kernel(origin[bi], dirs[bi], *args)[..., 0]  # (P, K)
-        starts = np.flatnonzero(np.concatenate(([True], bi[1:] != bi[:-1])))
-        out[bi[starts]] = np.minimum.reduceat(hits, starts, axis=0)
+        if b == 1:  # one world: a plain minimum, without the segment bookkeeping
+            np.minimum.reduce(hits, axis=0, out=out[0])
+        else:
+            starts = np.flatnonzero(np.concatenate(([True], bi[1:] != bi[:-1])))
+            out[bi[starts]] = np.minimum.reduceat(hits, starts, axis=0)
     return out
 
 
@@ -67,6 +70,8 @@ def _sector_min(rays: np.ndarray, sectors: int, per: int) -> np.ndarray:
     Folds the sector's rays with strided slices: NumPy's reduction over a short last axis
     costs several times more."""
     n = sectors * per
+    if rays.shape[0] < FOLD_FROM_ROWS:  # few rows: one reduction beats per folds
+        return rays[:, :n].reshape(-1, sectors, per).min(-1)
     out = rays[:, 0:n:per].copy()
     for i in range(1, per):
         np.minimum(out, rays[:, i:n:per], out=out)
