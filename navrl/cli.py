@@ -256,7 +256,7 @@ def _console(stderr: bool = False):
 
 
 def _train_report(result, world: World, quiet: bool) -> None:
-    from navrl.chart import reward_chart, trend
+    from navrl.chart import reward_chart
     from navrl.train import summarize
 
     s = summarize(result.rows)
@@ -265,13 +265,11 @@ def _train_report(result, world: World, quiet: bool) -> None:
         rewards = [r["total_reward"] for r in rows]
         click.echo(reward_chart(rewards, title="total reward"))
         segments = []
-        for m in dict.fromkeys(r["mission"] for r in rows):
+        for m, slope in s.get("trend_slope_by_mission", {}).items():
             ep = [r["episode"] for r in rows if r["mission"] == m]
-            vals = [r["total_reward"] for r in rows if r["mission"] == m]
-            segments.append(f"episodes {ep[0]}-{ep[-1]} (mission {m}): slope "
-                            f"{trend(vals)[0]:+.4f}")
+            segments.append(f"episodes {ep[0]}-{ep[-1]} (mission {m}): slope {slope:+.4f}")
         click.echo(f"trend slope, episodes 1-{len(rows)}: {s['trend_slope']:+.4f} per episode"
-                   + ("; " + "; ".join(segments) if len(segments) > 1 else ""))
+                   + ("; " + "; ".join(segments) if segments else ""))
         from rich.table import Table
 
         table = Table(title=f"navrl train {world.source}", show_header=False)

@@ -138,3 +138,32 @@ def test_learning_in_the_safe_state_trains_more_transitions(tmp_path):
     both.run()
     assert sum(r["updates"] for r in both.rows) > sum(r["updates"] for r in plain.rows)
     assert sum(r["updates"] for r in both.rows) == sum(r["steps"] for r in both.rows)
+
+
+def test_cli_reports_the_least_squares_trend_of_each_mission(tmp_path):
+    # the Fig. 5 trend line printed by `navrl train`: slopes over all episodes and per mission,
+    # against numpy's own least-squares fit of episodes.csv
+    import re
+
+    import yaml
+    from click.testing import CliRunner
+
+    from navrl import cli
+
+    world = tmp_path / "small.yaml"
+    world.write_text(yaml.safe_dump(SMALL))
+    out = tmp_path / "run"
+    result = CliRunner().invoke(cli.cli, ["train", str(world), "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    with open(out / "episodes.csv") as f:
+        rows = list(csv.DictReader(f))
+    line = next(ln for ln in result.output.splitlines() if ln.startswith("trend slope"))
+
+    def fit(sel):
+        ep = [float(r["episode"]) for r in sel]
+        return np.polyfit(ep, [float(r["total_reward"]) for r in sel], 1)[0]
+
+    slopes = [float(x) for x in re.findall(r"(?:: |slope )([+-]\d+\.\d+)", line)]
+    expect = [fit(rows)] + [fit([r for r in rows if r["mission"] == m]) for m in ("A", "B")]
+    assert "episodes 1-7 (mission A)" in line and "episodes 8-14 (mission B)" in line
+    np.testing.assert_allclose(slopes, expect, atol=6e-5)
