@@ -249,6 +249,38 @@ def segment_point_distance(p: npt.ArrayLike, q: npt.ArrayLike, c: npt.ArrayLike)
     return norm2(wx - u * ex, wy - u * ey)
 
 
+class SegmentSet:
+    """Fixed segments ab (S,) with the distance kernel's per-segment constants computed once:
+    the same values as ``segment_point_distance``, a few NumPy calls fewer per use."""
+
+    def __init__(self, a: npt.ArrayLike, b: npt.ArrayLike):
+        a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
+        self.ax, self.ay = a[:, 0].copy(), a[:, 1].copy()
+        self.ex, self.ey = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+        length2 = self.ex * self.ex + self.ey * self.ey
+        self.den = length2 + (length2 == 0.0)  # a zero-length segment is its first point
+        self.size = self.ax.size
+
+    def _distance(self, cx: np.ndarray, cy: np.ndarray, shape: tuple) -> np.ndarray:
+        ax, ay, ex, ey, den = (v.reshape(shape) for v in
+                               (self.ax, self.ay, self.ex, self.ey, self.den))
+        wx = cx - ax
+        wy = cy - ay
+        u = (wx * ex + wy * ey) / den
+        np.maximum(u, 0.0, out=u)
+        np.minimum(u, 1.0, out=u)
+        return norm2(wx - u * ex, wy - u * ey)
+
+    def to_points(self, points: np.ndarray) -> np.ndarray:
+        """Distance from points (B, 2) to each segment: (B, S), as ``point_segments``."""
+        return self._distance(points[:, 0:1], points[:, 1:2], (1, -1))
+
+    def to_centres(self, c: np.ndarray) -> np.ndarray:
+        """Distance from centres c (B, M, 2) to each segment, segments first and worlds last:
+        (S, M, B)."""
+        return self._distance(c[..., 0].T[None], c[..., 1].T[None], (-1, 1, 1))
+
+
 def point_segments(points: npt.ArrayLike, a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:
     """Distance from each point to each segment ab: points (B,2), a and b (B,S,2) or (S,2)
     -> (B,S)."""

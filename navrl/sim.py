@@ -191,6 +191,8 @@ class Sim:
         limit = world.robot.goal_turn_max_deg
         self._goal_turn_max = None if limit is None else math.radians(limit)
         self._eye_j, self._eye_i = np.diag_indices(m)
+        self._walls = geo.SegmentSet(layout.wall_a, layout.wall_b)  # contact
+        self._inner = geo.SegmentSet(layout.inner_a, layout.inner_b)  # obstacle motion
         self._seek = (layout.motion == WANDER) | (layout.motion == PATROL)
         # Caches of move_obstacles, at the current positions, with the other shape on the
         # leading axis (folding it is elementwise, unlike NumPy's short-last-axis reductions)
@@ -262,9 +264,7 @@ class Sim:
 
     def _wall_gaps(self, c: np.ndarray) -> np.ndarray:
         """Clearance of centres c (B, M, 2) from each interior wall: (S', M, B)."""
-        lay = self.layout
-        return geo.segment_point_distance(lay.inner_a[:, None, None], lay.inner_b[:, None, None],
-                                          c.transpose(1, 0, 2)[None])
+        return self._inner.to_centres(c)
 
     def _reach(self, bound: np.ndarray) -> np.ndarray:
         """(b_i + b_j)^2 as (M_j, M_i, B), -1 for i = j (never a contact)."""
@@ -538,8 +538,7 @@ class Sim:
         """
         p = self.pose[rows, :2]
         lay, b = self.layout, p.shape[0]
-        walls = geo.point_segments(p, lay.wall_a, lay.wall_b) if lay.wall_a.size \
-            else np.zeros((b, 0))
+        walls = self._walls.to_points(p) if lay.wall_a.size else np.zeros((b, 0))
         center = self.center[rows]
         ci, bi = self._ci, self._bi
         circles = geo.point_circles(p, center[:, ci], self.radius[rows, ci])
