@@ -308,8 +308,8 @@ class VecEnv:
         truncated = ~terminated & (self.steps >= self.step_cap[self.mission])
 
         # observation of the state reached (the next waypoint where one was just reached)
-        advanced = np.flatnonzero(win & ~success)
-        if advanced.size:
+        advanced = np.flatnonzero(win & ~success) if win.any() else ()
+        if len(advanced):
             self._update_targets(advanced)
             scan2, _, _ = self._sense(advanced)
             scan.target_distance[advanced] = scan2.target_distance
