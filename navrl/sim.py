@@ -436,10 +436,13 @@ class Sim:
         # the arena's edge (always a wall for obstacles)
         w, h = lay.arena
         nx, ny = new[..., 0], new[..., 1]
-        out_lo_x = (nx < bound) & (nx < c[..., 0])
-        out_hi_x = (nx > w - bound) & (nx > c[..., 0])
-        out_lo_y = (ny < bound) & (ny < c[..., 1])
-        out_hi_y = (ny > h - bound) & (ny > c[..., 1])
+        # below the bounding radius from an edge and closer to it than before (x < a and
+        # x < b is x < min(a, b), exactly)
+        cx, cy = c[..., 0], c[..., 1]
+        out_lo_x = nx < np.minimum(bound, cx)
+        out_hi_x = nx > np.maximum(w - bound, cx)
+        out_lo_y = ny < np.minimum(bound, cy)
+        out_hi_y = ny > np.maximum(h - bound, cy)
         edge = out_lo_x | out_hi_x | out_lo_y | out_hi_y
         # interior walls: blocked when the new clearance is below the bounding radius, shrinking
         if lay.inner_a.size:
