@@ -615,3 +615,18 @@ def test_norm2_is_hypot_to_within_two_ulps(x, y):
     # sqrt of a rounded sum of rounded squares: at most ~1.5 ulp from the exact length
     assert np.all(np.abs(got - ref) <= 2 * np.spacing(ref) + 1e-300)
     np.testing.assert_array_equal(g.norm2(np.array([3.0, 0.0]), np.array([4.0, 0.0])), [5.0, 0.0])
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 6), st.integers(1, 5), st.integers(0, 2 ** 32 - 1))
+def test_segment_set_equals_point_segments_bit_for_bit(n_seg, n_pts, seed):
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(-5, 5, (n_seg, 2))
+    b = rng.uniform(-5, 5, (n_seg, 2))
+    b[0] = a[0]  # a zero-length segment: its point
+    p = rng.uniform(-6, 6, (n_pts, 2))
+    c = rng.uniform(-6, 6, (n_pts, 3, 2))
+    segs = g.SegmentSet(a, b)
+    np.testing.assert_array_equal(segs.to_points(p), g.point_segments(p, a, b))
+    ref = g.point_segments(c.reshape(-1, 2), a, b).reshape(n_pts, 3, n_seg)
+    np.testing.assert_array_equal(segs.to_centres(c), ref.transpose(2, 1, 0))
