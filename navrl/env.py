@@ -105,6 +105,7 @@ class VecEnv:
                 schedule = [(e.from_episode - 1, e.mission) for e in world.train.schedule]
             else:
                 schedule = [(0, self.mission_names[0])]
+        self._schedule = list(schedule)
         self._sched_start = np.array([s for s, _ in schedule], np.int64)
         self._sched_mission = np.array([self.mission_names.index(n) for _, n in schedule])
 
@@ -156,6 +157,17 @@ class VecEnv:
         d["terms"] = self._terms.T.copy()  # (B, T): every array here leads with B
         d["next_episode"] = np.array(self.next_episode, np.int64)
         return d
+
+    def subset(self, rows: np.ndarray) -> VecEnv:
+        """A VecEnv of worlds ``rows`` (R,) of this one, mid-episode, bit for bit: the same
+        world, seed, schedule and limits, so stepping it steps those worlds exactly as here
+        (new episodes continue from ``next_episode``)."""
+        rows = np.asarray(rows, np.int64)
+        small = VecEnv(self.world, rows.size, self.seed, schedule=self._schedule,
+                       episode_limit=self.episode_limit, autoreset=self.autoreset)
+        small.load_state_dict({k: (v[rows] if v.ndim else v)
+                               for k, v in self.state_dict().items()})
+        return small
 
     def load_state_dict(self, d: dict[str, np.ndarray]) -> None:
         for k in self._SIM_STATE:

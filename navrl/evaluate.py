@@ -72,19 +72,6 @@ def _concat(chunks: list[Episodes]) -> Episodes:
                     min_clearance=cat("min_clearance"), near_miss_steps=cat("near_miss_steps"))
 
 
-def _shrink(env: VecEnv, rows: np.ndarray, mission: str | None) -> VecEnv:
-    """A VecEnv holding only worlds ``rows`` of ``env``, mid-episode, bit for bit.
-
-    Once a world has run out of cases it still costs a full step; when a quarter of them are
-    idle the rest move to a smaller env through the checkpoint state (``state_dict``).
-    """
-    small = VecEnv(env.world, rows.size, env.seed, mission=mission,
-                   episode_limit=env.episode_limit)
-    state = env.state_dict()
-    small.load_state_dict({k: (v[rows] if v.ndim else v) for k, v in state.items()})
-    return small
-
-
 def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 64,
              mission: str | None = None,
              progress: Callable[[int, int], None] | None = None) -> EvalResult:
@@ -112,9 +99,11 @@ def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 6
             done += len(result.episodes)
             if progress is not None:
                 progress(done, n)
+            # a world out of cases still costs a full step: once a quarter are idle, the rest
+            # move to a smaller env (bit for bit, through the checkpoint state)
             idle = ~env.active
             if idle.sum() * 4 >= env.num_worlds and not idle.all():
-                env = _shrink(env, np.flatnonzero(env.active), mission)
+                env = env.subset(np.flatnonzero(env.active))
 
     records = _concat(chunks) if chunks else None
     _check_one_per_case(records, n)

@@ -154,6 +154,22 @@ def test_starts_drawn_ahead_equal_starts_drawn_at_reset(room):
     np.testing.assert_array_equal(ahead.obs, fresh.obs)
 
 
+def test_a_subset_steps_its_worlds_exactly_as_the_whole_batch(room):
+    acts = np.random.default_rng(7).integers(0, 7, (160, 6))
+    full = VecEnv(room, 6, seed=13, autoreset=False)
+    full.reset()
+    for a in acts[:40]:
+        full.step(a)
+    rows = np.array([1, 4, 5])
+    part = full.subset(rows)
+    for a in acts[40:]:
+        r_full, r_part = full.step(a), part.step(a[rows])
+        np.testing.assert_array_equal(r_part.obs, r_full.obs[rows])
+        np.testing.assert_array_equal(r_part.reward, r_full.reward[rows])
+        np.testing.assert_array_equal(part.sim.center, full.sim.center[rows])
+        np.testing.assert_array_equal(part.done, full.done[rows])
+
+
 def test_random_obstacles_never_overlap_and_keep_clear_of_start_and_waypoints(room):
     env = VecEnv(room, 256, seed=0)
     env.reset()
