@@ -139,11 +139,12 @@ def _norm_xy(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.sqrt(x * x + y * y)
 
 
-def _pair_sq(c: np.ndarray) -> np.ndarray:
-    """Squared distances between the centres c (B, M, 2) of one world: (M_j, M_i, B)."""
+def _pair_sq(c: np.ndarray, mv) -> np.ndarray:
+    """Squared distances between the centres c (B, M, 2) of one world, from the slots ``mv``
+    (an index array or slice; M_i of them) to every slot: (M_j, M_i, B)."""
     x, y = c[..., 0].T.copy(), c[..., 1].T.copy()  # (M, B): worlds innermost, long loops
-    dx = x[None] - x[:, None]
-    dy = y[None] - y[:, None]
+    dx = x[mv][None] - x[:, None]
+    dy = y[mv][None] - y[:, None]
     dx *= dx
     dy *= dy
     dx += dy
@@ -190,15 +191,21 @@ class Sim:
         self._dx, self._dy, self._dh = geo.arc_endpoint(0.0, 0.0, 0.0, turn, travel)
         limit = world.robot.goal_turn_max_deg
         self._goal_turn_max = None if limit is None else math.radians(limit)
-        self._eye_j, self._eye_i = np.diag_indices(m)
+        # the moving slots are the i of the pair and wall arrays (a slice when all move):
+        # static slots are never blocked, so their rows are never needed
+        moving = np.flatnonzero(self._moving)
+        self._mv = slice(None) if moving.size == m else moving
+        self._mv_index = np.full(m, -1)  # slot -> its index among the moving slots
+        self._mv_index[moving] = np.arange(moving.size)
+        self._self_pair = (moving, np.arange(moving.size))  # (j, i) of each slot with itself
         self._walls = geo.SegmentSet(layout.wall_a, layout.wall_b)  # contact
         self._inner = geo.SegmentSet(layout.inner_a, layout.inner_b)  # obstacle motion
         self._seek = (layout.motion == WANDER) | (layout.motion == PATROL)
         # Caches of move_obstacles, at the current positions, with the other shape on the
-        # leading axis (folding it is elementwise, unlike NumPy's short-last-axis reductions)
-        # and the worlds last (long inner loops): wall clearances (S', M, B), squared pair
-        # distances (M_j, M_i, B) and (b_i + b_j)^2 (M_j, M_i, B), which changes only at
-        # reset. None = compute from the positions.
+        # leading axis (folding it is elementwise, unlike NumPy's short-last-axis reductions),
+        # the moving slots next and the worlds last (long inner loops): wall clearances
+        # (S', M_i, B), squared pair distances (M_j, M_i, B) and (b_i + b_j)^2 (M_j, M_i, B),
+        # which changes only at reset. None = compute from the positions.
         self._wall_gap: np.ndarray | None = None
         self._pair_gap: np.ndarray | None = None
         self._pair_reach: np.ndarray | None = None
@@ -258,20 +265,22 @@ class Sim:
         if self._wall_gap is not None:
             self._wall_gap[..., rows] = self._wall_gaps(c)
         if self._pair_gap is not None:
-            self._pair_gap[..., rows] = _pair_sq(c)
+            self._pair_gap[..., rows] = _pair_sq(c, self._mv)
         if self._pair_reach is not None:
             self._pair_reach[..., rows] = self._reach(self.bound[rows])
 
     def _wall_gaps(self, c: np.ndarray) -> np.ndarray:
-        """Clearance of centres c (B, M, 2) from each interior wall: (S', M, B)."""
-        return self._inner.to_centres(c)
+        """Clearance of the moving slots' centres (of c (B, M, 2)) from each interior wall:
+        (S', M_i, B)."""
+        return self._inner.to_centres(c[:, self._mv])
 
     def _reach(self, bound: np.ndarray) -> np.ndarray:
-        """(b_i + b_j)^2 as (M_j, M_i, B), -1 for i = j (never a contact)."""
+        """(b_i + b_j)^2 as (M_j, M_i, B) for the moving slots i, -1 for i = j (never a
+        contact)."""
         bt = bound.T
-        reach = bt[None] + bt[:, None]
+        reach = bt[self._mv][None] + bt[:, None]
         reach *= reach
-        reach[self._eye_j, self._eye_i] = -1.0
+        reach[self._self_pair] = -1.0
         return reach
 
     def _wander_goals(self, keys: np.ndarray, counts: np.ndarray, slots: np.ndarray,
@@ -445,21 +454,21 @@ class Sim:
         out_hi_y = ny > np.maximum(h - bound, cy)
         edge = out_lo_x | out_hi_x | out_lo_y | out_hi_y
         # interior walls: blocked when the new clearance is below the bounding radius, shrinking
+        mv = self._mv
+        blocked = edge & self._moving
         if lay.inner_a.size:
-            wd_new = self._wall_gaps(new)  # (S', M, B)
+            wd_new = self._wall_gaps(new)  # (S', M_i, B)
             wd_old = self._wall_gaps(c) if self._wall_gap is None else self._wall_gap
-            w_hit = (wd_new < bound.T) & (wd_new < wd_old)
-            wall = np.logical_or.reduce(w_hit, axis=0).T
-        else:
-            wall = np.zeros_like(edge)
+            w_hit = (wd_new < bound[:, mv].T) & (wd_new < wd_old)
+            blocked[:, mv] |= np.logical_or.reduce(w_hit, axis=0).T
         # obstacles: pairwise by bounding circles (squared distances), closing in
-        od2 = _pair_sq(new)  # (M_j, M_i, B)
+        od2 = _pair_sq(new, mv)  # (M_j, M_i, B)
         if self._pair_gap is None:
-            self._pair_gap = _pair_sq(c)
+            self._pair_gap = _pair_sq(c, mv)
         if self._pair_reach is None:
             self._pair_reach = self._reach(bound)
         o_hit = (od2 < self._pair_reach) & (od2 < self._pair_gap)
-        blocked = (edge | wall | np.logical_or.reduce(o_hit, axis=0).T) & self._moving
+        blocked[:, mv] |= np.logical_or.reduce(o_hit, axis=0).T
         if lay.inner_a.size:
             self._wall_gap = wd_new
         self._pair_gap = od2
@@ -467,12 +476,14 @@ class Sim:
         if blocked.any():
             bounce = blocked & (lay.motion == BOUNCE)
             if bounce.any():
-                self._reflect(bounce, new, out_lo_x | out_hi_x, out_lo_y | out_hi_y,
-                              (w_hit, wd_new) if lay.inner_a.size else None, o_hit)
+                walls = (self._all_slots(w_hit, False), self._all_slots(wd_new, np.inf)) \
+                    if lay.inner_a.size else None
+                self._reflect(bounce, new, out_lo_x | out_hi_x, out_lo_y | out_hi_y, walls,
+                              self._all_slots(o_hit, False))
             keep = blocked[..., None]
             new = np.where(keep, c, new)
             if lay.inner_a.size:
-                self._wall_gap = np.where(blocked.T, wd_old, wd_new)
+                self._wall_gap = np.where(blocked[:, mv].T, wd_old, wd_new)
             # pairs with a blocked member: distances at its kept position
             bw, bm = np.nonzero(blocked)
             x, y = new[bw, :, 0], new[bw, :, 1]  # (K, M) the blocked obstacles' worlds
@@ -481,8 +492,8 @@ class Sim:
             dx *= dx
             dy *= dy
             dx += dy
-            od2[:, bm, bw] = dx.T
-            od2[bm, :, bw] = dx
+            od2[:, self._mv_index[bm], bw] = dx.T
+            od2[bm, :, bw] = dx[:, mv]
             arrive |= blocked & (lay.motion == WANDER)  # a blocked wanderer picks a new goal
         self.center = new
 
@@ -500,6 +511,15 @@ class Sim:
                 nxt = (self.patrol_index[bi, mi] + 1) % lay.patrol_count[mi]
                 self.patrol_index[bi, mi] = nxt
                 self.goal[bi, mi] = lay.patrol_points[mi, nxt]
+
+    def _all_slots(self, a: np.ndarray, fill) -> np.ndarray:
+        """An array (X, M_i, B) over the moving slots as (X, M, B) over all, ``fill`` where a
+        slot does not move."""
+        if isinstance(self._mv, slice):
+            return a
+        out = np.full((a.shape[0], self._moving.size, a.shape[2]), fill, a.dtype)
+        out[:, self._mv] = a
+        return out
 
     def _reflect(self, bounce: np.ndarray, new: np.ndarray, edge_x: np.ndarray,
                  edge_y: np.ndarray, walls: tuple | None, o_hit: np.ndarray) -> None:
