@@ -367,12 +367,14 @@ class Sim:
         total = _PLACEMENT_ROUNDS * c
         everyone = np.arange(r)
         for j in range(n):
-            todo = self._pick(chosen, j, everyone, pos0[:, j], apart(ok0[:, j], pos0[:, j], everyone, j))
+            ok = apart(ok0[:, j], pos0[:, j], everyone, j)
+            todo = self._pick(chosen, j, everyone, pos0[:, j], ok)
             for lo in range(_FIRST_TRIES, total, c):  # re-testing a failed try changes nothing
                 if not todo.size:
                     break
                 bnd = bound[todo, j][:, None, None]  # (T, 1, 1)
-                pos, ok = candidates(keys[todo], np.array([[j]]), np.arange(lo, min(lo + c, total)), bnd)
+                tries = np.arange(lo, min(lo + c, total))
+                pos, ok = candidates(keys[todo], np.array([[j]]), tries, bnd)
                 pos, ok = pos[:, 0], ok[:, 0]
                 todo = self._pick(chosen, j, todo, pos, apart(ok, pos, todo, j))
             if todo.size:  # a user's world, not a bug: one line and exit 2, like the loader's
