@@ -197,7 +197,7 @@ def test_cli_eval_table_and_csv(tmp_path, capsys):
     for name in ("random", "goal", "potential-field"):  # the default: the three baselines
         assert name in out
     assert "success [95% CI]" in out and f"wrote {out_csv}" in err
-    rows = list(csv.DictReader(out_csv.open()))
+    rows = list(csv.DictReader(out_csv.read_text().splitlines()))
     assert len(rows) == 15 and {r["policy"] for r in rows} == {"random", "goal",
                                                                 "potential-field"}
 

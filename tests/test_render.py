@@ -170,7 +170,7 @@ def test_cli_render_of_case_n_ends_as_cli_eval_reported(tmp_path, capsys):
                          "--seed", "7", "--worlds", "4", "--csv", str(tmp_path / "e.csv")],
                         capsys)
     assert code == 0
-    row = list(csv.DictReader((tmp_path / "e.csv").open()))[5]
+    row = list(csv.DictReader((tmp_path / "e.csv").read_text().splitlines()))[5]
     code, out, _ = run_navrl(["render", world, "--policy", "potential-field", "--seed", "7",
                            "--case", "5", "--every", "1000", "--width", "30", "--height",
                            "15"], capsys)
