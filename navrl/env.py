@@ -191,10 +191,13 @@ class VecEnv:
     def _sense(self, rows, near: tuple | None = None) -> tuple[np.ndarray, ...]:
         """Scan worlds ``rows`` (a slice or index array) toward their current waypoints;
         ``near`` = the contact distances of those rows (lets the scanner cull)."""
-        s = self.sim
+        return self._scan(self.sim, rows, self.target[rows], self.steps[rows], near)
+
+    def _scan(self, s: Sim, rows, target: np.ndarray, steps: np.ndarray,
+              near: tuple | None) -> tuple[Scan, np.ndarray, np.ndarray]:
+        """Scan worlds ``rows`` of ``s`` toward ``target``: (scan, d_min, its level)."""
         scan = self.scanner.scan(s.pose[rows], s.center[rows], s.radius[rows], s.half[rows],
-                                 s.heading[rows], self.target[rows], s.keys[rows],
-                                 self.steps[rows], near)
+                                 s.heading[rows], target, s.keys[rows], steps, near)
         d_min = min_last(scan.sector_range)
         return scan, d_min, distance_levels(d_min, self._th.level_width, self.n_levels)
 
@@ -248,13 +251,10 @@ class VecEnv:
         sim.reset_rows(np.arange(e), keys, first)
         target = self.waypoints[self.mission_of(episodes), 0]
         clear, *near = sim.contact()
-        scan = self.scanner.scan(sim.pose, sim.center, sim.radius, sim.half, sim.heading, target,
-                                 keys, np.zeros(e, np.int64), near)
-        d_min = min_last(scan.sector_range)
+        scan, d_min, level = self._scan(sim, slice(None), target, np.zeros(e, np.int64), near)
         first.update(keys=keys, obs=self._observe(scan), sector_range=scan.sector_range,
                      wall=scan.wall, target_bearing=scan.target_bearing,
-                     target_distance=scan.target_distance, dmin=d_min,
-                     level=distance_levels(d_min, self._th.level_width, self.n_levels),
+                     target_distance=scan.target_distance, dmin=d_min, level=level,
                      zone=zone(d_min, self._d_bou, self._th.d_cozy), clearance=clear)
         return first
 

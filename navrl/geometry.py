@@ -235,12 +235,21 @@ def _segment_fraction(
     ey = q[..., 1] - p[..., 1]
     wx = c[..., 0] - p[..., 0]
     wy = c[..., 1] - p[..., 1]
+    return _clamped_fraction(wx, wy, ex, ey, _safe_length2(ex, ey)), ex, ey, wx, wy
+
+
+def _safe_length2(ex: np.ndarray, ey: np.ndarray) -> np.ndarray:
+    """|e|^2, or 1 for a zero-length segment (then u = 0 / 1 = 0, the segment's only point)."""
     length2 = ex * ex + ey * ey
-    # A zero-length segment divides 0 by 1: u = 0, the segment's only point.
-    u = (wx * ex + wy * ey) / (length2 + (length2 == 0.0))
+    return length2 + (length2 == 0.0)
+
+
+def _clamped_fraction(wx, wy, ex, ey, den) -> np.ndarray:
+    """u = (w . e) / den clamped to [0, 1]: the parameter of the nearest point of a segment."""
+    u = (wx * ex + wy * ey) / den
     np.maximum(u, 0.0, out=u)  # np.clip's Python wrapper costs ~8 us a call
     np.minimum(u, 1.0, out=u)
-    return u, ex, ey, wx, wy
+    return u
 
 
 def segment_point_distance(p: npt.ArrayLike, q: npt.ArrayLike, c: npt.ArrayLike) -> np.ndarray:
@@ -257,8 +266,7 @@ class SegmentSet:
         a, b = np.asarray(a, float).reshape(-1, 2), np.asarray(b, float).reshape(-1, 2)
         self.ax, self.ay = a[:, 0].copy(), a[:, 1].copy()
         self.ex, self.ey = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
-        length2 = self.ex * self.ex + self.ey * self.ey
-        self.den = length2 + (length2 == 0.0)  # a zero-length segment is its first point
+        self.den = _safe_length2(self.ex, self.ey)
         self.size = self.ax.size
 
     def _distance(self, cx: np.ndarray, cy: np.ndarray, shape: tuple) -> np.ndarray:
@@ -266,9 +274,7 @@ class SegmentSet:
                                (self.ax, self.ay, self.ex, self.ey, self.den))
         wx = cx - ax
         wy = cy - ay
-        u = (wx * ex + wy * ey) / den
-        np.maximum(u, 0.0, out=u)
-        np.minimum(u, 1.0, out=u)
+        u = _clamped_fraction(wx, wy, ex, ey, den)
         return norm2(wx - u * ex, wy - u * ey)
 
     def to_points(self, points: np.ndarray) -> np.ndarray:

@@ -51,16 +51,6 @@ class Layout:
     keepout: np.ndarray  # (Q, 2) points random obstacles keep clear of (start, waypoints)
 
     @property
-    def circles(self) -> np.ndarray:
-        """Indices of the circle slots (they come first)."""
-        return np.flatnonzero(self.is_circle)
-
-    @property
-    def boxes(self) -> np.ndarray:
-        """Indices of the box slots (after the circles)."""
-        return np.flatnonzero(~self.is_circle)
-
-    @property
     def circle_slots(self) -> slice:
         """The circle slots as a slice: indexing with it is a view, never a copy."""
         return slice(0, int(self.is_circle.sum()))
@@ -127,16 +117,6 @@ def build_layout(world: World) -> Layout:
     return Layout(wall_a, wall_b, inner_a, inner_b, (w, h), is_circle, motion, random, center0, radius0, half0,
                   heading0, speed0, bounce0, patrol_points, patrol_count, start,
                   np.array(keep).reshape(-1, 2))
-
-
-def _norm(v: np.ndarray) -> np.ndarray:
-    """Euclidean length over the last axis of 2-vectors (as np.linalg.norm, without its
-    wrapper's cost)."""
-    return _norm_xy(v[..., 0], v[..., 1])
-
-
-def _norm_xy(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    return np.sqrt(x * x + y * y)
 
 
 def _pair_sq(c: np.ndarray, mv) -> np.ndarray:
@@ -214,16 +194,14 @@ class Sim:
     # the obstacle arrays an episode starts from (pure functions of its key), in reset order
     _START = ("center", "radius", "half", "heading", "speed", "bound", "velocity", "goal")
 
-    def reset_rows(self, rows: np.ndarray, keys: np.ndarray,
-                   start: dict[str, np.ndarray] | None = None) -> None:
-        """Start new episodes in worlds ``rows`` (R,), drawing with episode ``keys`` (R,);
-        ``start``: their ``start_state(keys)`` when it was drawn already."""
+    def reset_rows(self, rows: np.ndarray, keys: np.ndarray, start: dict[str, np.ndarray]
+                   ) -> None:
+        """Start new episodes in worlds ``rows`` (R,) with episode ``keys`` (R,) from their
+        ``start_state(keys)``."""
         self.keys[rows] = keys
         self.pose[rows] = self.layout.start
         self.goal_count[rows] = 0
         self.patrol_index[rows] = 0
-        if start is None:
-            start = self.start_state(keys)
         for name in self._START:
             getattr(self, name)[rows] = start[name]
         self._refresh_caches(rows)
@@ -328,7 +306,7 @@ class Sim:
             pos = np.stack([bnd + ux * (w - 2 * bnd), bnd + uy * (h - 2 * bnd)], -1)
             # distances with the fixed things on a leading axis: folding it is elementwise
             px, py = pos[None, ..., 0], pos[None, ..., 1]
-            d = _norm_xy(px - lay.keepout[:, 0, None, None, None],
+            d = geo.norm2(px - lay.keepout[:, 0, None, None, None],
                          py - lay.keepout[:, 1, None, None, None])  # (Q, T, J, C)
             ok = np.minimum.reduce(d, axis=0) >= bnd + keep_r + gap
             if lay.wall_a.size:
@@ -336,7 +314,7 @@ class Sim:
                 d = geo.segment_point_distance(a, b, pos[None])  # (S, T, J, C)
                 ok &= np.minimum.reduce(d, axis=0) >= bnd + gap
             if others_c.size:
-                d = _norm_xy(px - others_c[:, 0, None, None, None],
+                d = geo.norm2(px - others_c[:, 0, None, None, None],
                              py - others_c[:, 1, None, None, None])  # (F, T, J, C)
                 ok &= np.logical_and.reduce(d >= bnd + others_b[:, None, None, None] + gap, axis=0)
             return pos, ok
@@ -345,7 +323,8 @@ class Sim:
             """ok (T, C) and clear of the obstacles placed before slot j in worlds ``todo``."""
             if not j:
                 return ok
-            d = _norm(pos[:, :, None] - chosen[todo, None, :j])
+            v = pos[:, :, None] - chosen[todo, None, :j]
+            d = geo.norm2(v[..., 0], v[..., 1])
             return ok & (d >= bound[todo, j, None, None] + bound[todo, None, :j] + gap).all(-1)
 
         # Placement is sequential by nature (each obstacle avoids those placed before it), but
@@ -573,8 +552,3 @@ class Sim:
             if part.shape[1]:
                 np.minimum(d, min_last(part), out=d)
         return d, walls, circles, boxes
-
-    def clearance(self, rows=slice(None)) -> np.ndarray:
-        """(R,) exact distance from the robot's centre to the nearest surface (walls, cylinders,
-        boxes) in worlds ``rows``, all around; negative when the centre is inside an obstacle."""
-        return self.contact(rows)[0]
