@@ -47,13 +47,14 @@ from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from navrl.agent.qlearning import hybrid_actions
 from navrl.config import World, apply_overrides, load_world
 from navrl.env import Episodes, StepResult, VecEnv
 from navrl.errors import NavrlError
 from navrl.evaluate import check_mission
 from navrl.perception import observation_size, zone
 from navrl.render import render_frame
-from navrl.spaces import CLASS_NAMES, GOAL, NUM_ACTIONS, OUTCOME_NAMES, SS, action_name
+from navrl.spaces import CLASS_NAMES, NUM_ACTIONS, OUTCOME_NAMES, action_name
 
 def bundled_worlds(package: Path) -> Path:
     """The bundled worlds' folder for the ``navrl`` package at ``package``: ``navrl/worlds``
@@ -118,11 +119,6 @@ def _episode_stats(ep: Episodes, j: int) -> dict[str, float]:
             "near_miss_steps": int(ep.near_miss_steps[j])}
 
 
-def _executed(actions: np.ndarray, zones: np.ndarray, safe_state_rule: bool) -> np.ndarray:
-    """The agent's actions (B,), GOAL where the rule is on and the current zone is SS."""
-    return np.where(zones == SS, GOAL, actions) if safe_state_rule else actions
-
-
 class NavrlEnv(gymnasium.Env):
     """One world of a navrl world file (internally ``VecEnv(world, 1, autoreset=False)``).
 
@@ -182,7 +178,7 @@ class NavrlEnv(gymnasium.Env):
         if not self.action_space.contains(action):
             raise ValueError(f"action {action!r} is not in {self.action_space}")
         env = self.vec
-        executed = int(_executed(np.array([int(action)]), env.zone, self.safe_state_rule)[0])
+        executed = int(hybrid_actions(np.array([int(action)]), env.zone, self.safe_state_rule)[0])
         if self.render_mode is not None:
             self._trail.append((float(env.sim.pose[0, 0]), float(env.sim.pose[0, 1])))
         res = env.step(np.array([executed]))
@@ -295,7 +291,7 @@ class NavrlVectorEnv(VectorEnv):
             raise ValueError(f"actions must be {self.num_envs} integers in 0..{NUM_ACTIONS - 1}, "
                              f"got {actions!r}")
         env = self.vec
-        executed = _executed(actions.astype(np.int64), env.zone, self.safe_state_rule)
+        executed = hybrid_actions(actions.astype(np.int64), env.zone, self.safe_state_rule)
         res = env.step(executed)
         transition = {"state_class": _CLASS[res.state_class],
                       "terms": {k: v.copy() for k, v in res.terms.items()},

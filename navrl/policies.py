@@ -31,6 +31,8 @@ _BACK = 5  # index of B in the action set
 _FORWARD_ACTIONS = np.array([0, 1, 2, 3, 4])  # F L30 L60 R30 R60
 _FORWARD_TURNS = np.radians(ACTION_TURN_DEG[_FORWARD_ACTIONS])
 _FRONT = 3  # sector centred on the heading (sectors are -90, -60, ..., 90 deg)
+_SECTOR_THETA = np.radians(-90.0 + 30.0 * np.arange(7))  # sector centres [rad]
+_SECTOR_COS, _SECTOR_SIN = np.cos(_SECTOR_THETA), np.sin(_SECTOR_THETA)
 
 
 class Policy:
@@ -99,11 +101,10 @@ class PotentialFieldPolicy(Policy):
 
     def heading_change(self, sector_range: np.ndarray, target_bearing: np.ndarray) -> np.ndarray:
         """sector_range (B, 7) [m], target_bearing (B,) [rad] -> desired turn (B,) [rad]."""
-        theta = np.radians(-90.0 + 30.0 * np.arange(sector_range.shape[1]))
         d = np.maximum(sector_range, 1e-6)
         push = self.repulsion * np.maximum(0.0, 1.0 / d - 1.0 / self.influence)  # (B, 7)
-        fx = self.attraction * np.cos(target_bearing) - (push * np.cos(theta)).sum(-1)
-        fy = self.attraction * np.sin(target_bearing) - (push * np.sin(theta)).sum(-1)
+        fx = self.attraction * np.cos(target_bearing) - (push * _SECTOR_COS).sum(-1)
+        fy = self.attraction * np.sin(target_bearing) - (push * _SECTOR_SIN).sum(-1)
         return np.arctan2(fy, fx)
 
     def __call__(self, env) -> np.ndarray:

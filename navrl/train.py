@@ -13,7 +13,7 @@ import io
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +22,7 @@ import yaml
 from navrl import __version__
 from navrl import rng as crng
 from navrl.agent import weights as wfile
-from navrl.agent.qlearning import DQNLearner, PaperLearner, exploration_value
+from navrl.agent.qlearning import DQNLearner, PaperLearner, check_finite, exploration_value
 from navrl.chart import trend
 from navrl.atomic import atomic_save_npz, atomic_write_text
 from navrl.config import World, parse_world, world_to_dict
@@ -67,7 +67,6 @@ class TrainResult:
     elapsed_s: float
     env_steps: int
     interrupted: bool = False
-    extra: dict = field(default_factory=dict)
 
 
 def world_hash(world: World) -> str:
@@ -282,11 +281,7 @@ class Trainer:
     def save_checkpoint(self, elapsed: float) -> None:
         # the learner scans its weights only every so many updates: never let a NaN that
         # slipped in since then replace the last good checkpoint
-        for k, v in self.learner.params.items():
-            if not np.isfinite(v).all():
-                raise TrainingDiverged(f"non-finite values in network weights {k} at a "
-                                       "checkpoint; lower agent.lr or agent.alpha, or try "
-                                       "agent.loss=huber / agent.grad_clip")
+        check_finite(self.learner.params, "training", "at a checkpoint")
         meta = {
             "format": CHECKPOINT_FORMAT, "navrl_version": __version__,
             "world_hash": world_hash(self.world), "env_steps": self.env_steps,

@@ -80,12 +80,13 @@ def hybrid_actions(net_actions: np.ndarray, classes: np.ndarray, hybrid: bool) -
 CHECK_EVERY = 64  # the paper learner scans its weights for NaN/inf at least this often
 
 
-def _check_finite(params: mlp.Params, what: str) -> None:
+def check_finite(params: mlp.Params, what: str, when: str = "after an update") -> None:
+    """Raise TrainingDiverged naming the first weight array with a NaN or inf."""
     for k, p in params.items():
         if not np.isfinite(p).all():
-            raise TrainingDiverged(f"{what}: non-finite values in network weights {k} after "
-                                   "an update; lower agent.lr or agent.alpha, or try "
-                                   "agent.loss=huber / agent.grad_clip")
+            raise TrainingDiverged(f"{what}: non-finite values in network weights {k} {when}; "
+                                   "lower agent.lr or agent.alpha, or try agent.loss=huber / "
+                                   "agent.grad_clip")
 
 
 def _diverged_target(y, update: int) -> TrainingDiverged:
@@ -203,7 +204,7 @@ class PaperLearner(_Learner):
         # Divergence shows in the targets first; the weights are scanned every
         # CHECK_EVERY updates (a full scan per single-sample update would cost a third of it).
         if self.n_updates // CHECK_EVERY != (self.n_updates - rows.size) // CHECK_EVERY:
-            _check_finite(params, "paper learner")
+            check_finite(params, "paper learner")
         return int(rows.size), loss_sum
 
     def _general_step(self, cache: dict, q_sa: float, a: int, y: float) -> float:
@@ -291,7 +292,7 @@ class DQNLearner(_Learner):
         if self.n_updates % cfg.target_update == 0:
             for k, p in self.params.items():
                 self.target[k][...] = p
-        _check_finite(self.params, "dqn learner")
+        check_finite(self.params, "dqn learner")
         return float(np.mean(losses))
 
     def state_dict(self) -> dict:
