@@ -203,12 +203,10 @@ class Trainer:
                 labels = nearest_turn_action(actions, env.target_bearing) \
                     if learn_safe else actions
                 # step every world; sensing happens after everything has moved
+                learn = (labels != GOAL) & env.active  # worlds still running an episode
                 res = env.step(actions)
                 self.env_steps += 1
                 # learn (Eq. 4) from the transitions the network chose
-                learn = (labels != GOAL) & env.active
-                if res.episodes is not None:  # worlds that just ended were active
-                    learn[res.episodes.rows] = labels[res.episodes.rows] != GOAL
                 n, loss = learner.observe(obs, labels, res.reward, res.final_obs,
                                           res.terminated, learn)
                 if n:
@@ -260,7 +258,7 @@ class Trainer:
             self.updates[r] = 0
             self.explore_at_start[r] = self.explore_value()
             if self.callback is not None:
-                window = self.rows[-20:]
+                window = self.rows[-Progress.window:]
                 elapsed = time.perf_counter() - t0
                 self.callback(Progress(
                     len(self.rows), self.total, row,
