@@ -57,6 +57,7 @@ class StepResult:
     truncated: np.ndarray  # (B,) step cap: bootstrap through it
     state_class: np.ndarray  # (B,) FS / WS / SS / CS / DS of the state reached
     zone: np.ndarray  # (B,) SS / CS / DS of ``obs`` (what the hybrid rule looks at)
+    final_zone: np.ndarray  # (B,) SS / CS / DS of ``final_obs``
     episodes: Episodes | None = None  # finished this step (active worlds only)
     info: dict = field(default_factory=dict)
 
@@ -339,12 +340,12 @@ class VecEnv:
         self._near += clear < th.d_warn
 
         done = (terminated | truncated) & self.active & ~self.done
-        result = StepResult(obs, obs, reward, terms, terminated, truncated, cls, z)
+        result = StepResult(obs, obs, reward, terms, terminated, truncated, cls, z, z)
         if done.any():
             rows = np.flatnonzero(done)
             result.episodes = self._records(rows, success, collision)
             if self.autoreset:
-                result.final_obs = obs.copy()
+                result.final_obs, result.final_zone = obs.copy(), z.copy()
                 self._autoreset(rows)
                 result.obs = self.obs
                 result.zone = self.zone

@@ -52,7 +52,7 @@ from navrl.config import World, apply_overrides, load_world
 from navrl.env import Episodes, StepResult, VecEnv
 from navrl.errors import NavrlError
 from navrl.evaluate import check_mission
-from navrl.perception import observation_size, zone
+from navrl.perception import observation_size
 from navrl.render import render_frame
 from navrl.spaces import CLASS_NAMES, NUM_ACTIONS, OUTCOME_NAMES, action_name
 
@@ -319,19 +319,17 @@ class NavrlVectorEnv(VectorEnv):
         for r in rows:
             final_obs[r] = res.final_obs[r].astype(np.float32)
         # the finished episodes' last state (the rows now hold the next episode): index,
-        # mission, waypoint and steps from the records, the zone from the step's own scan
+        # mission, waypoint and steps from the records, the zone from the step's result
         def at_rows(values, dtype) -> np.ndarray:
             out = np.full(n, None, object) if dtype is object else np.zeros(n, dtype)
             out[rows] = values
             return out
 
-        d_min = env.last_scan.sector_range.min(-1)
-        last_zone = zone(d_min, self.world.sensors.range, self.world.thresholds.d_cozy)
         stats = [_episode_stats(ep, j) for j in range(len(ep))]
         final = {"episode_index": at_rows(ep.episode, np.int64),
                  "mission": at_rows(np.array(env.mission_names)[ep.mission], object),
                  "waypoint": at_rows(ep.waypoints_reached, np.int64),
-                 "zone": at_rows(_CLASS[last_zone[rows]], object),
+                 "zone": at_rows(_CLASS[res.final_zone[rows]], object),
                  "steps": at_rows(ep.steps, np.int64), **transition,
                  "outcome": at_rows(np.array(OUTCOME_NAMES)[ep.outcome], object),
                  "episode_stats": {k: at_rows([s[k] for s in stats], type(stats[0][k]))

@@ -154,6 +154,23 @@ def test_starts_drawn_ahead_equal_starts_drawn_at_reset(room):
     np.testing.assert_array_equal(ahead.obs, fresh.obs)
 
 
+def test_final_zone_is_the_zone_of_the_state_reached_before_any_reset(room):
+    from navrl.perception import zone
+
+    env = VecEnv(room, 16, seed=5)
+    env.reset()
+    rng = np.random.default_rng(2)
+    ends = 0
+    for _ in range(300):
+        r = env.step(rng.integers(0, 6, 16))
+        reached = zone(env.last_scan.sector_range.min(-1), room.sensors.range,
+                       room.thresholds.d_cozy)
+        np.testing.assert_array_equal(r.final_zone, reached)
+        if r.episodes is not None:
+            ends += len(r.episodes)
+    assert ends > 10  # resets happened, so obs / zone and final_obs / final_zone differed
+
+
 def test_a_subset_steps_its_worlds_exactly_as_the_whole_batch(room):
     acts = np.random.default_rng(7).integers(0, 7, (160, 6))
     full = VecEnv(room, 6, seed=13, autoreset=False)
