@@ -227,7 +227,7 @@ class Trainer:
             raise TrainingDiverged(f"training diverged in episode {ep}: {e}; the last good "
                                    f"checkpoint in {self.out} is kept") from None
         if not interrupted:
-            self._finish(self.elapsed_before + elapsed)
+            self._finish()
         return TrainResult(self.out, self.rows, self.elapsed_before + elapsed, self.env_steps,
                            interrupted)
 
@@ -338,16 +338,16 @@ class Trainer:
             self.elapsed_before = 0.0
         self.rows = list(meta["rows"])
 
-    def _finish(self, elapsed: float) -> None:
+    def _finish(self) -> None:
+        """The final weights and summary (episodes.csv and timing.json are the last
+        checkpoint's)."""
         n_in = self.env.obs_size
         wfile.save_weights(self.out / "weights.npz", self.learner.params,
                            weights_metadata(self.world, n_in))
-        atomic_write_text(self.out / "episodes.csv", self.csv_text())
         summary = summarize(self.rows)
         summary.update({"env_steps": self.env_steps, "worlds": self.world.train.worlds,
                         "profile": self.world.train.profile, "seed": self.seed})
         atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=2) + "\n")
-        self._write_timing(elapsed)
 
 
 _TURNS = np.radians(ACTION_TURN_DEG[:5])  # F L30 L60 R30 R60
