@@ -12,7 +12,7 @@ import io
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -65,11 +65,8 @@ def _concat(chunks: list[Episodes]) -> Episodes:
         return np.concatenate([getattr(c, name) for c in chunks])[order]
 
     terms = {t: np.concatenate([c.terms[t] for c in chunks])[order] for t in chunks[0].terms}
-    return Episodes(rows=cat("rows"), episode=cat("episode"), mission=cat("mission"),
-                    outcome=cat("outcome"), total_reward=cat("total_reward"), terms=terms,
-                    steps=cat("steps"), waypoints_reached=cat("waypoints_reached"),
-                    path_length=cat("path_length"), optimal_length=cat("optimal_length"),
-                    min_clearance=cat("min_clearance"), near_miss_steps=cat("near_miss_steps"))
+    return Episodes(**{f.name: terms if f.name == "terms" else cat(f.name)
+                       for f in fields(Episodes)})
 
 
 def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 64,
