@@ -23,3 +23,16 @@ def min_last(x: np.ndarray) -> np.ndarray:
     for i in range(1, x.shape[-1]):
         np.minimum(out, x[..., i], out=out)
     return out
+
+
+def min_groups(x: np.ndarray, groups: int, per: int) -> np.ndarray:
+    """(B, >= groups x per) columns laid out group by group (``per`` each; any further columns
+    are ignored) -> (B, groups) minimum per group, by strided folds from ``FOLD_FROM_ROWS``
+    rows on."""
+    n = groups * per
+    if x.shape[0] < FOLD_FROM_ROWS:  # few rows: one reduction beats ``per`` folds
+        return x[:, :n].reshape(-1, groups, per).min(-1)
+    out = x[:, 0:n:per].copy()
+    for i in range(1, per):
+        np.minimum(out, x[:, i:n:per], out=out)
+    return out

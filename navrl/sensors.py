@@ -16,7 +16,7 @@ import numpy as np
 from navrl import geometry as geo
 from navrl import rng as crng
 from navrl.config import Sensors
-from navrl.folds import FOLD_FROM_ROWS, min_last
+from navrl.folds import min_groups, min_last
 
 
 @dataclass
@@ -60,21 +60,6 @@ def _culled_min(kernel, origin: np.ndarray, dirs: np.ndarray, dist: np.ndarray, 
         else:
             starts = np.flatnonzero(np.concatenate(([True], bi[1:] != bi[:-1])))
             out[bi[starts]] = np.minimum.reduceat(hits, starts, axis=0)
-    return out
-
-
-def _sector_min(rays: np.ndarray, sectors: int, per: int) -> np.ndarray:
-    """(B, >= sectors x per) rays laid out sector by sector (``per`` each; any further
-    columns are ignored) -> (B, sectors) minimum per sector.
-
-    Folds the sector's rays with strided slices: NumPy's reduction over a short last axis
-    costs several times more."""
-    n = sectors * per
-    if rays.shape[0] < FOLD_FROM_ROWS:  # few rows: one reduction beats per folds
-        return rays[:, :n].reshape(-1, sectors, per).min(-1)
-    out = rays[:, 0:n:per].copy()
-    for i in range(1, per):
-        np.minimum(out, rays[:, i:n:per], out=out)
     return out
 
 
@@ -154,11 +139,11 @@ class Scanner:
             noise = self.cfg.noise_std * crng.normal(keys, crng.NOISE, ctr)
             rays = np.minimum(np.maximum(rays + noise, 0.0), self.range)
         ns, per = self.cfg.sectors, self.cfg.rays_per_sector
-        sector = _sector_min(rays, ns, per)
+        sector = min_groups(rays, ns, per)
         # the sector's nearest hit is a wall when its nearest wall is in range and no farther
         # than its nearest obstacle (noiseless hits: noise never makes a wall appear)
-        near_wall = _sector_min(wall_hit, ns, per)
-        wall = near_wall <= _sector_min(obst_hit, ns, per)
+        near_wall = min_groups(wall_hit, ns, per)
+        wall = near_wall <= min_groups(obst_hit, ns, per)
         wall &= near_wall < self.range
         bearing = (t_angle - pose[:, 2] + math.pi) % (2 * math.pi) - math.pi
         return Scan(rays, sector, wall, visible, t_dist, bearing)

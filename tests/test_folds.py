@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from navrl.folds import min_last
+from navrl.folds import min_groups, min_last
 
 
 @settings(max_examples=200, deadline=None)
@@ -25,3 +25,13 @@ def test_min_last_does_not_alias_its_input():
     out = min_last(x)
     out[:] = -1.0
     np.testing.assert_array_equal(x, np.tile([[3.0, 1.0], [2.0, 5.0]], (40, 1)))
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(1, 5), st.integers(1, 4), st.integers(0, 3), st.sampled_from([1, 3, 80]),
+       st.integers(0, 2 ** 32 - 1))
+def test_min_groups_equals_the_minimum_of_each_group(groups, per, extra, rows, seed):
+    x = np.random.default_rng(seed).normal(size=(rows, groups * per + extra))
+    ref = np.array([[x[r, g * per:(g + 1) * per].min() for g in range(groups)]
+                    for r in range(rows)])
+    np.testing.assert_array_equal(min_groups(x, groups, per), ref)
