@@ -516,7 +516,11 @@ class Sim:
             wgap = np.where(w_hit, w_gap - bound[..., None], np.inf)
             wi = wgap.argmin(-1)
             gap = np.take_along_axis(wgap, wi[..., None], -1)[..., 0]
-            normal = new - geo.closest_on_segments(new, lay.inner_a[wi], lay.inner_b[wi])
+            # the nearest blocking wall's normal; none where no wall blocks (an edge or an
+            # obstacle did)
+            normal = np.where(np.isfinite(gap)[..., None],
+                              new - geo.closest_on_segments(new, lay.inner_a[wi], lay.inner_b[wi]),
+                              0.0)
         o_hit = o_hit.transpose(2, 1, 0)  # (B, M_i, M_j)
         diff = new[:, :, None] - new[:, None]
         og2 = np.where(o_hit, (diff * diff).sum(-1), np.inf)

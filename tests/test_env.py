@@ -286,6 +286,26 @@ def test_bounce_reverses_at_the_arena_edge_and_keeps_its_speed():
     np.testing.assert_allclose(np.abs(env.sim.velocity[0, slot]), [1.0, 0.0], atol=1e-12)
 
 
+def test_bounce_off_the_arena_edge_keeps_the_other_component_with_a_wall_elsewhere():
+    # heading 150 deg toward the left edge, under a wall it never reaches: only vx reverses.
+    # (The old code took the normal of wall 0 even when no wall blocked: vy flipped too.)
+    world = make_world({"walls": [{"start": [0.5, 8], "end": [3, 8]}],
+                        "dynamic": {"obstacles": [{"shape": "cylinder", "center": [1.5, 5],
+                                                   "radius": 0.3, "motion": {
+                                                       "kind": "bounce", "speed": 1.0,
+                                                       "heading_deg": 150}}]},
+                        "episode": {"dt": 0.25, "step_cap": 500},
+                        "robot": {"start": {"x": 8, "y": 2}}, "missions": {"A": [[9, 1]]}},
+                       base=EMPTY)
+    env = VecEnv(world, 1, autoreset=False)
+    env.reset()
+    slot = env.layout.random.size - 1
+    v0 = env.sim.velocity[0, slot].copy()
+    for _ in range(8):  # x falls 0.2165 a step from 1.5: blocked at the 6th (x < 0.3)
+        env.step(np.array([2]))
+    np.testing.assert_allclose(env.sim.velocity[0, slot], [-v0[0], v0[1]], atol=1e-12)
+
+
 def test_patrol_visits_its_points_in_a_loop():
     # (5, 8) -> (8, 8) -> (5, 8): 3 m each way at 0.25 m per step
     env = VecEnv(moving_world({"kind": "patrol", "speed": 1.0, "points": [[8, 8], [5, 8]]}), 1,
