@@ -8,6 +8,7 @@ only on (run seed, e): see ``navrl.rng``.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,6 +22,7 @@ from navrl.perception import (distance_levels, observation_size, state_class, st
 from navrl.reward import TERMS, reward_table
 from navrl.sensors import Scan, Scanner
 from navrl.sim import Layout, Sim, build_layout
+from navrl.single import OneWorld, trig_agrees
 from navrl.spaces import COLLISION, FS, SUCCESS, TIMEOUT, WS
 
 
@@ -62,6 +64,10 @@ class StepResult:
     info: dict = field(default_factory=dict)
 
 
+# "auto": the one-world engine (navrl.single) for B = 1, the batched one otherwise
+ENGINES = ("auto", "batched", "single")
+
+
 class VecEnv:
     """B worlds of one world file.
 
@@ -72,7 +78,12 @@ class VecEnv:
 
     def __init__(self, world: World, num_worlds: int = 1, seed: int = 0,
                  mission: str | None = None, schedule: list[tuple[int, str]] | None = None,
-                 episode_limit: int | None = None, autoreset: bool = True):
+                 episode_limit: int | None = None, autoreset: bool = True,
+                 engine: str = "auto"):
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {', '.join(ENGINES)} (got {engine!r})")
+        if engine == "single" and num_worlds != 1:
+            raise ValueError(f"engine 'single' steps one world (got num_worlds={num_worlds})")
         self.world = world
         self.num_worlds = b = int(num_worlds)
         self.seed = int(seed)
@@ -130,7 +141,7 @@ class VecEnv:
         self.level = np.zeros(b, np.int64)
         self.dmin = np.zeros(b)
         self.clearance = np.zeros(b)
-        self.last_scan: Scan | None = None  # the scan of the last step (before any reset)
+        self._last_scan: Scan | Callable[[], Scan] | None = None
         # what the sensors report about the current state of every world, for policies
         self.sector_range = np.zeros((b, 7))
         self.wall = np.zeros((b, 7), bool)
@@ -140,6 +151,11 @@ class VecEnv:
         self._terms = np.zeros((len(TERMS), b))  # per-episode sums, rows in TERMS order
         self._min_clear = np.zeros(b)
         self._near = np.zeros(b, np.int64)
+        # one world: the scalar engine, unless asked for the batched one (or where math.cos
+        # and np.cos disagree, which would break bit-identity)
+        use_single = engine == "single" or (engine == "auto" and b == 1 and trig_agrees())
+        self.engine = "single" if use_single else "batched"
+        self._single = OneWorld(self) if use_single else None
 
     PREFETCH = 256  # episode starts drawn ahead at a time by autoreset (0: none)
 
@@ -178,6 +194,13 @@ class VecEnv:
         self._terms = np.ascontiguousarray(np.array(d["terms"]).T)
         self.sim.invalidate_caches()
         self.next_episode = int(d["next_episode"])
+
+    @property
+    def last_scan(self) -> Scan | None:
+        """The scan of the last step (before any reset)."""
+        if callable(self._last_scan):  # the one-world engine builds it when asked
+            self._last_scan = self._last_scan()
+        return self._last_scan
 
     # ------------------------------------------------------------------ helpers
     def mission_of(self, episodes: np.ndarray) -> np.ndarray:
@@ -290,6 +313,8 @@ class VecEnv:
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray) -> StepResult:
         """Apply actions (B,) (0..5, or GOAL = 6) to every world; see StepResult."""
+        if self._single is not None:
+            return self._single.step(actions)
         th, sim = self._th, self.sim
         actions = np.asarray(actions)
         target = self.target
@@ -330,7 +355,7 @@ class VecEnv:
             scan.target_visible[advanced] = scan2.target_visible
         obs = self._observe(scan)
         self.obs, self.zone, self.level, self.dmin, self.clearance = obs, z, level, d_min, clear
-        self.last_scan = scan
+        self._last_scan = scan
         self._keep_scan(scan, slice(None))
 
         # episode statistics

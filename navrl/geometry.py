@@ -16,17 +16,17 @@ _TWO_PI = 2.0 * math.pi
 
 # Box half extents are widened by this fraction so a ray running exactly along a face, or through
 # a corner, touches the box whichever sign the nudge below gives its zero direction component.
-_BOX_WIDEN = 1.0 + 1e-12
+BOX_WIDEN = 1.0 + 1e-12
 
-# A ray meets a segment for segment parameter u in [-_U_TOL, 1 + _U_TOL]: endpoints count as hits
+# A ray meets a segment for segment parameter u in [-U_TOL, 1 + U_TOL]: endpoints count as hits
 # even after rounding.
-_U_TOL = 1e-12
+U_TOL = 1e-12
 
 # Added (with the component's sign) to a box-frame ray direction so a ray parallel to a slab never
 # divides by zero: the slab times become ~1e30 * distance, far beyond any range yet finite in
 # float32 (1 / 1e-30 < 3.4e38). A direction component is at least 1e-17 off zero after rotation
 # unless it is exactly zero, so the shift changes nothing else.
-_TINY = 1e-30
+TINY = 1e-30
 
 
 def norm2(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -161,8 +161,8 @@ def ray_segments(
     u /= den  # (w x d) / (d x e)
     hit = t >= 0.0  # full shape: den may lack the origins' leading axes
     hit &= crossing
-    hit &= u >= -_U_TOL
-    hit &= u <= 1.0 + _U_TOL
+    hit &= u >= -U_TOL
+    hit &= u <= 1.0 + U_TOL
     return np.where(hit, t, np.inf)
 
 
@@ -191,8 +191,8 @@ def ray_boxes(
     ry = origins[..., None, None, 1] - centers[..., None, :, 1]
     px = rx * cos + ry * sin  # origin in the box frame (rotated by -heading)
     py = ry * cos - rx * sin
-    hx = half[..., None, :, 0] * _BOX_WIDEN
-    hy = half[..., None, :, 1] * _BOX_WIDEN
+    hx = half[..., None, :, 0] * BOX_WIDEN
+    hy = half[..., None, :, 1] * BOX_WIDEN
 
     dx = dirs[..., :, None, 0]
     dy = dirs[..., :, None, 1]
@@ -200,8 +200,8 @@ def ray_boxes(
     lx += dy * sin  # (..., K, M)
     ly = dy * cos
     ly -= dx * sin
-    lx += np.copysign(_TINY, lx)
-    ly += np.copysign(_TINY, ly)
+    lx += np.copysign(TINY, lx)
+    ly += np.copysign(TINY, ly)
 
     tx1 = (-hx - px) / lx
     tx2 = (hx - px) / lx

@@ -12,15 +12,15 @@ import numpy as np
 
 from navrl.spaces import CS, DS, FS, SS, WS
 
-_EPS = 1e-9  # d/q is computed in floating point: 0.6/0.2 must be level 3, not 2
-_FRONT_EDGE = math.radians(105.0)
-_SECTOR = math.radians(30.0)
-_UNIFORM = math.radians(40.0)
+LEVEL_EPS = 1e-9  # d/q is computed in floating point: 0.6/0.2 must be level 3, not 2
+FRONT_EDGE = math.radians(105.0)
+SECTOR = math.radians(30.0)
+UNIFORM = math.radians(40.0)
 
 
 def distance_levels(d: np.ndarray, q: float, n: int) -> np.ndarray:
     """l(d) = min(floor(d / q), N) as int64, any shape."""
-    return np.minimum(np.floor(d / q + _EPS), n).astype(np.int64)
+    return np.minimum(np.floor(d / q + LEVEL_EPS), n).astype(np.int64)
 
 
 def target_region(bearing: np.ndarray, mode: str = "front7") -> np.ndarray:
@@ -31,11 +31,11 @@ def target_region(bearing: np.ndarray, mode: str = "front7") -> np.ndarray:
     uniform9: nine 40 deg sectors from -180 deg, region 1 first.
     """
     if mode == "uniform9":
-        v = np.floor((bearing + math.pi) / _UNIFORM).astype(np.int64) + 1
+        v = np.floor((bearing + math.pi) / UNIFORM).astype(np.int64) + 1
         return np.minimum(np.maximum(v, 1), 9)
-    front = np.floor((bearing + _FRONT_EDGE) / _SECTOR).astype(np.int64) + 1
+    front = np.floor((bearing + FRONT_EDGE) / SECTOR).astype(np.int64) + 1
     np.minimum(np.maximum(front, 1, out=front), 7, out=front)
-    return np.where(bearing > _FRONT_EDGE, 8, np.where(bearing < -_FRONT_EDGE, 9, front))
+    return np.where(bearing > FRONT_EDGE, 8, np.where(bearing < -FRONT_EDGE, 9, front))
 
 
 def observation_size(encoding: str) -> int:

@@ -21,14 +21,14 @@ TERMS: tuple[str, ...] = ("failure", "winning", "ds_to_cs", "cs_to_ds", "ds_to_s
 
 # Rule ids, in TERMS order for the Table 1 rules; NONE marks a transition that pays 0.
 FAILURE, WINNING, DS_TO_CS, CS_TO_DS, DS_TO_SS, APPROACH, EVADE, NONE = range(8)
-# The zone-change rules: _ZONE_RULE[previous zone, zone] (SS, CS, DS order); the same zone
+# The zone-change rules: ZONE_RULE[previous zone, zone] (SS, CS, DS order); the same zone
 # stays NONE here and is resolved by the approaching / evading rules.
-_ZONE_RULE = np.full((3, 3), NONE)
-_ZONE_RULE[DS, CS], _ZONE_RULE[CS, DS], _ZONE_RULE[DS, SS] = DS_TO_CS, CS_TO_DS, DS_TO_SS
-# Approaching inside DS: _APPROACH[inside the warning zone, min(delta, 3)]
-_APPROACH = np.array([[0.0, 0.0, -0.3, -1.0], [0.0, -0.3, -0.6, -1.0]])
-# Evading: _EVADE[was inside the warning zone, is inside]
-_EVADE = np.array([[0.3, 0.3], [0.7, 0.0]])
+ZONE_RULE = np.full((3, 3), NONE)
+ZONE_RULE[DS, CS], ZONE_RULE[CS, DS], ZONE_RULE[DS, SS] = DS_TO_CS, CS_TO_DS, DS_TO_SS
+# Approaching inside DS: APPROACH_VALUE[inside the warning zone, min(delta, 3)]
+APPROACH_VALUE = np.array([[0.0, 0.0, -0.3, -1.0], [0.0, -0.3, -0.6, -1.0]])
+# Evading: EVADE_VALUE[was inside the warning zone, is inside]
+EVADE_VALUE = np.array([[0.3, 0.3], [0.7, 0.0]])
 
 
 def reward_terms(*args, **kwargs) -> dict[str, np.ndarray]:
@@ -54,13 +54,13 @@ def reward_table(prev_zone: np.ndarray, cls: np.ndarray, zone: np.ndarray,
     evade = same & (delta <= -1)  # non-safe -> the same non-safe zone, moving away
 
     rule = np.where(fail, FAILURE, np.where(cls == WS, WINNING, np.where(
-        approach, APPROACH, np.where(evade, EVADE, _ZONE_RULE[prev_zone, zone]))))
-    value = _values(opts)[rule]
+        approach, APPROACH, np.where(evade, EVADE, ZONE_RULE[prev_zone, zone]))))
+    value = rule_values(opts)[rule]
     # the graded rules, looked up only where they occur (most steps have neither)
     if approach.any() or evade.any():
         inside = (dmin < th.d_warn).view(np.int8)
-        value = np.where(rule == APPROACH, _APPROACH[inside, np.minimum(np.maximum(delta, 0), 3)],
-                         np.where(rule == EVADE, _EVADE[(prev_dmin < th.d_warn).view(np.int8),
+        value = np.where(rule == APPROACH, APPROACH_VALUE[inside, np.minimum(np.maximum(delta, 0), 3)],
+                         np.where(rule == EVADE, EVADE_VALUE[(prev_dmin < th.d_warn).view(np.int8),
                                                         inside], value))
     table = np.zeros((len(TERMS), b))
     table[rule, _arange(b)] = value
@@ -73,7 +73,7 @@ def reward_table(prev_zone: np.ndarray, cls: np.ndarray, zone: np.ndarray,
 
 
 @functools.lru_cache(maxsize=16)
-def _values(opts: Reward) -> np.ndarray:
+def rule_values(opts: Reward) -> np.ndarray:
     """Each rule's value, indexed by rule id (graded rules filled in per transition)."""
     return np.array([opts.r1, 1.0, 0.6, opts.r6, opts.r7, 0.0, 0.0, 0.0])
 

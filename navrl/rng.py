@@ -58,6 +58,23 @@ def uniform(keys: np.ndarray, stream: int, counters: np.ndarray) -> np.ndarray:
     return (bits >> _S11).astype(np.float64) * _TO_UNIT
 
 
+_MASK = (1 << 64) - 1
+
+
+def _mix64_int(x: int) -> int:
+    """mix64 for one Python int (uint64 arithmetic by masking)."""
+    x = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
+    x = ((x ^ (x >> 27)) * 0x94D049BB133111EB) & _MASK
+    return x ^ (x >> 31)
+
+
+def uniform1(key: int, stream: int, counter: int) -> float:
+    """``uniform`` for one key and one counter, in Python ints: the same float."""
+    c = (counter + (stream << 48)) & _MASK
+    bits = _mix64_int(_mix64_int((c * 0x9E3779B97F4A7C15) & _MASK) ^ key)
+    return (bits >> 11) * _TO_UNIT
+
+
 def normal(keys: np.ndarray, stream: int, counters: np.ndarray) -> np.ndarray:
     """Standard normal floats by Box-Muller from two counter-based uniforms."""
     c = np.asarray(counters, dtype=np.uint64) * np.uint64(2)

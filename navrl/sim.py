@@ -160,6 +160,7 @@ class Sim:
         self.goal_count = np.zeros((b, m), np.int64)
         self.patrol_index = np.zeros((b, m), np.int64)
         self.keys = np.zeros(b, np.uint64)
+        self.epoch = 0  # counts resets and state set from outside (see invalidate_caches)
         self._ci = layout.circle_slots
         self._bi = layout.box_slots
         self._moving = layout.motion != STATIC
@@ -198,6 +199,7 @@ class Sim:
                    ) -> None:
         """Start new episodes in worlds ``rows`` (R,) with episode ``keys`` (R,) from their
         ``start_state(keys)``."""
+        self.epoch += 1
         self.keys[rows] = keys
         self.pose[rows] = self.layout.start
         self.goal_count[rows] = 0
@@ -234,7 +236,13 @@ class Sim:
         return st
 
     def invalidate_caches(self) -> None:
-        """Forget move_obstacles' caches (after positions were set from outside)."""
+        """After state was set from outside: forget move_obstacles' caches, and tell the
+        one-world engine (``navrl.single``) to read the state again."""
+        self.forget_caches()
+        self.epoch += 1
+
+    def forget_caches(self) -> None:
+        """Forget move_obstacles' caches: they are computed anew from the positions."""
         self._wall_gap = self._pair_gap = self._pair_reach = None
 
     def _refresh_caches(self, rows: np.ndarray) -> None:

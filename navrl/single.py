@@ -1,0 +1,636 @@
+"""One world stepped in plain Python floats: ``VecEnv.step`` for B = 1, bit for bit.
+
+At B = 1 the batched step is a few hundred NumPy calls on arrays of a few dozen numbers, and
+each call costs about a microsecond whatever its size. ``OneWorld`` runs the same step in
+Python floats, operation for operation: the robot's arc, the obstacles' moves, contact, the
+rays, perception, Table 1 and the missions. Its results are the batched engine's bits: +, -,
+*, / and sqrt are IEEE in both, min and max are exact, Python's float % is np.remainder's, and
+math.cos / math.sin give np.cos / np.sin's values on this platform (``trig_agrees``; where they
+do not, VecEnv keeps the batched engine). arctan2, hypot and the range noise, where NumPy has
+its own implementation, are called through NumPy. ``tests/test_single.py`` holds the two
+engines together step by step.
+
+Work that cannot change a result is skipped, with bounds that hold in floating point: a wall
+is not measured while the robot cannot have come within range of it (nor nearer than the
+nearest thing measured), and an obstacle's wall and pair tests wait while the distance
+travelled since the last measurement cannot have closed the gap (``_MARGIN`` covers rounding).
+
+The state lives here between steps and is written back to the VecEnv's arrays after each one;
+it is read from them again whenever ``Sim.epoch`` changes (a reset, or state set from outside
+followed by ``Sim.invalidate_caches``).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+
+from navrl import rng as crng
+from navrl.geometry import BOX_WIDEN, TINY, U_TOL
+from navrl.perception import FRONT_EDGE, LEVEL_EPS, SECTOR, UNIFORM
+from navrl.reward import APPROACH, APPROACH_VALUE, EVADE, EVADE_VALUE, NONE, TERMS, ZONE_RULE
+from navrl.reward import FAILURE, WINNING, rule_values
+from navrl.sensors import Scan
+from navrl.sim import BOUNCE, PATROL, STATIC, WANDER
+from navrl.spaces import CS, DS, FS, GOAL, SS, WS
+
+_INF = math.inf
+_PI = math.pi
+_TWO_PI = 2 * math.pi
+# [m] added to every skip bound: far more than the rounding of any distance in a world of
+# 10 km (a few ulps of 1e4, about 1e-11), far less than any distance that matters
+_MARGIN = 1e-9
+# a displacement bound is the step's nominal length, widened for rounding
+_WIDEN, _PAD = 1.0 + 1e-9, 1e-12
+_cos, _sin, _sqrt, _floor, _copysign = math.cos, math.sin, math.sqrt, math.floor, math.copysign
+_arctan2, _hypot = np.arctan2, np.hypot
+
+
+@functools.cache
+def trig_agrees() -> bool:
+    """Whether math.cos and math.sin return np.cos and np.sin's bits here, on 20,000 angles
+    over the range headings and ray directions take (and beyond)."""
+    x = np.concatenate([np.random.default_rng(0).uniform(-7.0, 7.0, 20_000),
+                        np.arange(-8, 9) * (math.pi / 4)])
+    xs = x.tolist()
+    return (np.cos(x).tolist() == [math.cos(v) for v in xs]
+            and np.sin(x).tolist() == [math.sin(v) for v in xs])
+
+
+def _wrap(a: float) -> float:
+    """geometry.wrap_angle for one float."""
+    r = a - _TWO_PI * float(_floor((a + _PI) / _TWO_PI))
+    return -_PI if (r < -_PI or r >= _PI) else r
+
+
+def _arc(turn: float, travel: float) -> tuple[float, float, float]:
+    """geometry.arc_endpoint(0, 0, 0, turn, travel) for floats (np.sinc's own formula)."""
+    half = 0.5 * turn
+    x = half / _PI
+    y = _PI * (1.0e-20 if x == 0 else x)
+    chord = travel * (_sin(y) / y)
+    return 0.0 + chord * _cos(half), 0.0 + chord * _sin(half), _wrap(0.0 + 2.0 * half)
+
+
+def _seg_distance(px: float, py: float, ax: float, ay: float, ex: float, ey: float,
+                  den: float) -> float:
+    """geometry.SegmentSet's distance from (px, py) to the segment a + u e."""
+    wx = px - ax
+    wy = py - ay
+    u = (wx * ex + wy * ey) / den
+    u = u if u >= 0.0 else 0.0
+    u = u if u <= 1.0 else 1.0
+    x = wx - u * ex
+    y = wy - u * ey
+    return _sqrt(x * x + y * y)
+
+
+class OneWorld:
+    """The scalar engine behind a one-world VecEnv (see the module docstring)."""
+
+    def __init__(self, env):
+        self.env = env
+        sim, lay, world = env.sim, env.layout, env.world
+        self.sim = sim
+        self._epoch = -1
+        th = world.thresholds
+        self.d_col, self.d_warn, self.d_cozy, self.d_win = th.d_col, th.d_warn, th.d_cozy, th.d_win
+        self.q, self.n = th.level_width, env.n_levels
+        self.d_bou = world.sensors.range
+        # robot
+        self.act = list(zip(sim._dx.tolist(), sim._dy.tolist(), sim._dh.tolist()))
+        self.goal_turn_max = sim._goal_turn_max
+        self.step_length = sim.step_length
+        self.robot_step = sim.step_length * _WIDEN + _PAD
+        # walls: (ax, ay, ex, ey, den) for contact and the rays, and the interior ones
+        w = sim._walls
+        self.walls = list(zip(w.ax.tolist(), w.ay.tolist(), w.ex.tolist(), w.ey.tolist(),
+                              w.den.tolist()))
+        w = sim._inner
+        self.inner = list(zip(w.ax.tolist(), w.ay.tolist(), w.ex.tolist(), w.ey.tolist(),
+                              w.den.tolist()))
+        # obstacle slots
+        self.m = lay.is_circle.size
+        self.nc = int(lay.is_circle.sum())
+        self.motion = lay.motion.tolist()
+        self.moving = [i for i, k in enumerate(self.motion) if k != STATIC]
+        self.pairs = [(i, j) for i in range(self.m) for j in range(i + 1, self.m)
+                      if self.motion[i] != STATIC or self.motion[j] != STATIC]
+        self.patrol_points = lay.patrol_points.tolist()
+        self.patrol_count = lay.patrol_count.tolist()
+        self.arena = lay.arena
+        self.dt = sim.dt
+        # sensors
+        sc = env.scanner
+        self.ray_cos, self.ray_sin = sc._cos.tolist(), sc._sin.tolist()
+        self.k = sc.n_rays
+        self.sectors, self.per = sc.cfg.sectors, sc.cfg.rays_per_sector
+        self.noise_std = sc.cfg.noise_std
+        # perception and reward
+        per = world.perception
+        self.uniform9 = per.target_regions == "uniform9"
+        self.line_of_sight = per.target_detection == "line_of_sight"
+        self.onehot = env.encoding == "onehot"
+        opts = world.reward
+        self.values = rule_values(opts).tolist()
+        self.zone_rule = ZONE_RULE.tolist()
+        self.approach_value, self.evade_value = APPROACH_VALUE.tolist(), EVADE_VALUE.tolist()
+        self.step_cost, self.progress = opts.step_cost, opts.progress
+        self.waypoints = env.waypoints.tolist()
+        self.n_waypoints = env.n_waypoints.tolist()
+        self.step_cap = env.step_cap.tolist()
+
+    # ------------------------------------------------------------------ state
+    def _sync(self) -> None:
+        """Read world 0's state from the VecEnv's arrays."""
+        env, sim = self.env, self.sim
+        self._epoch = sim.epoch
+        sim.forget_caches()  # the batched engine's caches go stale from here
+        self.x, self.y, self.h = sim.pose[0].tolist()
+        self.cx, self.cy = sim.center[0, :, 0].tolist(), sim.center[0, :, 1].tolist()
+        self.vx, self.vy = sim.velocity[0, :, 0].tolist(), sim.velocity[0, :, 1].tolist()
+        self.gx, self.gy = sim.goal[0, :, 0].tolist(), sim.goal[0, :, 1].tolist()
+        self.speed = sim.speed[0].tolist()
+        self.bound = sim.bound[0].tolist()
+        self.radius = sim.radius[0].tolist()
+        self.hx = (sim.half[0, :, 0] * BOX_WIDEN).tolist()  # ray_boxes' widened faces
+        self.hy = (sim.half[0, :, 1] * BOX_WIDEN).tolist()
+        self.half_x, self.half_y = sim.half[0, :, 0].tolist(), sim.half[0, :, 1].tolist()
+        self.hcos = np.cos(sim.heading[0]).tolist()  # NumPy's own: computed once an episode
+        self.hsin = np.sin(sim.heading[0]).tolist()
+        self.goal_count = sim.goal_count[0].tolist()
+        self.patrol_index = sim.patrol_index[0].tolist()
+        self.key = int(sim.keys[0])
+        self.tx, self.ty = env.target[0].tolist()
+        self.mission = int(env.mission[0])
+        self.wp, self.steps = int(env.wp[0]), int(env.steps[0])
+        self.zone, self.level, self.dmin = int(env.zone[0]), int(env.level[0]), float(env.dmin[0])
+        self.ret = float(env._ret[0])
+        self.terms = env._terms[:, 0].tolist()
+        self.min_clear, self.near = float(env._min_clear[0]), int(env._near[0])
+        self.t_dist = float(_hypot(self.tx - self.x, self.ty - self.y))
+        # skip bounds: displacement bounds per step, distance travelled, and the travel below
+        # which a test cannot come true (-inf: test at the next step)
+        dt = self.dt
+        self.reach = [max(s, math.hypot(vx, vy)) * dt * _WIDEN + _PAD
+                      for s, vx, vy in zip(self.speed, self.vx, self.vy)]
+        self.travel = [0.0] * self.m
+        self.wall_limit = [[-_INF] * len(self.inner) for _ in range(self.m)]
+        self.pair_limit = [-_INF] * len(self.pairs)
+        self.robot_travel = 0.0
+        self.wall_base = [-_INF] * len(self.walls)  # distance + travel then - margin
+
+    def _write_back(self) -> None:
+        sim = self.sim
+        sim.pose[0] = (self.x, self.y, self.h)
+        if self.moving:
+            c = sim.center[0]
+            c[:, 0] = self.cx
+            c[:, 1] = self.cy
+
+    # ------------------------------------------------------------------ robot
+    def _move_robot(self, a: int) -> None:
+        x, y, h = self.x, self.y, self.h
+        dx, dy, dh = self.act[a]
+        if a == GOAL:
+            bearing = float(_arctan2(self.ty - y, self.tx - x))
+            if self.goal_turn_max is None:
+                h = bearing
+            else:
+                m = self.goal_turn_max
+                turn = _wrap(bearing - h)
+                turn = -m if turn < -m else (m if turn > m else turn)
+                dx, dy, dh = _arc(turn, self.step_length)
+        c, s = _cos(h), _sin(h)
+        self.x = x + (c * dx - s * dy)
+        self.y = y + (s * dx + c * dy)
+        self.h = _wrap(h + dh)
+
+    # ------------------------------------------------------------------ obstacles
+    def _move_obstacles(self) -> None:
+        """Sim.move_obstacles for world 0."""
+        cx, cy, gx, gy, vx, vy = self.cx, self.cy, self.gx, self.gy, self.vx, self.vy
+        bound, speed, motion, dt = self.bound, self.speed, self.motion, self.dt
+        w, h = self.arena
+        m = self.m
+        nx, ny = cx[:], cy[:]
+        arrive = [False] * m
+        blocked = [False] * m
+        edge_x = [False] * m
+        edge_y = [False] * m
+        travel, reach = self.travel, self.reach
+        for i in self.moving:
+            travel[i] += reach[i]
+            x, y, b = cx[i], cy[i], bound[i]
+            if motion[i] == BOUNCE:
+                px = x + vx[i] * dt
+                py = y + vy[i] * dt
+            else:
+                tgx = gx[i] - x
+                tgy = gy[i] - y
+                dist = _sqrt(tgx * tgx + tgy * tgy)
+                sp = speed[i]
+                q = sp / (dist if dist >= 1e-12 else 1e-12)
+                px = x + (tgx * q) * dt
+                py = y + (tgy * q) * dt
+                if dist <= sp * dt:
+                    arrive[i] = True
+                    px, py = gx[i], gy[i]
+            nx[i], ny[i] = px, py
+            ex = px < (b if b <= x else x) or px > (w - b if w - b >= x else x)
+            ey = py < (b if b <= y else y) or py > (h - b if h - b >= y else y)
+            if ex or ey:
+                edge_x[i], edge_y[i], blocked[i] = ex, ey, True
+        hits_w = hits_o = None  # slot -> [(wall, clearance)] / [(slot, squared distance)]
+        if self.inner:
+            inner, limits = self.inner, self.wall_limit
+            for i in self.moving:
+                lim, t, b = limits[i], travel[i], bound[i]
+                px, py = nx[i], ny[i]
+                for s, seg in enumerate(inner):
+                    if t < lim[s]:
+                        continue
+                    d = _seg_distance(px, py, *seg)
+                    lim[s] = d - b - _MARGIN - reach[i] + t
+                    if d < b and d < _seg_distance(cx[i], cy[i], *seg):
+                        blocked[i] = True
+                        if hits_w is None:
+                            hits_w = {}
+                        hits_w.setdefault(i, []).append((s, d))
+        limits = self.pair_limit
+        for p, (i, j) in enumerate(self.pairs):
+            t = travel[i] + travel[j]
+            if t < limits[p]:
+                continue
+            dx = nx[i] - nx[j]
+            dy = ny[i] - ny[j]
+            d2 = dx * dx + dy * dy
+            bb = bound[i] + bound[j]
+            limits[p] = _sqrt(d2) - bb - _MARGIN - reach[i] - reach[j] + t
+            if d2 < bb * bb:
+                ox = cx[i] - cx[j]
+                oy = cy[i] - cy[j]
+                if d2 < ox * ox + oy * oy:
+                    if hits_o is None:
+                        hits_o = {}
+                    for a, o in ((i, j), (j, i)):
+                        if motion[a] != STATIC:
+                            blocked[a] = True
+                            hits_o.setdefault(a, []).append((o, d2))
+        stay = [i for i in self.moving if blocked[i]]
+        for i in stay:  # every reflection sees the proposed centres, so all before any stays
+            if motion[i] == BOUNCE:
+                self._reflect(i, nx, ny, edge_x[i], edge_y[i],
+                              hits_w.get(i, ()) if hits_w else (),
+                              hits_o.get(i, ()) if hits_o else ())
+            elif motion[i] == WANDER:
+                arrive[i] = True  # a blocked wanderer picks a new goal
+        for i in stay:
+            nx[i], ny[i] = cx[i], cy[i]
+        self.cx, self.cy = nx, ny
+        for i in self.moving:
+            if not arrive[i]:
+                continue
+            if motion[i] == WANDER:
+                self.goal_count[i] += 1
+                self.gx[i], self.gy[i] = self._wander_goal(i)
+                self.sim.goal[0, i] = (self.gx[i], self.gy[i])
+                self.sim.goal_count[0, i] = self.goal_count[i]
+            elif motion[i] == PATROL and not blocked[i]:
+                nxt = (self.patrol_index[i] + 1) % self.patrol_count[i]
+                self.patrol_index[i] = nxt
+                self.gx[i], self.gy[i] = self.patrol_points[i][nxt]
+                self.sim.goal[0, i] = (self.gx[i], self.gy[i])
+                self.sim.patrol_index[0, i] = nxt
+
+    def _wander_goal(self, i: int) -> tuple[float, float]:
+        """Sim._wander_goals for slot i of world 0, by rng.uniform1."""
+        w, h = self.arena
+        b = self.bound[i]
+        ctr = (self.goal_count[i] << 20) + i
+        ux = crng.uniform1(self.key, crng.WANDER, ctr * 2)
+        uy = crng.uniform1(self.key, crng.WANDER, ctr * 2 + 1)
+        return b + ux * (w - 2 * b), b + uy * (h - 2 * b)
+
+    def _reflect(self, i: int, nx: list, ny: list, edge_x: bool, edge_y: bool,
+                 walls, others) -> None:
+        """Sim._reflect for bouncing slot i, blocked at its proposed centre (nx[i], ny[i]):
+        ``walls`` [(wall, clearance)] and ``others`` [(slot, squared distance)] that block it."""
+        px, py, b = nx[i], ny[i], self.bound[i]
+        vx, vy = self.vx[i], self.vy[i]
+        gap, nrx, nry = _INF, 0.0, 0.0
+        if walls:
+            s, d = min(walls, key=lambda sd: (sd[1] - b, sd[0]))
+            gap = d - b
+            ax, ay, ex, ey, den = self.inner[s]
+            u = ((px - ax) * ex + (py - ay) * ey) / den
+            u = u if u >= 0.0 else 0.0
+            u = u if u <= 1.0 else 1.0
+            nrx, nry = px - (ax + u * ex), py - (ay + u * ey)
+        if others:
+            j, d2 = min(others, key=lambda jd: (jd[1], jd[0]))
+            if _sqrt(d2) - b - self.bound[j] < gap:
+                nrx, nry = px - nx[j], py - ny[j]
+        norm = float(_hypot(nrx, nry))
+        norm = norm if norm >= 1e-12 else 1e-12
+        nrx, nry = nrx / norm, nry / norm
+        vn = vx * nrx + vy * nry
+        k = 2 * (vn if vn <= 0.0 else 0.0)
+        rx, ry = vx - k * nrx, vy - k * nry
+        self.vx[i] = -vx if edge_x else rx
+        self.vy[i] = -vy if edge_y else ry
+        self.sim.velocity[0, i] = (self.vx[i], self.vy[i])
+        self.reach[i] = max(self.speed[i], math.hypot(self.vx[i], self.vy[i])) * self.dt \
+            * _WIDEN + _PAD
+
+    # ------------------------------------------------------------------ contact and rays
+    def _contact(self) -> tuple[float, list, list, list]:
+        """Sim.contact for world 0: the clearance, and the walls, circles and boxes within the
+        sensor range as [(index, distance)] (what the scanner casts at)."""
+        x, y, d_bou = self.x, self.y, self.d_bou
+        self.robot_travel = rt = self.robot_travel + self.robot_step
+        best = _INF
+        near_w, skipped = [], []
+        base, walls = self.wall_base, self.walls
+        for s, seg in enumerate(walls):
+            if base[s] - rt > d_bou:
+                skipped.append(s)
+                continue
+            d = _seg_distance(x, y, *seg)
+            base[s] = d + rt - _MARGIN
+            if d < best:
+                best = d
+            if d <= d_bou:
+                near_w.append(s)
+        cx, cy = self.cx, self.cy
+        near_c, near_b = [], []
+        radius = self.radius
+        for i in range(self.nc):
+            rx = cx[i] - x
+            ry = cy[i] - y
+            d = _sqrt(rx * rx + ry * ry) - radius[i]
+            if d < best:
+                best = d
+            if d <= d_bou:
+                near_c.append(i)
+        hcos, hsin, half_x, half_y = self.hcos, self.hsin, self.half_x, self.half_y
+        for i in range(self.nc, self.m):
+            rx = x - cx[i]
+            ry = y - cy[i]
+            c, s = hcos[i], hsin[i]
+            qx = abs(rx * c + ry * s) - half_x[i]
+            qy = abs(ry * c - rx * s) - half_y[i]
+            ox = qx if qx >= 0.0 else 0.0
+            oy = qy if qy >= 0.0 else 0.0
+            inside = qx if qx >= qy else qy
+            d = _sqrt(ox * ox + oy * oy) + (inside if inside <= 0.0 else 0.0)
+            if d < best:
+                best = d
+            if d <= d_bou:
+                near_b.append(i)
+        if skipped:  # a wall not measured could still be the nearest thing: nearest bound first
+            for s in sorted(skipped, key=base.__getitem__):
+                if base[s] - rt > best:
+                    break
+                d = _seg_distance(x, y, *walls[s])
+                base[s] = d + rt - _MARGIN
+                if d < best:
+                    best = d
+        return best, near_w, near_c, near_b
+
+    def _cast(self, dxs: list, dys: list, walls, circles, boxes) -> tuple[list, list]:
+        """Per ray direction, the nearest wall hit and the nearest obstacle hit (inf: none),
+        by geometry.ray_segments / ray_circles / ray_boxes' arithmetic."""
+        x, y = self.x, self.y
+        nr = len(dxs)
+        wall_hit = [_INF] * nr
+        lo, hi = -U_TOL, 1.0 + U_TOL
+        for s in walls:
+            ax, ay, ex, ey, _ = self.walls[s]
+            wx = ax - x
+            wy = ay - y
+            num = wx * ey - wy * ex
+            for r in range(nr):
+                dx, dy = dxs[r], dys[r]
+                den = dx * ey - dy * ex
+                if den != 0.0:
+                    t = num / den
+                    if t >= 0.0 and t < wall_hit[r]:
+                        u = (wx * dy - wy * dx) / den
+                        if lo <= u <= hi:
+                            wall_hit[r] = t
+        obst_hit = [_INF] * nr
+        cx, cy, radius = self.cx, self.cy, self.radius
+        for i in circles:
+            rx = cx[i] - x
+            ry = cy[i] - y
+            rr = radius[i]
+            c2 = rx * rx + ry * ry - rr * rr
+            for r in range(nr):
+                b = rx * dxs[r] + ry * dys[r]
+                disc = b * b - c2
+                if disc >= 0.0:
+                    root = _sqrt(disc)
+                    if b + root >= 0.0:
+                        t = b - root
+                        t = t if t >= 0.0 else 0.0
+                        if t < obst_hit[r]:
+                            obst_hit[r] = t
+        hcos, hsin, hx, hy = self.hcos, self.hsin, self.hx, self.hy
+        for i in boxes:
+            c, s = hcos[i], hsin[i]
+            rx = x - cx[i]
+            ry = y - cy[i]
+            px = rx * c + ry * s
+            py = ry * c - rx * s
+            ax1, ax2 = -hx[i] - px, hx[i] - px
+            ay1, ay2 = -hy[i] - py, hy[i] - py
+            for r in range(nr):
+                dx, dy = dxs[r], dys[r]
+                lx = dx * c + dy * s
+                ly = dy * c - dx * s
+                lx += _copysign(TINY, lx)
+                ly += _copysign(TINY, ly)
+                t1, t2 = ax1 / lx, ax2 / lx
+                t3, t4 = ay1 / ly, ay2 / ly
+                if t1 > t2:
+                    t1, t2 = t2, t1
+                if t3 > t4:
+                    t3, t4 = t4, t3
+                near = t1 if t1 >= t3 else t3
+                far = t2 if t2 <= t4 else t4
+                if near <= far and far >= 0.0:
+                    near = near if near >= 0.0 else 0.0
+                    if near < obst_hit[r]:
+                        obst_hit[r] = near
+        return wall_hit, obst_hit
+
+    def _line_of_sight(self) -> tuple[float, float, float, list]:
+        """Distance and angle to the target, and the unit direction of the ray toward it."""
+        tox, toy = self.tx - self.x, self.ty - self.y
+        t_dist = float(_hypot(tox, toy))
+        t_angle = float(_arctan2(toy, tox))
+        there = 1.0 if t_dist == 0.0 else 0.0
+        den = t_dist + there
+        return t_dist, t_angle, tox / den + there, toy / den
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions):
+        """VecEnv.step for world 0: a StepResult with the batched engine's bits."""
+        from navrl.env import StepResult  # env imports this module
+
+        env = self.env
+        if self.sim.epoch != self._epoch:
+            self._sync()
+        a = int(actions[0])
+        prev_dist = self.t_dist
+        self._move_robot(a)
+        if self.moving:
+            self._move_obstacles()
+        clear, near_w, near_c, near_b = self._contact()
+
+        # sensing (Scanner.scan)
+        t_dist, t_angle, lx, ly = self._line_of_sight()
+        h = self.h
+        ch, sh = _cos(h), _sin(h)
+        dxs = [ch * c - sh * s for c, s in zip(self.ray_cos, self.ray_sin)]
+        dys = [sh * c + ch * s for c, s in zip(self.ray_cos, self.ray_sin)]
+        dxs.append(lx)
+        dys.append(ly)
+        wall_hit, obst_hit = self._cast(dxs, dys, near_w, near_c, near_b)
+        rng_, k = self.d_bou, self.k
+        hit = []
+        for wv, ov in zip(wall_hit, obst_hit):
+            v = wv if wv <= ov else ov
+            hit.append(v if v <= rng_ else rng_)
+        visible = hit[k] >= (t_dist if t_dist <= rng_ else rng_)
+        rays = hit[:k]
+        if self.noise_std > 0:
+            ctr = np.uint64(self.steps) * np.uint64(k) + np.arange(k, dtype=np.uint64)
+            noise = (self.noise_std * crng.normal(np.array([self.key], np.uint64), crng.NOISE,
+                                                  ctr[None]))[0].tolist()
+            rays = [min(max(r + e, 0.0), rng_) for r, e in zip(rays, noise)]
+        per = self.per
+        sector, wall = [], []
+        for g in range(0, k, per):
+            sector.append(min(rays[g:g + per]))
+            nw = min(wall_hit[g:g + per])
+            wall.append(nw <= min(obst_hit[g:g + per]) and nw < rng_)
+        bearing = (t_angle - h + _PI) % _TWO_PI - _PI
+        d_min = min(sector)
+        level = min(int(_floor(d_min / self.q + LEVEL_EPS)), self.n)
+        z = SS if d_min >= rng_ else (CS if d_min >= self.d_cozy else DS)
+        cls = FS if clear <= self.d_col else (WS if t_dist <= self.d_win else z)
+
+        # reward (reward.reward_table)
+        table = [0.0] * len(TERMS)
+        fail = cls == FS
+        delta = self.level - level
+        same = self.zone == z and z != SS
+        if fail:
+            rule = FAILURE
+        elif cls == WS:
+            rule = WINNING
+        elif same and z == DS and delta >= 1:
+            rule = APPROACH
+        elif same and delta <= -1:
+            rule = EVADE
+        else:
+            rule = self.zone_rule[self.zone][z]
+        if rule == APPROACH:
+            table[rule] = self.approach_value[d_min < self.d_warn][min(max(delta, 0), 3)]
+        elif rule == EVADE:
+            table[rule] = self.evade_value[self.dmin < self.d_warn][d_min < self.d_warn]
+        elif rule != NONE:
+            table[rule] = self.values[rule]
+        if self.step_cost:
+            table[NONE] = -self.step_cost if (not fail and z != SS) else 0.0
+        if self.progress:
+            table[NONE + 1] = 0.0 if fail else self.progress * (prev_dist - t_dist)
+        table_arr = np.array(table)[:, None]
+        reward_arr = table_arr.sum(0)  # NumPy's summation order, as reward_table's caller
+        reward = float(reward_arr[0])
+
+        # missions and episode ends
+        self.steps += 1
+        win = cls == WS
+        self.wp += win
+        success = win and self.wp >= self.n_waypoints[self.mission]
+        collision = cls == FS
+        terminated = success or collision
+        truncated = not terminated and self.steps >= self.step_cap[self.mission]
+        if win and not success:  # the next waypoint: its line of sight, past every shape
+            wp = min(self.wp, self.n_waypoints[self.mission] - 1)
+            self.tx, self.ty = self.waypoints[self.mission][wp]
+            env.target[0] = (self.tx, self.ty)
+            t_dist, t_angle, lx, ly = self._line_of_sight()
+            wh, oh = self._cast([lx], [ly], range(len(self.walls)), range(self.nc),
+                                range(self.nc, self.m))
+            v = wh[0] if wh[0] <= oh[0] else oh[0]
+            visible = (v if v <= rng_ else rng_) >= (t_dist if t_dist <= rng_ else rng_)
+            bearing = (t_angle - h + _PI) % _TWO_PI - _PI
+        self.t_dist = t_dist
+
+        # observation (VecEnv._observe)
+        n = self.n
+        detected = t_dist <= rng_ and (visible or not self.line_of_sight)
+        if self.uniform9:
+            region = min(max(int(_floor((bearing + _PI) / UNIFORM)) + 1, 1), 9)
+        elif bearing > FRONT_EDGE:
+            region = 8
+        elif bearing < -FRONT_EDGE:
+            region = 9
+        else:
+            region = min(max(int(_floor((bearing + FRONT_EDGE) / SECTOR)) + 1, 1), 7)
+        inv = 1.0 / n
+        obs = [(n - min(int(_floor(d / self.q + LEVEL_EPS)), n)) * inv for d in sector]
+        if self.onehot:
+            onehot = [0.0] * 9
+            onehot[region - 1] = 1.0
+            obs += onehot
+        else:
+            obs.append(region * (1.0 / 9.0))
+        obs.append(1.0 if detected else 0.0)
+        obs += [1.0 if u else 0.0 for u in wall]
+        obs = np.array([obs])
+
+        # episode statistics, then everything back into the VecEnv's arrays
+        self.ret += reward
+        terms = self.terms
+        for i, v in enumerate(table):
+            terms[i] += v
+        if clear < self.min_clear:
+            self.min_clear = clear
+        self.near += clear < self.d_warn
+        self.zone, self.level, self.dmin = z, level, d_min
+        self._write_back()
+        env.steps[0], env.wp[0] = self.steps, self.wp
+        env.obs = obs
+        z_arr = np.array([z])
+        env.zone = z_arr
+        env.level[0], env.dmin[0], env.clearance[0] = level, d_min, clear
+        env.sector_range[0] = sector
+        env.wall[0] = wall
+        env.target_bearing[0], env.target_distance[0] = bearing, t_dist
+        env._ret[0] = self.ret
+        env._terms[:, 0] = terms
+        env._min_clear[0], env._near[0] = self.min_clear, self.near
+        env._last_scan = lambda: Scan(np.array([rays]), np.array([sector]), np.array([wall]),
+                                      np.array([visible]), np.array([t_dist]),
+                                      np.array([bearing]))
+
+        result = StepResult(obs, obs, reward_arr, dict(zip(TERMS, table_arr)),
+                            np.array([terminated]), np.array([truncated]), np.array([cls]),
+                            z_arr, z_arr)
+        if (terminated or truncated) and env.active[0] and not env.done[0]:
+            rows = np.zeros(1, np.int64)
+            result.episodes = env._records(rows, np.array([success]), np.array([collision]))
+            if env.autoreset:
+                result.final_obs, result.final_zone = obs.copy(), z_arr.copy()
+                env._autoreset(rows)
+                result.obs, result.zone = env.obs, env.zone
+            else:
+                env.done[0] = True
+        return result
