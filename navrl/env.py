@@ -169,6 +169,8 @@ class VecEnv:
     def state_dict(self) -> dict[str, np.ndarray]:
         """Every array that changes while stepping (for bit-exact checkpoints); each leads
         with the B axis except the scalar ``next_episode``."""
+        if self._single is not None:
+            self._single.flush()
         d = {f"sim.{k}": getattr(self.sim, k).copy() for k in self._SIM_STATE}
         d.update({k: getattr(self, k).copy() for k in self._ENV_STATE})
         d["terms"] = self._terms.T.copy()  # (B, T): every array here leads with B

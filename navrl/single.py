@@ -30,8 +30,18 @@ import numpy as np
 from navrl import rng as crng
 from navrl.geometry import BOX_WIDEN, TINY, U_TOL
 from navrl.perception import FRONT_EDGE, LEVEL_EPS, SECTOR, UNIFORM
-from navrl.reward import APPROACH, APPROACH_VALUE, EVADE, EVADE_VALUE, NONE, TERMS, ZONE_RULE
-from navrl.reward import FAILURE, WINNING, rule_values
+from navrl.reward import (
+    APPROACH,
+    APPROACH_VALUE,
+    EVADE,
+    EVADE_VALUE,
+    FAILURE,
+    NONE,
+    TERMS,
+    WINNING,
+    ZONE_RULE,
+    rule_values,
+)
 from navrl.sensors import Scan
 from navrl.sim import BOUNCE, PATROL, STATIC, WANDER
 from navrl.spaces import CS, DS, FS, GOAL, SS, WS
@@ -91,6 +101,9 @@ class OneWorld:
     """The scalar engine behind a one-world VecEnv (see the module docstring)."""
 
     def __init__(self, env):
+        from navrl.env import StepResult  # env imports this module
+
+        self.StepResult = StepResult
         self.env = env
         sim, lay, world = env.sim, env.layout, env.world
         self.sim = sim
@@ -118,14 +131,17 @@ class OneWorld:
         self.moving = [i for i, k in enumerate(self.motion) if k != STATIC]
         self.pairs = [(i, j) for i in range(self.m) for j in range(i + 1, self.m)
                       if self.motion[i] != STATIC or self.motion[j] != STATIC]
+        self.all_walls, self.all_circles = range(len(self.walls)), range(self.nc)
+        self.all_boxes = range(self.nc, self.m)
         self.patrol_points = lay.patrol_points.tolist()
         self.patrol_count = lay.patrol_count.tolist()
         self.arena = lay.arena
         self.dt = sim.dt
         # sensors
         sc = env.scanner
-        self.ray_cos, self.ray_sin = sc._cos.tolist(), sc._sin.tolist()
+        self.ray_cs = list(zip(sc._cos.tolist(), sc._sin.tolist()))
         self.k = sc.n_rays
+        self.misses = [_INF] * (self.k + 1)
         self.sectors, self.per = sc.cfg.sectors, sc.cfg.rays_per_sector
         self.noise_std = sc.cfg.noise_std
         # perception and reward
@@ -171,14 +187,15 @@ class OneWorld:
         self.terms = env._terms[:, 0].tolist()
         self.min_clear, self.near = float(env._min_clear[0]), int(env._near[0])
         self.t_dist = float(_hypot(self.tx - self.x, self.ty - self.y))
-        # skip bounds: displacement bounds per step, distance travelled, and the travel below
-        # which a test cannot come true (-inf: test at the next step)
-        dt = self.dt
-        self.reach = [max(s, math.hypot(vx, vy)) * dt * _WIDEN + _PAD
-                      for s, vx, vy in zip(self.speed, self.vx, self.vy)]
-        self.travel = [0.0] * self.m
-        self.wall_limit = [[-_INF] * len(self.inner) for _ in range(self.m)]
-        self.pair_limit = [-_INF] * len(self.pairs)
+        # the obstacles' wall and pair tests: each slot's displacement bound per step, and an
+        # agenda of the tests due at each step (test ids: pairs, then (slot, wall))
+        self.stride = [self._stride(i) for i in range(self.m)]
+        self.tick = 0
+        n_tests = len(self.pairs) + self.m * len(self.inner)
+        self.due_at = [1] * n_tests
+        self.agenda = {1: list(range(len(self.pairs)))
+                       + [len(self.pairs) + i * len(self.inner) + s
+                          for i in self.moving for s in range(len(self.inner))]}
         self.robot_travel = 0.0
         self.wall_base = [-_INF] * len(self.walls)  # distance + travel then - margin
 
@@ -220,9 +237,7 @@ class OneWorld:
         blocked = [False] * m
         edge_x = [False] * m
         edge_y = [False] * m
-        travel, reach = self.travel, self.reach
         for i in self.moving:
-            travel[i] += reach[i]
             x, y, b = cx[i], cy[i], bound[i]
             if motion[i] == BOUNCE:
                 px = x + vx[i] * dt
@@ -243,42 +258,53 @@ class OneWorld:
             ey = py < (b if b <= y else y) or py > (h - b if h - b >= y else y)
             if ex or ey:
                 edge_x[i], edge_y[i], blocked[i] = ex, ey, True
+        # The wall and pair tests due now (Sim.move_obstacles' w_hit and o_hit). After a test
+        # at a gap g, none can come true for the next g / (both strides) steps: the centre
+        # kept after this step is within a stride of the one tested, and each later proposal
+        # within a stride of the last.
         hits_w = hits_o = None  # slot -> [(wall, clearance)] / [(slot, squared distance)]
-        if self.inner:
-            inner, limits = self.inner, self.wall_limit
-            for i in self.moving:
-                lim, t, b = limits[i], travel[i], bound[i]
-                px, py = nx[i], ny[i]
-                for s, seg in enumerate(inner):
-                    if t < lim[s]:
-                        continue
-                    d = _seg_distance(px, py, *seg)
-                    lim[s] = d - b - _MARGIN - reach[i] + t
-                    if d < b and d < _seg_distance(cx[i], cy[i], *seg):
-                        blocked[i] = True
-                        if hits_w is None:
-                            hits_w = {}
-                        hits_w.setdefault(i, []).append((s, d))
-        limits = self.pair_limit
-        for p, (i, j) in enumerate(self.pairs):
-            t = travel[i] + travel[j]
-            if t < limits[p]:
+        self.tick = tick = self.tick + 1
+        due, due_at, agenda = self.agenda.pop(tick, ()), self.due_at, self.agenda
+        stride, pairs, inner, n_pairs = self.stride, self.pairs, self.inner, len(self.pairs)
+        n_inner = len(inner)
+        for test in due:
+            if due_at[test] != tick:  # rescheduled since (see _reflect)
                 continue
-            dx = nx[i] - nx[j]
-            dy = ny[i] - ny[j]
-            d2 = dx * dx + dy * dy
-            bb = bound[i] + bound[j]
-            limits[p] = _sqrt(d2) - bb - _MARGIN - reach[i] - reach[j] + t
-            if d2 < bb * bb:
-                ox = cx[i] - cx[j]
-                oy = cy[i] - cy[j]
-                if d2 < ox * ox + oy * oy:
-                    if hits_o is None:
-                        hits_o = {}
-                    for a, o in ((i, j), (j, i)):
-                        if motion[a] != STATIC:
-                            blocked[a] = True
-                            hits_o.setdefault(a, []).append((o, d2))
+            if test < n_pairs:
+                i, j = pairs[test]
+                dx = nx[i] - nx[j]
+                dy = ny[i] - ny[j]
+                d2 = dx * dx + dy * dy
+                bb = bound[i] + bound[j]
+                run = stride[i] + stride[j]
+                gap = _sqrt(d2) - bb - _MARGIN - run
+                if d2 < bb * bb:
+                    ox = cx[i] - cx[j]
+                    oy = cy[i] - cy[j]
+                    if d2 < ox * ox + oy * oy:
+                        if hits_o is None:
+                            hits_o = {}
+                        for a, o in ((i, j), (j, i)):
+                            if motion[a] != STATIC:
+                                blocked[a] = True
+                                hits_o.setdefault(a, []).append((o, d2))
+            else:
+                i, s = divmod(test - n_pairs, n_inner)
+                b, seg = bound[i], inner[s]
+                d = _seg_distance(nx[i], ny[i], *seg)
+                run = stride[i]
+                gap = d - b - _MARGIN - run
+                if d < b and d < _seg_distance(cx[i], cy[i], *seg):
+                    blocked[i] = True
+                    if hits_w is None:
+                        hits_w = {}
+                    hits_w.setdefault(i, []).append((s, d))
+            nxt = tick + (int(gap / run) if gap > run else 1)
+            due_at[test] = nxt
+            if nxt in agenda:
+                agenda[nxt].append(test)
+            else:
+                agenda[nxt] = [test]
         stay = [i for i in self.moving if blocked[i]]
         for i in stay:  # every reflection sees the proposed centres, so all before any stays
             if motion[i] == BOUNCE:
@@ -342,8 +368,21 @@ class OneWorld:
         self.vx[i] = -vx if edge_x else rx
         self.vy[i] = -vy if edge_y else ry
         self.sim.velocity[0, i] = (self.vx[i], self.vy[i])
-        self.reach[i] = max(self.speed[i], math.hypot(self.vx[i], self.vy[i])) * self.dt \
-            * _WIDEN + _PAD
+        # its speed is kept up to rounding; still, a new stride, and its tests at the next step
+        self.stride[i] = self._stride(i)
+        nxt = self.tick + 1
+        n_pairs, n_inner = len(self.pairs), len(self.inner)
+        tests = [p for p, (a, o) in enumerate(self.pairs) if i in (a, o)] \
+            + [n_pairs + i * n_inner + s for s in range(n_inner)]
+        for test in tests:
+            self.due_at[test] = nxt
+        self.agenda.setdefault(nxt, []).extend(tests)
+
+    def _stride(self, i: int) -> float:
+        """A bound on how far slot i moves in one step [m]."""
+        if self.motion[i] == STATIC:
+            return 0.0
+        return max(self.speed[i], math.hypot(self.vx[i], self.vy[i])) * self.dt * _WIDEN + _PAD
 
     # ------------------------------------------------------------------ contact and rays
     def _contact(self) -> tuple[float, list, list, list]:
@@ -476,116 +515,147 @@ class OneWorld:
         den = t_dist + there
         return t_dist, t_angle, tox / den + there, toy / den
 
-    # ------------------------------------------------------------------ step
-    def step(self, actions):
-        """VecEnv.step for world 0: a StepResult with the batched engine's bits."""
-        from navrl.env import StepResult  # env imports this module
-
-        env = self.env
-        if self.sim.epoch != self._epoch:
-            self._sync()
-        a = int(actions[0])
-        prev_dist = self.t_dist
-        self._move_robot(a)
-        if self.moving:
-            self._move_obstacles()
-        clear, near_w, near_c, near_b = self._contact()
-
-        # sensing (Scanner.scan)
+    def _sense(self, near_w: list, near_c: list, near_b: list) -> tuple:
+        """Scanner.scan for world 0 toward the current waypoint: (sector ranges, wall flags,
+        target visible, its distance, its bearing, a function giving the per-ray ranges)."""
         t_dist, t_angle, lx, ly = self._line_of_sight()
-        h = self.h
-        ch, sh = _cos(h), _sin(h)
-        dxs = [ch * c - sh * s for c, s in zip(self.ray_cos, self.ray_sin)]
-        dys = [sh * c + ch * s for c, s in zip(self.ray_cos, self.ray_sin)]
-        dxs.append(lx)
-        dys.append(ly)
-        wall_hit, obst_hit = self._cast(dxs, dys, near_w, near_c, near_b)
-        rng_, k = self.d_bou, self.k
-        hit = []
-        for wv, ov in zip(wall_hit, obst_hit):
-            v = wv if wv <= ov else ov
-            hit.append(v if v <= rng_ else rng_)
-        visible = hit[k] >= (t_dist if t_dist <= rng_ else rng_)
-        rays = hit[:k]
+        h, rng_, k, per = self.h, self.d_bou, self.k, self.per
+        if near_w or near_c or near_b:
+            ch, sh = _cos(h), _sin(h)
+            dxs = [ch * c - sh * s for c, s in self.ray_cs]
+            dys = [sh * c + ch * s for c, s in self.ray_cs]
+            dxs.append(lx)
+            dys.append(ly)
+            wall_hit, obst_hit = self._cast(dxs, dys, near_w, near_c, near_b)
+        else:  # nothing within range: every ray misses (never written to)
+            wall_hit = obst_hit = self.misses
+        v = wall_hit[k] if wall_hit[k] <= obst_hit[k] else obst_hit[k]
+        visible = (v if v <= rng_ else rng_) >= (t_dist if t_dist <= rng_ else rng_)
+
+        def ray_ranges() -> list:
+            out = []
+            for w, o in zip(wall_hit[:k], obst_hit[:k]):
+                v = w if w <= o else o
+                out.append(v if v <= rng_ else rng_)
+            return out
+
+        sector, wall = [], []
         if self.noise_std > 0:
             ctr = np.uint64(self.steps) * np.uint64(k) + np.arange(k, dtype=np.uint64)
             noise = (self.noise_std * crng.normal(np.array([self.key], np.uint64), crng.NOISE,
                                                   ctr[None]))[0].tolist()
-            rays = [min(max(r + e, 0.0), rng_) for r, e in zip(rays, noise)]
-        per = self.per
-        sector, wall = [], []
-        for g in range(0, k, per):
-            sector.append(min(rays[g:g + per]))
-            nw = min(wall_hit[g:g + per])
-            wall.append(nw <= min(obst_hit[g:g + per]) and nw < rng_)
+            noisy = [min(max(r + e, 0.0), rng_) for r, e in zip(ray_ranges(), noise)]
+            for g in range(0, k, per):
+                sector.append(min(noisy[g:g + per]))
+                nw = min(wall_hit[g:g + per])
+                wall.append(nw <= min(obst_hit[g:g + per]) and nw < rng_)
+            rays = noisy.copy
+        elif wall_hit is self.misses:
+            sector, wall, rays = [rng_] * self.sectors, [False] * self.sectors, ray_ranges
+        else:  # the sector's minimum over its rays of min(wall, obstacle, range), regrouped
+            for g in range(0, k, per):
+                nw = min(wall_hit[g:g + per])
+                no = min(obst_hit[g:g + per])
+                v = nw if nw <= no else no
+                sector.append(v if v <= rng_ else rng_)
+                wall.append(nw <= no and nw < rng_)
+            rays = ray_ranges
         bearing = (t_angle - h + _PI) % _TWO_PI - _PI
-        d_min = min(sector)
-        level = min(int(_floor(d_min / self.q + LEVEL_EPS)), self.n)
-        z = SS if d_min >= rng_ else (CS if d_min >= self.d_cozy else DS)
-        cls = FS if clear <= self.d_col else (WS if t_dist <= self.d_win else z)
+        return sector, wall, visible, t_dist, bearing, rays
 
-        # reward (reward.reward_table)
+    def _reward(self, cls: int, z: int, level: int, d_min: float, progress_m: float) -> list:
+        """reward.reward_table for one transition: the terms, in TERMS order."""
         table = [0.0] * len(TERMS)
         fail = cls == FS
         delta = self.level - level
         same = self.zone == z and z != SS
         if fail:
-            rule = FAILURE
+            table[FAILURE] = self.values[FAILURE]
         elif cls == WS:
-            rule = WINNING
+            table[WINNING] = self.values[WINNING]
         elif same and z == DS and delta >= 1:
-            rule = APPROACH
+            table[APPROACH] = self.approach_value[d_min < self.d_warn][min(delta, 3)]
         elif same and delta <= -1:
-            rule = EVADE
+            table[EVADE] = self.evade_value[self.dmin < self.d_warn][d_min < self.d_warn]
         else:
             rule = self.zone_rule[self.zone][z]
-        if rule == APPROACH:
-            table[rule] = self.approach_value[d_min < self.d_warn][min(max(delta, 0), 3)]
-        elif rule == EVADE:
-            table[rule] = self.evade_value[self.dmin < self.d_warn][d_min < self.d_warn]
-        elif rule != NONE:
-            table[rule] = self.values[rule]
+            if rule != NONE:
+                table[rule] = self.values[rule]
         if self.step_cost:
             table[NONE] = -self.step_cost if (not fail and z != SS) else 0.0
         if self.progress:
-            table[NONE + 1] = 0.0 if fail else self.progress * (prev_dist - t_dist)
-        table_arr = np.array(table)[:, None]
-        reward_arr = table_arr.sum(0)  # NumPy's summation order, as reward_table's caller
-        reward = float(reward_arr[0])
+            table[NONE + 1] = 0.0 if fail else self.progress * progress_m
+        return table
+
+    def flush(self) -> None:
+        """Write the episode sums kept here back to the VecEnv (before anything reads them)."""
+        if self.sim.epoch != self._epoch:
+            return  # the arrays are newer (a reset or a load since the last step)
+        env = self.env
+        env._ret[0] = self.ret
+        env._terms[:, 0] = self.terms
+        env._min_clear[0], env._near[0] = self.min_clear, self.near
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions):
+        """VecEnv.step for world 0: a StepResult with the batched engine's bits."""
+        env = self.env
+        if self.sim.epoch != self._epoch:
+            self._sync()
+        prev_dist = self.t_dist
+        self._move_robot(int(actions[0]))
+        if self.moving:
+            self._move_obstacles()
+        clear, near_w, near_c, near_b = self._contact()
+        sector, wall, visible, t_dist, bearing, rays = self._sense(near_w, near_c, near_b)
+        rng_, n, q = self.d_bou, self.n, self.q
+        d_min = min(sector)
+        level = int(_floor(d_min / q + LEVEL_EPS))
+        level = level if level <= n else n
+        z = SS if d_min >= rng_ else (CS if d_min >= self.d_cozy else DS)
+        cls = FS if clear <= self.d_col else (WS if t_dist <= self.d_win else z)
+        table = self._reward(cls, z, level, d_min, prev_dist - t_dist)
+        # NumPy's sum of the 9 terms (reward_table's caller): pairwise in blocks of 8
+        t0, t1, t2, t3, t4, t5, t6, t7, t8 = table
+        reward = (((t0 + t1) + (t2 + t3)) + ((t4 + t5) + (t6 + t7))) + t8
 
         # missions and episode ends
         self.steps += 1
+        mission = self.mission
         win = cls == WS
-        self.wp += win
-        success = win and self.wp >= self.n_waypoints[self.mission]
+        if win:
+            self.wp += 1
+        success = win and self.wp >= self.n_waypoints[mission]
         collision = cls == FS
         terminated = success or collision
-        truncated = not terminated and self.steps >= self.step_cap[self.mission]
+        truncated = not terminated and self.steps >= self.step_cap[mission]
         if win and not success:  # the next waypoint: its line of sight, past every shape
-            wp = min(self.wp, self.n_waypoints[self.mission] - 1)
-            self.tx, self.ty = self.waypoints[self.mission][wp]
+            self.tx, self.ty = self.waypoints[mission][self.wp]
             env.target[0] = (self.tx, self.ty)
             t_dist, t_angle, lx, ly = self._line_of_sight()
-            wh, oh = self._cast([lx], [ly], range(len(self.walls)), range(self.nc),
-                                range(self.nc, self.m))
+            wh, oh = self._cast([lx], [ly], self.all_walls, self.all_circles, self.all_boxes)
             v = wh[0] if wh[0] <= oh[0] else oh[0]
             visible = (v if v <= rng_ else rng_) >= (t_dist if t_dist <= rng_ else rng_)
-            bearing = (t_angle - h + _PI) % _TWO_PI - _PI
+            bearing = (t_angle - self.h + _PI) % _TWO_PI - _PI
         self.t_dist = t_dist
 
         # observation (VecEnv._observe)
-        n = self.n
         detected = t_dist <= rng_ and (visible or not self.line_of_sight)
         if self.uniform9:
-            region = min(max(int(_floor((bearing + _PI) / UNIFORM)) + 1, 1), 9)
+            region = int(_floor((bearing + _PI) / UNIFORM)) + 1
+            region = 1 if region < 1 else (9 if region > 9 else region)
         elif bearing > FRONT_EDGE:
             region = 8
         elif bearing < -FRONT_EDGE:
             region = 9
         else:
-            region = min(max(int(_floor((bearing + FRONT_EDGE) / SECTOR)) + 1, 1), 7)
+            region = int(_floor((bearing + FRONT_EDGE) / SECTOR)) + 1
+            region = 1 if region < 1 else (7 if region > 7 else region)
         inv = 1.0 / n
-        obs = [(n - min(int(_floor(d / self.q + LEVEL_EPS)), n)) * inv for d in sector]
+        obs = []
+        for d in sector:
+            lv = int(_floor(d / q + LEVEL_EPS))
+            obs.append((n - (lv if lv <= n else n)) * inv)
         if self.onehot:
             onehot = [0.0] * 9
             onehot[region - 1] = 1.0
@@ -593,38 +663,38 @@ class OneWorld:
         else:
             obs.append(region * (1.0 / 9.0))
         obs.append(1.0 if detected else 0.0)
-        obs += [1.0 if u else 0.0 for u in wall]
+        for u in wall:
+            obs.append(1.0 if u else 0.0)
         obs = np.array([obs])
 
-        # episode statistics, then everything back into the VecEnv's arrays
+        # episode sums (kept here: see flush), then the state back into the VecEnv's arrays
         self.ret += reward
         terms = self.terms
         for i, v in enumerate(table):
-            terms[i] += v
+            if v:
+                terms[i] += v
         if clear < self.min_clear:
             self.min_clear = clear
-        self.near += clear < self.d_warn
+        if clear < self.d_warn:
+            self.near += 1
         self.zone, self.level, self.dmin = z, level, d_min
         self._write_back()
         env.steps[0], env.wp[0] = self.steps, self.wp
         env.obs = obs
-        z_arr = np.array([z])
-        env.zone = z_arr
+        env.zone = z_arr = np.array([z])
         env.level[0], env.dmin[0], env.clearance[0] = level, d_min, clear
         env.sector_range[0] = sector
         env.wall[0] = wall
         env.target_bearing[0], env.target_distance[0] = bearing, t_dist
-        env._ret[0] = self.ret
-        env._terms[:, 0] = terms
-        env._min_clear[0], env._near[0] = self.min_clear, self.near
-        env._last_scan = lambda: Scan(np.array([rays]), np.array([sector]), np.array([wall]),
+        env._last_scan = lambda: Scan(np.array([rays()]), np.array([sector]), np.array([wall]),
                                       np.array([visible]), np.array([t_dist]),
                                       np.array([bearing]))
-
-        result = StepResult(obs, obs, reward_arr, dict(zip(TERMS, table_arr)),
-                            np.array([terminated]), np.array([truncated]), np.array([cls]),
-                            z_arr, z_arr)
+        table_arr = np.array(table)[:, None]
+        result = self.StepResult(obs, obs, np.array([reward]), dict(zip(TERMS, table_arr)),
+                                 np.array([terminated]), np.array([truncated]),
+                                 np.array([cls]), z_arr, z_arr)
         if (terminated or truncated) and env.active[0] and not env.done[0]:
+            self.flush()
             rows = np.zeros(1, np.int64)
             result.episodes = env._records(rows, np.array([success]), np.array([collision]))
             if env.autoreset:
