@@ -121,6 +121,7 @@ class OneWorld:
         w = sim._walls
         self.walls = list(zip(w.ax.tolist(), w.ay.tolist(), w.ex.tolist(), w.ey.tolist(),
                               w.den.tolist()))
+        self.n_walls = len(self.walls)
         w = sim._inner
         self.inner = list(zip(w.ax.tolist(), w.ay.tolist(), w.ex.tolist(), w.ey.tolist(),
                               w.den.tolist()))
@@ -196,8 +197,11 @@ class OneWorld:
         self.agenda = {1: list(range(len(self.pairs)))
                        + [len(self.pairs) + i * len(self.inner) + s
                           for i in self.moving for s in range(len(self.inner))]}
-        self.robot_travel = 0.0
-        self.wall_base = [-_INF] * len(self.walls)  # distance + travel then - margin
+        # contact's lower bounds: per shape (walls, then slots) base - tick * rate
+        self.ctick = 0
+        self.rate = [self.robot_step] * self.n_walls \
+            + [self.robot_step + self.stride[i] for i in range(self.m)]
+        self.base = [-_INF] * (self.n_walls + self.m)
 
     def _write_back(self) -> None:
         sim = self.sim
@@ -370,6 +374,8 @@ class OneWorld:
         self.sim.velocity[0, i] = (self.vx[i], self.vy[i])
         # its speed is kept up to rounding; still, a new stride, and its tests at the next step
         self.stride[i] = self._stride(i)
+        self.rate[self.n_walls + i] = self.robot_step + self.stride[i]
+        self.base[self.n_walls + i] = -_INF
         nxt = self.tick + 1
         n_pairs, n_inner = len(self.pairs), len(self.inner)
         tests = [p for p, (a, o) in enumerate(self.pairs) if i in (a, o)] \
@@ -387,57 +393,84 @@ class OneWorld:
     # ------------------------------------------------------------------ contact and rays
     def _contact(self) -> tuple[float, list, list, list]:
         """Sim.contact for world 0: the clearance, and the walls, circles and boxes within the
-        sensor range as [(index, distance)] (what the scanner casts at)."""
+        sensor range (the ones the scanner casts at).
+
+        A shape's distance changes by at most ``rate`` a step (the robot's stride, plus the
+        obstacle's), so ``base - tick * rate`` bounds it from below: a shape is measured when
+        that bound is within range, or (nearest bound first) below the nearest distance
+        measured; the others can be neither culled in nor the minimum.
+        """
         x, y, d_bou = self.x, self.y, self.d_bou
-        self.robot_travel = rt = self.robot_travel + self.robot_step
+        self.ctick = t = self.ctick + 1
+        base, rate = self.base, self.rate
         best = _INF
-        near_w, skipped = [], []
-        base, walls = self.wall_base, self.walls
+        near_w, near_c, near_b, skipped = [], [], [], []
+        walls = self.walls
         for s, seg in enumerate(walls):
-            if base[s] - rt > d_bou:
+            if base[s] - t * rate[s] > d_bou:
                 skipped.append(s)
                 continue
             d = _seg_distance(x, y, *seg)
-            base[s] = d + rt - _MARGIN
+            base[s] = d + t * rate[s] - _MARGIN
             if d < best:
                 best = d
             if d <= d_bou:
                 near_w.append(s)
-        cx, cy = self.cx, self.cy
-        near_c, near_b = [], []
-        radius = self.radius
+        o = self.n_walls  # slot i is shape o + i
+        cx, cy, radius = self.cx, self.cy, self.radius
         for i in range(self.nc):
-            rx = cx[i] - x
-            ry = cy[i] - y
-            d = _sqrt(rx * rx + ry * ry) - radius[i]
+            if base[o + i] - t * rate[o + i] > d_bou:
+                skipped.append(o + i)
+                continue
+            d = self._circle_distance(i, x, y, cx, cy, radius)
+            base[o + i] = d + t * rate[o + i] - _MARGIN
             if d < best:
                 best = d
             if d <= d_bou:
                 near_c.append(i)
-        hcos, hsin, half_x, half_y = self.hcos, self.hsin, self.half_x, self.half_y
         for i in range(self.nc, self.m):
-            rx = x - cx[i]
-            ry = y - cy[i]
-            c, s = hcos[i], hsin[i]
-            qx = abs(rx * c + ry * s) - half_x[i]
-            qy = abs(ry * c - rx * s) - half_y[i]
-            ox = qx if qx >= 0.0 else 0.0
-            oy = qy if qy >= 0.0 else 0.0
-            inside = qx if qx >= qy else qy
-            d = _sqrt(ox * ox + oy * oy) + (inside if inside <= 0.0 else 0.0)
+            if base[o + i] - t * rate[o + i] > d_bou:
+                skipped.append(o + i)
+                continue
+            d = self._box_distance(i, x, y, cx, cy)
+            base[o + i] = d + t * rate[o + i] - _MARGIN
             if d < best:
                 best = d
             if d <= d_bou:
                 near_b.append(i)
-        if skipped:  # a wall not measured could still be the nearest thing: nearest bound first
-            for s in sorted(skipped, key=base.__getitem__):
-                if base[s] - rt > best:
+        if skipped and best > d_bou:  # beyond range, a skipped shape may still be nearest
+            for s in sorted(skipped, key=lambda s: base[s] - t * rate[s]):
+                if base[s] - t * rate[s] > best:
                     break
-                d = _seg_distance(x, y, *walls[s])
-                base[s] = d + rt - _MARGIN
+                if s < o:
+                    d = _seg_distance(x, y, *walls[s])
+                elif s - o < self.nc:
+                    d = self._circle_distance(s - o, x, y, cx, cy, radius)
+                else:
+                    d = self._box_distance(s - o, x, y, cx, cy)
+                base[s] = d + t * rate[s] - _MARGIN
                 if d < best:
                     best = d
         return best, near_w, near_c, near_b
+
+    @staticmethod
+    def _circle_distance(i: int, x: float, y: float, cx: list, cy: list, radius: list) -> float:
+        """geometry.point_circles for slot i."""
+        rx = cx[i] - x
+        ry = cy[i] - y
+        return _sqrt(rx * rx + ry * ry) - radius[i]
+
+    def _box_distance(self, i: int, x: float, y: float, cx: list, cy: list) -> float:
+        """geometry.point_boxes for slot i."""
+        rx = x - cx[i]
+        ry = y - cy[i]
+        c, s = self.hcos[i], self.hsin[i]
+        qx = abs(rx * c + ry * s) - self.half_x[i]
+        qy = abs(ry * c - rx * s) - self.half_y[i]
+        ox = qx if qx >= 0.0 else 0.0
+        oy = qy if qy >= 0.0 else 0.0
+        inside = qx if qx >= qy else qy
+        return _sqrt(ox * ox + oy * oy) + (inside if inside <= 0.0 else 0.0)
 
     def _cast(self, dxs: list, dys: list, walls, circles, boxes) -> tuple[list, list]:
         """Per ray direction, the nearest wall hit and the nearest obstacle hit (inf: none),
