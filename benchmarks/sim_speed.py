@@ -9,7 +9,9 @@ the line of sight). Both run navrl's whole step (state, class, reward, missions)
 Each configuration runs in a fresh process (glibc's allocator state differs between processes on
 these VMs: RESULTS.md finding F1), warms up, then times ``--repeats`` runs and reports the median.
 Actions are uniformly random over the six actions (as the ir-sim anchor drives random wheel
-speeds); finished worlds reset inside ``step`` and that cost is included.
+speeds); finished worlds reset inside ``step`` and that cost is included. One world runs
+navrl's one-world engine (``navrl.single``, the default for B = 1); the table also times the
+batched engine on one world, which gives the same bits.
 
     python benchmarks/sim_speed.py            # the table
     python benchmarks/sim_speed.py --json     # one JSON object per line
@@ -36,7 +38,8 @@ ANCHOR_WORLD = ROOT / "worlds" / "anchor.yaml"
 IRSIM_SCRIPT = ROOT.parent / "shared" / "anchors" / "irsim_bench.py"
 
 
-def one(path: str, worlds: int, obstacles: int, steps: int, repeats: int, tune: bool) -> dict:
+def one(path: str, worlds: int, obstacles: int, steps: int, repeats: int, tune: bool,
+        engine: str = "auto") -> dict:
     """Time one configuration in this process."""
     import numpy as np
 
@@ -47,7 +50,7 @@ def one(path: str, worlds: int, obstacles: int, steps: int, repeats: int, tune: 
     if tune:
         tune_malloc()
     world = apply_overrides(load_world(path), [f"dynamic.random.count={obstacles}"])
-    env = VecEnv(world, worlds, seed=0)
+    env = VecEnv(world, worlds, seed=0, engine=engine)
     env.reset()
     rng = np.random.default_rng(0)
     actions = rng.integers(0, 6, (steps, worlds))
@@ -62,16 +65,16 @@ def one(path: str, worlds: int, obstacles: int, steps: int, repeats: int, tune: 
                 resets += len(r.episodes)
         rates.append(steps * worlds / (time.perf_counter() - t0))
     return {"bench": "sim_speed", "world": Path(path).name, "worlds": worlds,
-            "obstacles": obstacles,
+            "obstacles": obstacles, "engine": env.engine,
             "malloc_tuned": tune, "steps": steps, "repeats": repeats,
             "env_steps_per_s": statistics.median(rates), "min": min(rates), "max": max(rates),
             "resets_per_1000_env_steps": 1000 * resets / (steps * worlds * repeats)}
 
 
 def in_subprocess(worlds: int, obstacles: int, steps: int, repeats: int, tune: bool,
-                  path: Path = WORLD) -> dict:
+                  path: Path = WORLD, engine: str = "auto") -> dict:
     cmd = [sys.executable, __file__, "--one", str(worlds), str(obstacles), str(steps),
-           str(repeats), "--world", str(path)] + (["--tune"] if tune else [])
+           str(repeats), "--world", str(path), "--engine", engine] + (["--tune"] if tune else [])
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -95,9 +98,10 @@ def main() -> None:
     ap.add_argument("--one", nargs=4, type=int, help=argparse.SUPPRESS)
     ap.add_argument("--tune", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--world", default=str(WORLD), help=argparse.SUPPRESS)
+    ap.add_argument("--engine", default="auto", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(one(args.world, *args.one, tune=args.tune)))
+        print(json.dumps(one(args.world, *args.one, tune=args.tune, engine=args.engine)))
         return
 
     batch = [1, 16, 256, 1024] if args.quick else [1, 16, 256, 1024, 4096]
@@ -111,11 +115,16 @@ def main() -> None:
     for b in batch:
         for tune in (False, True):
             rows.append(in_subprocess(b, 7, steps_for(b), args.repeats, tune))
+        if b == 1:  # the batched engine on one world, for comparison
+            rows.append(in_subprocess(b, 7, steps_for(b), args.repeats, True,
+                                      engine="batched"))
     for n in counts:
         if n != 7:
             rows.append(in_subprocess(256, n, steps_for(256), args.repeats, True))
     for b in (1, 1024):
         rows.append(in_subprocess(b, 7, steps_for(b), args.repeats, True, ANCHOR_WORLD))
+    rows.append(in_subprocess(1, 7, steps_for(1), args.repeats, True, ANCHOR_WORLD,
+                              engine="batched"))
 
     # The targets' ratios, paired: each round times ir-sim, then the four target rows right
     # after it, so the machine's drift (ir-sim alone has read 687 to 1,207 steps/s in runs of
@@ -146,11 +155,11 @@ def main() -> None:
 
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
-    head = f"{'world':<12} {'worlds':>7} {'obstacles':>9} {'malloc':>7} {'env-steps/s':>12} " \
-           f"{'min':>10} {'max':>10} {'resets/1k':>9}"
+    head = f"{'world':<12} {'worlds':>7} {'obstacles':>9} {'engine':>8} {'malloc':>7} " \
+           f"{'env-steps/s':>12} {'min':>10} {'max':>10} {'resets/1k':>9}"
     print(head)
     for r in rows:
-        print(f"{r['world']:<12} {r['worlds']:>7} {r['obstacles']:>9} "
+        print(f"{r['world']:<12} {r['worlds']:>7} {r['obstacles']:>9} {r['engine']:>8} "
               f"{'tuned' if r['malloc_tuned'] else 'plain':>7} {r['env_steps_per_s']:>12,.0f} "
               f"{r['min']:>10,.0f} {r['max']:>10,.0f} {r['resets_per_1000_env_steps']:>9.1f}")
     if ref is None:
