@@ -209,8 +209,8 @@ class Trainer:
                 # learn (Eq. 4) from the transitions the network chose
                 n, loss = learner.observe(obs, labels, res.reward, res.final_obs,
                                           res.terminated, learn)
-                if n:
-                    share = loss / max(int(learn.sum()), 1)
+                if n:  # each learning world is credited the mean loss of the updates made
+                    share = loss / n  # (one per row for the paper learner, a minibatch for dqn)
                     self.loss_sum += np.where(learn, share, 0.0)
                     self.updates += learn
                 self.obs = res.obs

@@ -140,6 +140,24 @@ def test_learning_in_the_safe_state_trains_more_transitions(tmp_path):
     assert sum(r["updates"] for r in both.rows) == sum(r["steps"] for r in both.rows)
 
 
+@pytest.mark.parametrize("per_row", [True, False], ids=["paper-like", "dqn-like"])
+def test_mean_loss_is_the_mean_loss_of_the_updates_whatever_the_number_of_worlds(tmp_path,
+                                                                               per_row):
+    # a learner whose every update has loss 0.5: one update per learning row (the paper's), or
+    # one minibatch update per step however many worlds learn (dqn's). The old code divided
+    # the minibatch's loss by the number of learning worlds.
+    t = Trainer(small(**{"train.worlds": 3}), tmp_path / "r")
+
+    def observe(obs, actions, rewards, next_obs, terminated, learn_mask):
+        n = int(learn_mask.sum()) if per_row else int(learn_mask.any())
+        return n, 0.5 * n
+
+    t.learner.observe = observe
+    t.run()
+    logged = [r["mean_loss"] for r in t.rows if r["updates"]]
+    assert logged and all(v == 0.5 for v in logged)
+
+
 def test_cli_reports_the_least_squares_trend_of_each_mission(tmp_path):
     # the Fig. 5 trend line printed by `navrl train`: slopes over all episodes and per mission,
     # against numpy's own least-squares fit of episodes.csv
