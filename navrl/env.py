@@ -316,7 +316,7 @@ class VecEnv:
     def step(self, actions: np.ndarray) -> StepResult:
         """Apply actions (B,) (0..5, or GOAL = 6) to every world; see StepResult."""
         if self._single is not None:
-            return self._single.step(actions)
+            return self._step_single(int(actions[0]))
         th, sim = self._th, self.sim
         actions = np.asarray(actions)
         target = self.target
@@ -378,6 +378,26 @@ class VecEnv:
                 result.zone = self.zone
             else:
                 self.done[rows] = True
+        return result
+
+    def _step_single(self, action: int) -> StepResult:
+        """``step`` for one world by the scalar engine (``navrl.single``): the same bits."""
+        obs, reward, table, terminated, truncated, cls, z, success, collision = \
+            self._single.step(action)
+        table = np.array(table)[:, None]
+        result = StepResult(obs, obs, np.array([reward]), dict(zip(TERMS, table)),
+                            np.array([terminated]), np.array([truncated]), np.array([cls]), z,
+                            z)
+        if (terminated or truncated) and self.active[0] and not self.done[0]:
+            self._single.flush()
+            rows = np.zeros(1, np.int64)
+            result.episodes = self._records(rows, np.array([success]), np.array([collision]))
+            if self.autoreset:
+                result.final_obs, result.final_zone = obs.copy(), z.copy()
+                self._autoreset(rows)
+                result.obs, result.zone = self.obs, self.zone
+            else:
+                self.done[0] = True
         return result
 
     def _records(self, rows: np.ndarray, success: np.ndarray, collision: np.ndarray) -> Episodes:

@@ -101,10 +101,7 @@ class OneWorld:
     """The scalar engine behind a one-world VecEnv (see the module docstring)."""
 
     def __init__(self, env):
-        from navrl.env import StepResult  # env imports this module
-
-        self.StepResult = StepResult
-        self.env = env
+        self.env = env  # a VecEnv of one world (this module does not import navrl.env)
         sim, lay, world = env.sim, env.layout, env.world
         self.sim = sim
         self._epoch = -1
@@ -630,13 +627,15 @@ class OneWorld:
         env._min_clear[0], env._near[0] = self.min_clear, self.near
 
     # ------------------------------------------------------------------ step
-    def step(self, actions):
-        """VecEnv.step for world 0: a StepResult with the batched engine's bits."""
+    def step(self, action: int) -> tuple:
+        """VecEnv.step for world 0 up to the episode's end, which VecEnv handles: returns
+        ``(obs (1, D), reward, terms (T,) list, terminated, truncated, state class, zone (1,),
+        success, collision)``, with the batched engine's bits."""
         env = self.env
         if self.sim.epoch != self._epoch:
             self._sync()
         prev_dist = self.t_dist
-        self._move_robot(int(actions[0]))
+        self._move_robot(action)
         if self.moving:
             self._move_obstacles()
         clear, near_w, near_c, near_b = self._contact()
@@ -722,18 +721,4 @@ class OneWorld:
         env._last_scan = lambda: Scan(np.array([rays()]), np.array([sector]), np.array([wall]),
                                       np.array([visible]), np.array([t_dist]),
                                       np.array([bearing]))
-        table_arr = np.array(table)[:, None]
-        result = self.StepResult(obs, obs, np.array([reward]), dict(zip(TERMS, table_arr)),
-                                 np.array([terminated]), np.array([truncated]),
-                                 np.array([cls]), z_arr, z_arr)
-        if (terminated or truncated) and env.active[0] and not env.done[0]:
-            self.flush()
-            rows = np.zeros(1, np.int64)
-            result.episodes = env._records(rows, np.array([success]), np.array([collision]))
-            if env.autoreset:
-                result.final_obs, result.final_zone = obs.copy(), z_arr.copy()
-                env._autoreset(rows)
-                result.obs, result.zone = env.obs, env.zone
-            else:
-                env.done[0] = True
-        return result
+        return obs, reward, table, terminated, truncated, cls, z_arr, success, collision
