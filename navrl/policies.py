@@ -10,7 +10,6 @@ alone, so an episode's actions do not depend on how many worlds run beside it.
 from __future__ import annotations
 
 import difflib
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,14 +21,12 @@ from navrl.agent.weights import load_weights
 from navrl.config import World
 from navrl.errors import NavrlError, WeightsError
 from navrl.perception import observation_size
-from navrl.spaces import ACTION_NAMES, ACTION_TURN_DEG, GOAL, NUM_ACTIONS
+from navrl.spaces import ACTION_NAMES, GOAL, NUM_ACTIONS, nearest_forward_action
 
 POLICY_NAMES: tuple[str, ...] = ("learned", "random", "goal", "potential-field")
 BASELINES: tuple[str, ...] = ("random", "goal", "potential-field")
 
 _BACK = 5  # index of B in the action set
-_FORWARD_ACTIONS = np.array([0, 1, 2, 3, 4])  # F L30 L60 R30 R60
-_FORWARD_TURNS = np.radians(ACTION_TURN_DEG[_FORWARD_ACTIONS])
 _FRONT = 3  # sector centred on the heading (sectors are -90, -60, ..., 90 deg)
 _SECTOR_THETA = np.radians(-90.0 + 30.0 * np.arange(7))  # sector centres [rad]
 _SECTOR_COS, _SECTOR_SIN = np.cos(_SECTOR_THETA), np.sin(_SECTOR_THETA)
@@ -112,8 +109,7 @@ class PotentialFieldPolicy(Policy):
             raise ValueError("PotentialFieldPolicy needs influence and backoff; use "
                              "PotentialFieldPolicy.for_world(world)")
         phi = self.heading_change(env.sector_range, env.target_bearing)
-        gap = np.abs((phi[:, None] - _FORWARD_TURNS + math.pi) % (2 * math.pi) - math.pi)
-        actions = _FORWARD_ACTIONS[gap.argmin(-1)]
+        actions = nearest_forward_action(phi)
         return np.where(env.sector_range[:, _FRONT] < self.backoff, _BACK, actions)
 
 

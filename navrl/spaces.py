@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: The paper's action set A (Eq. 2), in this order everywhere (network outputs, CSV, gym).
@@ -16,6 +18,19 @@ GOAL_NAME = "G"
 ACTION_TURN_DEG = np.array([0.0, 30.0, 60.0, -30.0, -60.0, 0.0])
 #: Travel per action in units of the step length L; B reverses.
 ACTION_TRAVEL = np.array([1.0, 1.0, 1.0, 1.0, 1.0, -1.0])
+
+#: The forward actions F, L30, L60, R30, R60 (every action but B), as action ids.
+FORWARD_ACTIONS = np.arange(5)
+_FORWARD_TURNS = np.radians(ACTION_TURN_DEG[FORWARD_ACTIONS])
+
+
+def nearest_forward_action(angle: np.ndarray) -> np.ndarray:
+    """(B,) angles [rad] -> the forward action whose turn is nearest each (by the wrapped
+    difference; a tie goes to the first in F, L30, L60, R30, R60 order): beyond 60 deg, the
+    sharpest turn that way."""
+    gap = np.abs((angle[:, None] - _FORWARD_TURNS + math.pi) % (2 * math.pi) - math.pi)
+    return FORWARD_ACTIONS[gap.argmin(-1)]
+
 
 # State classes, as small ints in arrays.
 SS, CS, DS, WS, FS = 0, 1, 2, 3, 4

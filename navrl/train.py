@@ -30,7 +30,7 @@ from navrl.env import Episodes, VecEnv
 from navrl.policies import expected_weights
 from navrl.errors import RunDirError, TrainingDiverged, WeightsError
 from navrl.reward import TERMS
-from navrl.spaces import ACTION_NAMES, ACTION_TURN_DEG, GOAL, OUTCOME_NAMES
+from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, nearest_forward_action
 
 CHECKPOINT_FORMAT = 1
 CSV_FIELDS = (["episode", "seed", "world", "mission", "outcome", "total_reward"]
@@ -82,11 +82,11 @@ def make_learner(world: World, n_inputs: int, seed: int):
 
 
 def weights_metadata(world: World, n_inputs: int) -> dict:
+    """What a run's weights file says about it (``save_weights`` adds the format version,
+    layer sizes, dtype and navrl version from the arrays)."""
     a = world.agent
     return {
-        "format_version": 1, "navrl_version": __version__,
-        "layer_sizes": [n_inputs, a.hidden, len(ACTION_NAMES)], "activation": a.activation,
-        "dtype": a.dtype, "encoding": world.perception.encoding, "n_inputs": n_inputs,
+        "activation": a.activation, "encoding": world.perception.encoding, "n_inputs": n_inputs,
         "actions": list(ACTION_NAMES), "world_hash": world_hash(world),
         "world_source": world.source, "seed": world.train.seed,
         "profile": world.train.profile, "hybrid": a.hybrid,
@@ -309,12 +309,11 @@ class Trainer:
 
     def _load_checkpoint(self) -> None:
         path = self.out / "checkpoint.npz"
+        data = wfile.read_npz(path)  # one line naming the file if missing, truncated, corrupt
         try:
-            with np.load(path, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
             meta = json.loads(data.pop("meta").tobytes().decode())
-        except (OSError, ValueError, KeyError, json.JSONDecodeError) as e:
-            raise WeightsError(str(path), f"unreadable checkpoint ({e})") from None
+        except (ValueError, KeyError, UnicodeDecodeError) as e:
+            raise WeightsError(str(path), f"unreadable checkpoint metadata ({e})") from None
         if meta.get("format") != CHECKPOINT_FORMAT:
             raise WeightsError(str(path), f"checkpoint format {meta.get('format')} is not "
                                           f"supported (this navrl reads {CHECKPOINT_FORMAT})")
@@ -350,14 +349,12 @@ class Trainer:
         atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=2) + "\n")
 
 
-_TURNS = np.radians(ACTION_TURN_DEG[:5])  # F L30 L60 R30 R60
 
 
 def nearest_turn_action(actions: np.ndarray, bearing: np.ndarray) -> np.ndarray:
     """GOAL rows relabelled with the forward action whose turn is nearest the waypoint
     bearing (B,) [rad] (a turn beyond 60 deg takes L60 / R60); other rows unchanged."""
-    nearest = np.abs(bearing[:, None] - _TURNS).argmin(-1)
-    return np.where(actions == GOAL, nearest, actions)
+    return np.where(actions == GOAL, nearest_forward_action(bearing), actions)
 
 
 # --------------------------------------------------------------------------- summaries

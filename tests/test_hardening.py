@@ -7,9 +7,11 @@ import json
 import os
 import random
 import signal
+import struct
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +20,7 @@ import pytest
 from navrl import cli
 from navrl.agent.weights import load_weights
 from navrl.config import apply_overrides, load_world
-from navrl.errors import OutputError, TrainingDiverged
+from navrl.errors import OutputError, TrainingDiverged, WeightsError
 from navrl.train import Trainer
 from test_weights import _breakers
 
@@ -239,6 +241,26 @@ def test_interrupted_then_resumed_equals_the_uninterrupted_run(tmp_path, whole_r
     assert proc.returncode == 0, proc.stderr
     for name in RUN_FILES:
         assert (out / name).read_bytes() == (whole_run / name).read_bytes(), name
+
+
+def test_resume_from_a_corrupt_checkpoint_is_one_line_naming_it(tmp_path):
+    # a flipped byte inside the checkpoint's data: its CRC no longer matches (the old bare
+    # np.load let zipfile's BadZipFile out as a traceback)
+    out = tmp_path / "run"
+    calls = iter(range(10**6))
+    Trainer(tiny(), out, should_stop=lambda: next(calls) > 60).run()
+    path = out / "checkpoint.npz"
+    with zipfile.ZipFile(path) as z:  # a byte in the middle of the weights' array data
+        info = z.getinfo("learner.params.W1.npy")
+    raw = bytearray(path.read_bytes())
+    name_len, extra_len = struct.unpack("<HH", raw[info.header_offset + 26:
+                                                    info.header_offset + 30])
+    raw[info.header_offset + 30 + name_len + extra_len + info.compress_size // 2] ^= 0xFF
+    path.write_bytes(bytes(raw))
+    with pytest.raises(WeightsError) as info:
+        Trainer(tiny(), out, resume=True)
+    assert "\n" not in str(info.value)
+    assert str(path) in str(info.value) and "corrupt" in str(info.value)
 
 
 def test_resume_without_a_checkpoint_says_what_to_do(tmp_path, capsys, monkeypatch):

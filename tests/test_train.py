@@ -131,6 +131,15 @@ def test_safe_state_steps_are_labelled_with_the_nearest_forward_turn():
     np.testing.assert_array_equal(nearest_turn_action(actions, bearing), [0, 0, 1, 4, 2, 5])
 
 
+def test_nearest_forward_action_wraps_and_is_the_potential_fields_mapping():
+    from navrl.spaces import nearest_forward_action
+
+    deg = np.radians
+    angles = deg(np.array([0.0, 14.0, 16.0, -50.0, 170.0, -170.0, 44.0, 46.0]))
+    # F F L30 R60 L60 R60 L30 L60: past +-60 deg the sharpest turn on that side
+    np.testing.assert_array_equal(nearest_forward_action(angles), [0, 0, 1, 4, 2, 4, 1, 2])
+
+
 def test_learning_in_the_safe_state_trains_more_transitions(tmp_path):
     plain = Trainer(small(), tmp_path / "a")
     plain.run()

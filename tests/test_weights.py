@@ -12,7 +12,8 @@ import pytest
 
 from navrl import atomic
 from navrl.agent import mlp
-from navrl.agent.weights import load_checkpoint, load_weights, save_weights
+from navrl.agent.weights import load_weights, read_npz, save_weights
+from navrl.atomic import atomic_save_npz
 from navrl.errors import WeightsError
 from navrl.spaces import ACTION_NAMES
 
@@ -51,9 +52,8 @@ def _assert_one_line_error(path, exc_info, *fragments: str) -> None:
 def test_round_trip_keeps_arrays_and_metadata(tmp_path, dtype):
     path = tmp_path / "w.npz"
     params = _params(dtype)
-    extra = {"opt.m.W1": np.ones((16, 32), dtype), "sample_rng": np.array('{"a": 1}')}
-    written = save_weights(path, params, META, extra)
-    loaded, meta, extra_back = load_checkpoint(path)
+    written = save_weights(path, params, META)
+    loaded, meta = load_weights(path)
     for k in mlp.PARAM_KEYS:
         np.testing.assert_array_equal(loaded[k], params[k])
         assert loaded[k].dtype == dtype
@@ -61,9 +61,6 @@ def test_round_trip_keeps_arrays_and_metadata(tmp_path, dtype):
     assert {k: meta[k] for k in META} == META
     assert meta["format_version"] == 1 and meta["layer_sizes"] == [16, 32, 6]
     assert meta["dtype"] == np.dtype(dtype).name and "navrl_version" in meta
-    assert set(extra_back) == set(extra)
-    np.testing.assert_array_equal(extra_back["opt.m.W1"], extra["opt.m.W1"])
-    assert str(extra_back["sample_rng"]) == '{"a": 1}'
     params2, meta2 = load_weights(path, expect={"encoding": "scaled", "n_inputs": 16,
                                                 "actions": list(ACTION_NAMES)})
     assert meta2 == meta
@@ -317,8 +314,8 @@ def test_every_truncation_and_bit_flip_is_refused_or_harmless(tmp_path):
 
 
 def test_learner_checkpoint_through_a_file_resumes_bit_identically(tmp_path):
-    # the checkpoint path the trainer uses: state_dict -> save_weights(extra) -> load_checkpoint
-    # -> load_state_dict; must continue exactly like the run that never stopped
+    # the checkpoint path the trainer uses: state_dict -> atomic_save_npz -> read_npz ->
+    # load_state_dict; must continue exactly like the run that never stopped
     from navrl.agent.qlearning import DQNLearner
     from navrl.config import Agent
 
@@ -333,10 +330,9 @@ def test_learner_checkpoint_through_a_file_resumes_bit_identically(tmp_path):
         straight.observe(*batch)
         first.observe(*batch)
     path = tmp_path / "ckpt.npz"
-    save_weights(path, first.params, META, first.state_dict())
-    _, _, extra = load_checkpoint(path)
+    atomic_save_npz(path, {k: np.asarray(v) for k, v in first.state_dict().items()})
     resumed = DQNLearner(cfg, 16, np.random.default_rng(3))
-    resumed.load_state_dict(extra)
+    resumed.load_state_dict(read_npz(path))
     for batch in data[40:]:
         straight.observe(*batch)
         resumed.observe(*batch)

@@ -1,7 +1,6 @@
 """Network weights on disk: ``.npz`` arrays plus JSON metadata, written atomically, loaded with checks.
 
-File layout (format_version 1): the arrays ``W1 (D,H), b1 (H,), W2 (H,A), b2 (A,)``; any extra
-arrays (optimiser state, replay buffer, ... for checkpoints) under their own names; and
+File layout (format_version 1): the arrays ``W1 (D,H), b1 (H,), W2 (H,A), b2 (A,)`` and
 ``metadata``: the UTF-8 bytes of a JSON object as a 1-d uint8 array (no pickle anywhere).
 """
 
@@ -39,9 +38,9 @@ def _shapes(d: int, h: int, a: int) -> dict[str, tuple[int, ...]]:
 
 
 # --------------------------------------------------------------------------- save
-def save_weights(path: str | os.PathLike, params: dict[str, np.ndarray], metadata: dict,
-                 extra_arrays: dict[str, np.ndarray] | None = None) -> dict:
-    """Write ``params`` and ``metadata`` (plus ``extra_arrays``) to ``path`` atomically.
+def save_weights(path: str | os.PathLike, params: dict[str, np.ndarray], metadata: dict
+                 ) -> dict:
+    """Write ``params`` and ``metadata`` to ``path`` atomically.
 
     ``metadata`` must hold REQUIRED_METADATA; ``format_version``, ``layer_sizes`` [D, H, A],
     ``dtype`` and ``navrl_version`` are filled in from the arrays. Returns the metadata
@@ -61,10 +60,6 @@ def save_weights(path: str | os.PathLike, params: dict[str, np.ndarray], metadat
         if not np.isfinite(params[k]).all():
             raise WeightsError(path, f"refusing to save non-finite weights ({k} has NaN or inf)")
     dtype = params["W1"].dtype.name
-    extra = dict(extra_arrays or {})
-    clash = sorted(set(extra) & {*PARAM_KEYS, METADATA_KEY})
-    if clash:
-        raise ValueError(f"save_weights: extra array names {clash} are reserved")
     meta = {**metadata, "format_version": FORMAT_VERSION, "layer_sizes": [d, h, a],
             "dtype": dtype, "navrl_version": __version__}
     try:
@@ -72,7 +67,6 @@ def save_weights(path: str | os.PathLike, params: dict[str, np.ndarray], metadat
     except (TypeError, ValueError) as e:
         raise ValueError(f"save_weights: metadata is not plain JSON: {e}") from None
     arrays = {k: np.asarray(params[k]) for k in PARAM_KEYS}
-    arrays.update({k: np.asarray(v) for k, v in extra.items()})
     arrays[METADATA_KEY] = np.frombuffer(text.encode("utf-8"), dtype=np.uint8)
     try:
         atomic_save_npz(path, arrays)
@@ -91,26 +85,18 @@ def load_weights(path: str | os.PathLike, expect: dict | None = None
     ``actions`` is compared with the metadata entry of that name. Every problem is a
     one-line WeightsError naming the file.
     """
-    params, meta, _ = load_checkpoint(path, expect)
+    arrays = read_npz(path)
+    meta = _read_metadata(path, arrays.pop(METADATA_KEY, None))
+    params = _check_params(path, arrays, meta)
+    if expect:
+        _check_expect(path, meta, expect)
     return params, meta
 
 
-def load_checkpoint(path: str | os.PathLike, expect: dict | None = None
-                    ) -> tuple[dict[str, np.ndarray], dict, dict[str, np.ndarray]]:
-    """Like ``load_weights`` and also the extra arrays: ``(params, metadata, extra)``."""
-    arrays = _read_npz(path)
-    meta = _read_metadata(path, arrays.pop(METADATA_KEY, None))
-    params = _check_params(path, arrays, meta)
-    extra = {k: v for k, v in arrays.items() if k not in PARAM_KEYS}
-    for k, v in extra.items():
-        if v.dtype.kind in "fc" and not np.isfinite(v).all():
-            raise WeightsError(path, f"array {k!r} holds NaN or inf")
-    if expect:
-        _check_expect(path, meta, expect)
-    return params, meta, extra
-
-
-def _read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
+def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Every array of a navrl ``.npz`` (weights or a training checkpoint), after checking the
+    file is there, complete (each member's CRC) and free of pickled objects; any problem is a
+    one-line WeightsError naming the file."""
     p = Path(path)
     if not p.exists():
         raise WeightsError(path, "no such file")
