@@ -38,6 +38,7 @@ class Episodes:
     terms: dict[str, np.ndarray]
     steps: np.ndarray
     waypoints_reached: np.ndarray
+    waypoints_total: np.ndarray  # waypoints of the episode's mission
     path_length: np.ndarray  # [m]
     optimal_length: np.ndarray  # [m]
     min_clearance: np.ndarray  # [m], exact, over the episode
@@ -409,6 +410,7 @@ class VecEnv:
             outcome=outcome, total_reward=self._ret[rows].copy(),
             terms=dict(zip(TERMS, self._terms[:, rows])),
             steps=self.steps[rows].copy(), waypoints_reached=wp_reached,
+            waypoints_total=self.n_waypoints[mission],
             path_length=self.steps[rows] * self.world.robot.step_length,
             optimal_length=self.optimal[mission], min_clearance=self._min_clear[rows].copy(),
             near_miss_steps=self._near[rows].copy())

@@ -37,7 +37,6 @@ class EvalResult:
     seed: int
     mission_names: list[str]  # VecEnv.mission_names: what ``records.mission`` indexes
     records: Episodes  # one entry per case, sorted; ``records.episode`` is the case id
-    waypoints_total: np.ndarray  # (N,) waypoints of each case's mission
     elapsed_s: float
     env_steps: int  # world-steps computed (active or not)
 
@@ -84,7 +83,6 @@ def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 6
     t0 = time.perf_counter()
     env = VecEnv(world, b, seed, mission=mission, episode_limit=n)
     mission_names = list(env.mission_names)
-    n_waypoints = env.n_waypoints
     env.reset(np.arange(b))
     chunks: list[Episodes] = []
     done = env_steps = 0
@@ -105,8 +103,7 @@ def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 6
     records = _concat(chunks) if chunks else None
     _check_one_per_case(records, n)
     return EvalResult(getattr(policy, "name", type(policy).__name__), int(seed), mission_names,
-                      records, n_waypoints[records.mission], time.perf_counter() - t0,
-                      env_steps)
+                      records, time.perf_counter() - t0, env_steps)
 
 
 def _check_one_per_case(records: Episodes | None, n: int) -> None:
@@ -157,7 +154,7 @@ def summarize_eval(result: EvalResult) -> dict:
         out[f"{name}_ci95"] = list(wilson(k, n))
     success = r.outcome == SUCCESS
     out["mean_waypoints_reached"] = float(r.waypoints_reached.mean())
-    out["mean_waypoints_total"] = float(result.waypoints_total.mean())
+    out["mean_waypoints_total"] = float(r.waypoints_total.mean())
     out["mean_steps_success"] = _mean(r.steps[success])
     out["path_over_optimal"] = _mean(r.path_length[success] / r.optimal_length[success])
     out["spl"] = float(spl_terms(r).mean())
@@ -181,7 +178,7 @@ def eval_rows(result: EvalResult) -> list[dict]:
                "mission": result.mission_names[int(r.mission[i])],
                "outcome": OUTCOME_NAMES[int(r.outcome[i])], "steps": int(r.steps[i]),
                "waypoints_reached": int(r.waypoints_reached[i]),
-               "waypoints_total": int(result.waypoints_total[i]),
+               "waypoints_total": int(r.waypoints_total[i]),
                "path_length": float(r.path_length[i]),
                "optimal_length": float(r.optimal_length[i]), "spl": float(spl[i]),
                "min_clearance": float(r.min_clearance[i]),

@@ -245,7 +245,7 @@ class Trainer:
                 "total_reward": round(float(eps.total_reward[i]), 6),
                 **{f"r_{t}": round(float(eps.terms[t][i]), 6) for t in TERMS},
                 "steps": int(eps.steps[i]), "waypoints_reached": int(eps.waypoints_reached[i]),
-                "waypoints_total": int(env.n_waypoints[int(eps.mission[i])]),
+                "waypoints_total": int(eps.waypoints_total[i]),
                 "path_length": round(float(eps.path_length[i]), 4),
                 "optimal_length": round(float(eps.optimal_length[i]), 4),
                 "min_clearance": round(float(eps.min_clearance[i]), 4),

@@ -335,3 +335,16 @@ def test_limited_goal_move_turns_at_most_the_limit_along_an_arc():
     free.reset()
     free.step(np.array([GOAL]))
     np.testing.assert_allclose(free.sim.pose[0], [1.8, 5.0, -math.pi], atol=1e-12)
+
+
+def test_episode_records_carry_their_missions_waypoint_count():
+    world = make_world({"missions": {"A": [[8, 5]], "B": [[8, 5], [2, 8], [8, 8]]},
+                        "episode": {"step_cap": 3}}, base=EMPTY)
+    env = VecEnv(world, 4, schedule=[(0, "A"), (2, "B")])
+    env.reset()
+    totals = {}
+    for _ in range(3):  # the step cap ends every episode at the third step
+        r = env.step(np.zeros(4, np.int64))
+        if r.episodes is not None:
+            totals.update(zip(r.episodes.episode.tolist(), r.episodes.waypoints_total.tolist()))
+    assert totals == {0: 1, 1: 1, 2: 3, 3: 3}

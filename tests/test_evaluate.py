@@ -47,6 +47,7 @@ def _records(outcome, steps, optimal, near=None, episode=None, reward=None):
                     mission=np.zeros(n, np.int64), outcome=outcome,
                     total_reward=np.zeros(n) if reward is None else np.asarray(reward, float),
                     terms=terms, steps=steps, waypoints_reached=np.array([2, 2, 1, 0])[:n],
+                    waypoints_total=np.full(n, 2),
                     path_length=steps * 0.2, optimal_length=np.asarray(optimal, float),
                     min_clearance=np.array([0.5, 0.4, 0.1, 0.9])[:n],
                     near_miss_steps=np.zeros(n, np.int64) if near is None else np.asarray(near))
@@ -123,7 +124,7 @@ def test_other_seed_other_cases(room):
 
 
 def _result(records):
-    return EvalResult("test", 0, ["A"], records, np.full(len(records), 2), 0.0, 0)
+    return EvalResult("test", 0, ["A"], records, 0.0, 0)
 
 
 def test_summary_metrics_by_hand():
