@@ -11,9 +11,11 @@ its own implementation, are called through NumPy. ``tests/test_single.py`` holds
 engines together step by step.
 
 Work that cannot change a result is skipped, with bounds that hold in floating point: a wall
-is not measured while the robot cannot have come within range of it (nor nearer than the
-nearest thing measured), and an obstacle's wall and pair tests wait while the distance
-travelled since the last measurement cannot have closed the gap (``_MARGIN`` covers rounding).
+or obstacle is not measured while it cannot have come within sensor range of the robot (nor
+nearer than the nearest thing measured), and an obstacle's wall and pair tests wait while the
+distance travelled since the last test cannot have closed the gap (``_MARGIN`` covers
+rounding). Conditional expressions stand in for min() and max(): the same values, without a
+function call each.
 
 The state lives here between steps and is written back to the VecEnv's arrays after each one;
 it is read from them again whenever ``Sim.epoch`` changes (a reset, or state set from outside
