@@ -156,7 +156,8 @@ def check_error(err: WorldError, path: Path, key_level: bool) -> None:
 
 
 def exercise(world: World) -> None:
-    """A world that validates must also run: reset, then a few steps of every action."""
+    """A world that validates must also run: reset, then a few steps of every action; and
+    its one world steps to the same bits with both engines."""
     try:
         env = VecEnv(world, 2, seed=3)
         env.reset()
@@ -164,6 +165,16 @@ def exercise(world: World) -> None:
             res = env.step(np.array([t % 7, (t + 3) % 7]))
             assert np.isfinite(res.reward).all()
             assert np.isfinite(res.obs).all()
+        one, ref = (VecEnv(world, 1, seed=3, engine=e) for e in ("single", "batched"))
+        np.testing.assert_array_equal(one.reset(), ref.reset())
+        for t in range(24):
+            a = np.array([(t * 5) % 7])
+            r1, r2 = one.step(a), ref.step(a)
+            for f in ("obs", "reward", "terminated", "truncated", "state_class"):
+                np.testing.assert_array_equal(getattr(r1, f), getattr(r2, f), err_msg=f)
+        s1, s2 = one.state_dict(), ref.state_dict()
+        for k in s1:
+            np.testing.assert_array_equal(s1[k], s2[k], err_msg=k)
     except WorldError as e:
         assert "\n" not in str(e)
 
