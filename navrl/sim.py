@@ -25,6 +25,10 @@ _MOTION_IDS = {"static": STATIC, "bounce": BOUNCE, "wander": WANDER, "patrol": P
 _PLACEMENT_CANDIDATES = 16  # positions drawn per world per round; the first valid one is used
 _PLACEMENT_ROUNDS = 64
 _FIRST_TRIES = 8  # of the first round, tested for every slot at once (about half pass)
+# move_obstacles' agendas: a test waits while the gap it measured, less this margin [m] (far
+# more than rounding, far less than any distance that matters), cannot have closed
+_MARGIN = 1e-9
+_NEVER = 1 << 62  # the step a slot's test with itself is due
 
 
 @dataclass(frozen=True)
@@ -119,18 +123,6 @@ def build_layout(world: World) -> Layout:
                   np.array(keep).reshape(-1, 2))
 
 
-def _pair_sq(c: np.ndarray, mv) -> np.ndarray:
-    """Squared distances between the centres c (B, M, 2) of one world, from the slots ``mv``
-    (an index array or slice; M_i of them) to every slot: (M_j, M_i, B)."""
-    x, y = c[..., 0].T.copy(), c[..., 1].T.copy()  # (M, B): worlds innermost, long loops
-    dx = x[mv][None] - x[:, None]
-    dy = y[mv][None] - y[:, None]
-    dx *= dx
-    dy *= dy
-    dx += dy
-    return dx
-
-
 class Sim:
     """Physical state of B worlds.
 
@@ -172,24 +164,19 @@ class Sim:
         self._dx, self._dy, self._dh = geo.arc_endpoint(0.0, 0.0, 0.0, turn, travel)
         limit = world.robot.goal_turn_max_deg
         self._goal_turn_max = None if limit is None else math.radians(limit)
-        # the moving slots are the i of the pair and wall arrays (a slice when all move):
-        # static slots are never blocked, so their rows are never needed
-        moving = np.flatnonzero(self._moving)
-        self._mv = slice(None) if moving.size == m else moving
-        self._mv_index = np.full(m, -1)  # slot -> its index among the moving slots
-        self._mv_index[moving] = np.arange(moving.size)
-        self._self_pair = (moving, np.arange(moving.size))  # (j, i) of each slot with itself
+        # the moving slots are the i of the wall and pair tests (static slots are never
+        # blocked): slot of each, and the (j, i) of each slot with itself (never a contact)
+        self._mv = np.flatnonzero(self._moving)
+        self._self_pair = (self._mv, np.arange(self._mv.size))
         self._walls = geo.SegmentSet(layout.wall_a, layout.wall_b)  # contact
         self._inner = geo.SegmentSet(layout.inner_a, layout.inner_b)  # obstacle motion
         self._seek = (layout.motion == WANDER) | (layout.motion == PATROL)
-        # Caches of move_obstacles, at the current positions, with the other shape on the
-        # leading axis (folding it is elementwise, unlike NumPy's short-last-axis reductions),
-        # the moving slots next and the worlds last (long inner loops): wall clearances
-        # (S', M_i, B), squared pair distances (M_j, M_i, B) and (b_i + b_j)^2 (M_j, M_i, B),
-        # which changes only at reset. None = compute from the positions.
-        self._wall_gap: np.ndarray | None = None
-        self._pair_gap: np.ndarray | None = None
-        self._pair_reach: np.ndarray | None = None
+        # move_obstacles' test agendas: the step (``_tick``) from which the wall tests of
+        # moving slot i in world b (M_i, B), and the pair test (j, i) (M_j, M_i, B), could come
+        # true. None = test everything at the next step.
+        self._tick = 0
+        self._wall_due: np.ndarray | None = None
+        self._pair_due: np.ndarray | None = None
 
     # ------------------------------------------------------------------ reset
     # the obstacle arrays an episode starts from (pure functions of its key), in reset order
@@ -242,32 +229,17 @@ class Sim:
         self.epoch += 1
 
     def forget_caches(self) -> None:
-        """Forget move_obstacles' caches: they are computed anew from the positions."""
-        self._wall_gap = self._pair_gap = self._pair_reach = None
+        """Forget move_obstacles' test agendas: every test runs at the next step."""
+        self._wall_due = self._pair_due = None
 
     def _refresh_caches(self, rows: np.ndarray) -> None:
-        """Bring the caches of worlds ``rows`` up to date after their obstacles were placed."""
-        c = self.center[rows]
-        if self._wall_gap is not None:
-            self._wall_gap[..., rows] = self._wall_gaps(c)
-        if self._pair_gap is not None:
-            self._pair_gap[..., rows] = _pair_sq(c, self._mv)
-        if self._pair_reach is not None:
-            self._pair_reach[..., rows] = self._reach(self.bound[rows])
-
-    def _wall_gaps(self, c: np.ndarray) -> np.ndarray:
-        """Clearance of the moving slots' centres (of c (B, M, 2)) from each interior wall:
-        (S', M_i, B)."""
-        return self._inner.to_centres(c[:, self._mv])
-
-    def _reach(self, bound: np.ndarray) -> np.ndarray:
-        """(b_i + b_j)^2 as (M_j, M_i, B) for the moving slots i, -1 for i = j (never a
-        contact)."""
-        bt = bound.T
-        reach = bt[self._mv][None] + bt[:, None]
-        reach *= reach
-        reach[self._self_pair] = -1.0
-        return reach
+        """Worlds ``rows`` start new episodes: all their tests run at the next step."""
+        if self._wall_due is not None:
+            self._wall_due[:, rows] = 0
+        if self._pair_due is not None:
+            self._pair_due[..., rows] = 0
+            j, i = self._self_pair
+            self._pair_due[j[:, None], i[:, None], rows] = _NEVER
 
     def _wander_goals(self, keys: np.ndarray, counts: np.ndarray, slots: np.ndarray,
                       bound: np.ndarray) -> np.ndarray:
@@ -442,47 +414,25 @@ class Sim:
         out_lo_y = ny < np.minimum(bound, cy)
         out_hi_y = ny > np.maximum(h - bound, cy)
         edge = out_lo_x | out_hi_x | out_lo_y | out_hi_y
-        # interior walls: blocked when the new clearance is below the bounding radius, shrinking
-        mv = self._mv
+        # Interior walls: blocked when the new clearance is below the bounding radius and
+        # shrinking; other obstacles: when the bounding circles overlap and close in. Each
+        # test runs only when due: after a test at gap g it cannot come true for the next
+        # g / (the strides) steps (the centre kept after a step is within a stride of the
+        # one proposed, each later proposal within a stride of the last).
+        stride = np.maximum(self.speed, geo.norm2(self.velocity[..., 0], self.velocity[..., 1]))
+        stride *= dt * (1.0 + 1e-9)
+        stride += 1e-12
         blocked = edge & self._moving
+        self._tick += 1
         if lay.inner_a.size:
-            wd_new = self._wall_gaps(new)  # (S', M_i, B)
-            wd_old = self._wall_gaps(c) if self._wall_gap is None else self._wall_gap
-            w_hit = (wd_new < bound[:, mv].T) & (wd_new < wd_old)
-            blocked[:, mv] |= np.logical_or.reduce(w_hit, axis=0).T
-        # obstacles: pairwise by bounding circles (squared distances), closing in
-        od2 = _pair_sq(new, mv)  # (M_j, M_i, B)
-        if self._pair_gap is None:
-            self._pair_gap = _pair_sq(c, mv)
-        if self._pair_reach is None:
-            self._pair_reach = self._reach(bound)
-        o_hit = (od2 < self._pair_reach) & (od2 < self._pair_gap)
-        blocked[:, mv] |= np.logical_or.reduce(o_hit, axis=0).T
-        if lay.inner_a.size:
-            self._wall_gap = wd_new
-        self._pair_gap = od2
+            self._test_walls(c, new, bound, stride, blocked)
+        self._test_pairs(c, new, bound, stride, blocked)
 
         if blocked.any():
-            bounce = blocked & (lay.motion == BOUNCE)
-            if bounce.any():
-                walls = (self._all_slots(w_hit, False), self._all_slots(wd_new, np.inf)) \
-                    if lay.inner_a.size else None
-                self._reflect(bounce, new, out_lo_x | out_hi_x, out_lo_y | out_hi_y, walls,
-                              self._all_slots(o_hit, False))
-            keep = blocked[..., None]
-            new = np.where(keep, c, new)
-            if lay.inner_a.size:
-                self._wall_gap = np.where(blocked[:, mv].T, wd_old, wd_new)
-            # pairs with a blocked member: distances at its kept position
-            bw, bm = np.nonzero(blocked)
-            x, y = new[bw, :, 0], new[bw, :, 1]  # (K, M) the blocked obstacles' worlds
-            dx = x - new[bw, bm, 0][:, None]
-            dy = y - new[bw, bm, 1][:, None]
-            dx *= dx
-            dy *= dy
-            dx += dy
-            od2[:, self._mv_index[bm], bw] = dx.T
-            od2[bm, :, bw] = dx[:, mv]
+            bw, bm = np.nonzero(blocked & (lay.motion == BOUNCE))
+            if bw.size:
+                self._reflect(bw, bm, c, new, out_lo_x | out_hi_x, out_lo_y | out_hi_y)
+            new = np.where(blocked[..., None], c, new)
             arrive |= blocked & (lay.motion == WANDER)  # a blocked wanderer picks a new goal
         self.center = new
 
@@ -501,48 +451,115 @@ class Sim:
                 self.patrol_index[bi, mi] = nxt
                 self.goal[bi, mi] = lay.patrol_points[mi, nxt]
 
-    def _all_slots(self, a: np.ndarray, fill) -> np.ndarray:
-        """An array (X, M_i, B) over the moving slots as (X, M, B) over all, ``fill`` where a
-        slot does not move."""
-        if isinstance(self._mv, slice):
-            return a
-        out = np.full((a.shape[0], self._moving.size, a.shape[2]), fill, a.dtype)
-        out[:, self._mv] = a
-        return out
+    def _next_due(self, gap: np.ndarray, run: np.ndarray) -> np.ndarray:
+        """The step a test that measured ``gap`` [m] (already less the kept centre's stride)
+        must run again, when both sides move at most ``run`` [m] a step."""
+        wait = np.floor(np.minimum(np.maximum(gap, 0.0) / run, 1e15)).astype(np.int64)
+        wait += self._tick + 1
+        return wait
 
-    def _reflect(self, bounce: np.ndarray, new: np.ndarray, edge_x: np.ndarray,
-                 edge_y: np.ndarray, walls: tuple | None, o_hit: np.ndarray) -> None:
-        """Bouncing obstacles that were blocked: mirror the velocity off the arena's edge, or
-        off the nearest blocking wall or obstacle (about the contact normal). ``walls`` =
-        (blocking (S', M, B), clearances (S', M, B)); ``o_hit`` (M_j, M_i, B)."""
-        lay, v = self.layout, self.velocity
-        bound = self.bound
-        normal = np.zeros_like(new)
-        gap = np.full(bound.shape, np.inf)
-        if walls is not None:
-            w_hit, w_gap = (a.transpose(2, 1, 0) for a in walls)  # (B, M, S')
-            wgap = np.where(w_hit, w_gap - bound[..., None], np.inf)
-            wi = wgap.argmin(-1)
-            gap = np.take_along_axis(wgap, wi[..., None], -1)[..., 0]
+    def _wall_clearance(self, p: np.ndarray) -> np.ndarray:
+        """Clearance of centres p (K, 2) from each interior wall: (S', K)."""
+        return self._inner._distance(p[:, 0][None], p[:, 1][None], (-1, 1))
+
+    def _test_walls(self, c, new, bound, stride, blocked) -> None:
+        """The interior-wall tests due now (Sim.move_obstacles); marks ``blocked``."""
+        m, nb = self._moving.size, self.num_worlds
+        if self._wall_due is None:
+            self._wall_due = np.zeros((self._mv.size, nb), np.int64)
+        due = self._wall_due
+        f = np.flatnonzero(due <= self._tick)  # (K,) into (M_i, B)
+        if not f.size:
+            return
+        bi = f % nb
+        at = bi * m + self._mv[f // nb]  # into (B, M), flat
+        b = bound.take(at)
+        p = new.reshape(-1, 2).take(at, 0)
+        wd = self._wall_clearance(p)  # (S', K)
+        close = (wd < b).any(0)
+        if close.any():
+            k = np.flatnonzero(close)
+            hit = (wd[:, k] < b[k]) & (wd[:, k] < self._wall_clearance(
+                c.reshape(-1, 2).take(at[k], 0)))
+            blocked.reshape(-1)[at[k[hit.any(0)]]] = True
+        st = stride.take(at)
+        due.reshape(-1)[f] = self._next_due(wd.min(0) - b - _MARGIN - st, st)
+
+    def _test_pairs(self, c, new, bound, stride, blocked) -> None:
+        """The obstacle-pair tests due now (Sim.move_obstacles), by bounding circles:
+        squared distances (x_i - x_j)^2 + (y_i - y_j)^2; marks ``blocked``."""
+        m, mi_n, nb = self._moving.size, self._mv.size, self.num_worlds
+        if self._pair_due is None:
+            self._pair_due = np.zeros((m, mi_n, nb), np.int64)
+            self._pair_due[self._self_pair] = _NEVER
+        due = self._pair_due
+        f = np.flatnonzero(due <= self._tick)  # (K,) into (M_j, M_i, B)
+        if not f.size:
+            return
+        j, rest = np.divmod(f, mi_n * nb)
+        mi, bi = np.divmod(rest, nb)
+        at_i = bi * m + self._mv[mi]  # into (B, M), flat
+        at_j = bi * m + j
+        x, y = new[..., 0].ravel(), new[..., 1].ravel()
+        dx = x.take(at_i) - x.take(at_j)
+        dy = y.take(at_i) - y.take(at_j)
+        dx *= dx
+        dy *= dy
+        dx += dy  # (K,)
+        bb = bound.take(at_i) + bound.take(at_j)
+        close = dx < bb * bb
+        if close.any():
+            k = np.flatnonzero(close)
+            x, y = c[..., 0].ravel(), c[..., 1].ravel()
+            ox = x.take(at_i[k]) - x.take(at_j[k])
+            oy = y.take(at_i[k]) - y.take(at_j[k])
+            ox *= ox
+            oy *= oy
+            ox += oy
+            blocked.reshape(-1)[at_i[k[dx[k] < ox]]] = True
+        run = stride.take(at_i) + stride.take(at_j)
+        due.reshape(-1)[f] = self._next_due(np.sqrt(dx) - bb - _MARGIN - run, run)
+
+    def _reflect(self, bw: np.ndarray, bm: np.ndarray, c: np.ndarray, new: np.ndarray,
+                 edge_x: np.ndarray, edge_y: np.ndarray) -> None:
+        """Bouncing obstacles (worlds bw, slots bm) that were blocked at their proposed
+        centres ``new``: mirror the velocity off the arena's edge, or off the nearest
+        blocking wall or obstacle (about the contact normal). The blocking walls and
+        obstacles are those of the tests in move_obstacles, computed again for these few."""
+        lay, bound = self.layout, self.bound
+        p = new[bw, bm]  # (K, 2)
+        b = bound[bw, bm]
+        normal = np.zeros_like(p)
+        gap = np.full(b.shape, np.inf)
+        if lay.inner_a.size:
+            wd = self._wall_clearance(p)  # (S', K)
+            w_hit = (wd < b) & (wd < self._wall_clearance(c[bw, bm]))
+            wgap = np.where(w_hit, wd - b, np.inf)
+            wi = wgap.argmin(0)
+            gap = wgap[wi, np.arange(b.size)]
             # the nearest blocking wall's normal; none where no wall blocks (an edge or an
             # obstacle did)
-            normal = np.where(np.isfinite(gap)[..., None],
-                              new - geo.closest_on_segments(new, lay.inner_a[wi], lay.inner_b[wi]),
+            normal = np.where(np.isfinite(gap)[:, None],
+                              p - geo.closest_on_segments(p, lay.inner_a[wi], lay.inner_b[wi]),
                               0.0)
-        o_hit = o_hit.transpose(2, 1, 0)  # (B, M_i, M_j)
-        diff = new[:, :, None] - new[:, None]
-        og2 = np.where(o_hit, (diff * diff).sum(-1), np.inf)
+        diff = p[:, None] - new[bw]  # (K, M, 2): to every slot of the same world
+        og2 = (diff * diff).sum(-1)
+        was = c[bw, bm][:, None] - c[bw]  # the same at the old centres
+        reach = b[:, None] + bound[bw]
+        o_hit = (og2 < reach * reach) & (og2 < (was * was).sum(-1))
+        o_hit[np.arange(b.size), bm] = False  # a slot and itself
+        og2 = np.where(o_hit, og2, np.inf)
         oi = og2.argmin(-1)
-        ogap = np.sqrt(np.take_along_axis(og2, oi[..., None], -1)[..., 0]) - bound \
-            - np.take_along_axis(bound, oi, 1)
-        n_obst = new - np.take_along_axis(new, oi[..., None].repeat(2, -1), 1)
-        normal = np.where((ogap < gap)[..., None], n_obst, normal)
-        normal /= np.maximum(np.hypot(normal[..., 0], normal[..., 1]), 1e-12)[..., None]
+        ogap = np.sqrt(og2[np.arange(b.size), oi]) - b - bound[bw, oi]
+        n_obst = p - new[bw, oi]
+        normal = np.where((ogap < gap)[:, None], n_obst, normal)
+        normal /= np.maximum(np.hypot(normal[:, 0], normal[:, 1]), 1e-12)[:, None]
+        v = self.velocity[bw, bm]
         vn = (v * normal).sum(-1)
-        refl = v - 2 * np.minimum(vn, 0.0)[..., None] * normal
-        refl[..., 0] = np.where(edge_x, -v[..., 0], refl[..., 0])  # the arena edge wins
-        refl[..., 1] = np.where(edge_y, -v[..., 1], refl[..., 1])
-        self.velocity = np.where(bounce[..., None], refl, v)
+        refl = v - 2 * np.minimum(vn, 0.0)[:, None] * normal
+        refl[:, 0] = np.where(edge_x[bw, bm], -v[:, 0], refl[:, 0])  # the arena edge wins
+        refl[:, 1] = np.where(edge_y[bw, bm], -v[:, 1], refl[:, 1])
+        self.velocity[bw, bm] = refl
 
     # ------------------------------------------------------------------ contact
     def contact(self, rows=slice(None)) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -348,3 +348,33 @@ def test_episode_records_carry_their_missions_waypoint_count():
         if r.episodes is not None:
             totals.update(zip(r.episodes.episode.tolist(), r.episodes.waypoints_total.tolist()))
     assert totals == {0: 1, 1: 1, 2: 3, 3: 3}
+
+
+@pytest.mark.parametrize("name,overrides", [
+    ("a.yaml", ["dynamic.random.motion=bounce", "dynamic.random.speed=[1.0, 2.0]",
+                "episode.dt=0.1"]),
+    ("a.yaml", ["dynamic.random.count=30"]),
+    ("crowded.yaml", ["dynamic.random.speed=[1.0, 2.0]", "episode.dt=0.1"]),
+    ("corridor.yaml", []),
+])
+def test_skipped_obstacle_tests_change_nothing(name, overrides):
+    # the reference forgets the test agendas before every step, so every wall and pair test
+    # runs (the dense computation); skipping the ones that cannot come true must give the
+    # same bits
+    from pathlib import Path
+
+    from navrl.config import load_world
+
+    world = apply_overrides(load_world(Path(__file__).parent.parent / "worlds" / name),
+                            overrides)
+    fast, dense = VecEnv(world, 16, seed=5), VecEnv(world, 16, seed=5)
+    fast.reset(), dense.reset()
+    rng = np.random.default_rng(5)
+    for t in range(250):
+        a = rng.integers(0, 7, 16)
+        dense.sim.forget_caches()
+        r1, r2 = fast.step(a), dense.step(a)
+        np.testing.assert_array_equal(r1.obs, r2.obs, err_msg=f"step {t}")
+        np.testing.assert_array_equal(fast.sim.center, dense.sim.center, err_msg=f"step {t}")
+        np.testing.assert_array_equal(fast.sim.velocity, dense.sim.velocity, err_msg=f"step {t}")
+    assert fast.sim._pair_due is not None  # the fast one did keep its agenda
