@@ -281,10 +281,9 @@ class SegmentSet:
         """Distance from points (B, 2) to each segment: (B, S), as ``point_segments``."""
         return self._distance(points[:, 0:1], points[:, 1:2], (1, -1))
 
-    def to_centres(self, c: np.ndarray) -> np.ndarray:
-        """Distance from centres c (B, M, 2) to each segment, segments first and worlds last:
-        (S, M, B)."""
-        return self._distance(c[..., 0].T[None], c[..., 1].T[None], (-1, 1, 1))
+    def to_columns(self, p: np.ndarray) -> np.ndarray:
+        """Distance from points p (K, 2) to each segment, segments first: (S, K)."""
+        return self._distance(p[:, 0][None], p[:, 1][None], (-1, 1))
 
 
 def point_segments(points: npt.ArrayLike, a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:

@@ -460,7 +460,7 @@ class Sim:
 
     def _wall_clearance(self, p: np.ndarray) -> np.ndarray:
         """Clearance of centres p (K, 2) from each interior wall: (S', K)."""
-        return self._inner._distance(p[:, 0][None], p[:, 1][None], (-1, 1))
+        return self._inner.to_columns(p)
 
     def _test_walls(self, c, new, bound, stride, blocked) -> None:
         """The interior-wall tests due now (Sim.move_obstacles); marks ``blocked``."""

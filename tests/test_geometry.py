@@ -625,8 +625,6 @@ def test_segment_set_equals_point_segments_bit_for_bit(n_seg, n_pts, seed):
     b = rng.uniform(-5, 5, (n_seg, 2))
     b[0] = a[0]  # a zero-length segment: its point
     p = rng.uniform(-6, 6, (n_pts, 2))
-    c = rng.uniform(-6, 6, (n_pts, 3, 2))
     segs = g.SegmentSet(a, b)
     np.testing.assert_array_equal(segs.to_points(p), g.point_segments(p, a, b))
-    ref = g.point_segments(c.reshape(-1, 2), a, b).reshape(n_pts, 3, n_seg)
-    np.testing.assert_array_equal(segs.to_centres(c), ref.transpose(2, 1, 0))
+    np.testing.assert_array_equal(segs.to_columns(p), g.point_segments(p, a, b).T)
