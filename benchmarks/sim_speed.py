@@ -127,7 +127,7 @@ def main() -> None:
                               engine="batched"))
 
     # The targets' ratios, paired: each round times ir-sim, then the four target rows right
-    # after it, so the machine's drift (ir-sim alone has read 687 to 1,207 steps/s in runs of
+    # after it, so the machine's drift (ir-sim alone has read 687 to 1,303 steps/s in runs of
     # this script) is shared by both sides of each ratio.
     paired: list[dict] = []
     irsim_runs: list[float] = []
