@@ -261,10 +261,10 @@ class OneWorld:
             ey = py < (b if b <= y else y) or py > (h - b if h - b >= y else y)
             if ex or ey:
                 edge_x[i], edge_y[i], blocked[i] = ex, ey, True
-        # The wall and pair tests due now (Sim.move_obstacles' w_hit and o_hit). After a test
-        # at a gap g, none can come true for the next g / (both strides) steps: the centre
-        # kept after this step is within a stride of the one tested, and each later proposal
-        # within a stride of the last.
+        # The wall and pair tests due now (Sim._test_walls / _test_pairs, with the same
+        # agenda: after a test at a gap g, none can come true for the next g / (the strides)
+        # steps, as the centre kept after this step is within a stride of the one tested, and
+        # each later proposal within a stride of the last).
         hits_w = hits_o = None  # slot -> [(wall, clearance)] / [(slot, squared distance)]
         self.tick = tick = self.tick + 1
         due, due_at, agenda = self.agenda.pop(tick, ()), self.due_at, self.agenda
@@ -302,7 +302,7 @@ class OneWorld:
                     if hits_w is None:
                         hits_w = {}
                     hits_w.setdefault(i, []).append((s, d))
-            nxt = tick + (int(gap / run) if gap > run else 1)
+            nxt = tick + 1 + (int(gap / run) if gap > 0.0 else 0)
             due_at[test] = nxt
             if nxt in agenda:
                 agenda[nxt].append(test)
