@@ -32,7 +32,10 @@ from navrl.errors import RunDirError, TrainingDiverged, WeightsError
 from navrl.reward import TERMS
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, nearest_forward_action
 
-CHECKPOINT_FORMAT = 1
+_INT_FIELDS = {"episode", "seed", "world", "steps", "waypoints_reached", "waypoints_total",
+               "near_miss_steps", "updates"}
+_TEXT_FIELDS = {"mission", "outcome"}
+CHECKPOINT_FORMAT = 2  # 2: the rows are read back from episodes.csv
 CSV_FIELDS = (["episode", "seed", "world", "mission", "outcome", "total_reward"]
               + [f"r_{t}" for t in TERMS]
               + ["steps", "waypoints_reached", "waypoints_total", "path_length",
@@ -284,7 +287,9 @@ class Trainer:
             "format": CHECKPOINT_FORMAT, "navrl_version": __version__,
             "world_hash": world_hash(self.world), "env_steps": self.env_steps,
             "explore_rng": self.explore_rng.bit_generator.state,
-            "next_episode": self.env.next_episode, "rows": self.rows,
+            "next_episode": self.env.next_episode,
+            # the rows themselves are in episodes.csv (written first): their order is enough
+            "episodes": [r["episode"] for r in self.rows],
         }
         arrays = {f"env.{k}": v for k, v in self.env.state_dict().items()}
         for k, v in self.learner.state_dict().items():
@@ -306,6 +311,25 @@ class Trainer:
                   "env_steps_per_s": round(self.env_steps * self.env.num_worlds
                                            / max(elapsed, 1e-9), 1)}
         atomic_write_text(self.out / "timing.json", json.dumps(timing, indent=2) + "\n")
+
+    def _rows_from_csv(self, episodes: list[int]) -> list[dict]:
+        """The rows of ``episodes`` (in that order) read back from episodes.csv, typed as
+        ``_log`` made them: what the CSV writes reads back to the same value."""
+        path = self.out / "episodes.csv"
+        try:
+            with open(path, newline="") as f:
+                rows = {}
+                for r in csv.DictReader(f):
+                    row = {k: (int(v) if k in _INT_FIELDS else v if k in _TEXT_FIELDS
+                               else float(v)) for k, v in r.items()}
+                    rows[row["episode"]] = row
+            return [rows[e] for e in episodes]
+        except KeyError as e:
+            raise RunDirError(f"{path}: episode {e} of the checkpoint is missing; the run "
+                              "folder was changed: start a new run without --resume") from None
+        except (OSError, ValueError, TypeError) as e:
+            raise RunDirError(f"{path}: unreadable ({' '.join(str(e).split())}); the run "
+                              "folder was changed: start a new run without --resume") from None
 
     def _load_checkpoint(self) -> None:
         path = self.out / "checkpoint.npz"
@@ -335,7 +359,7 @@ class Trainer:
                                         ["elapsed_s"])
         except (OSError, ValueError, KeyError):
             self.elapsed_before = 0.0
-        self.rows = list(meta["rows"])
+        self.rows = self._rows_from_csv(meta["episodes"])
 
     def _finish(self) -> None:
         """The final weights and summary (episodes.csv and timing.json are the last

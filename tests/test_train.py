@@ -68,6 +68,42 @@ def test_resume_ends_with_the_same_weights_and_csv(tmp_path, profile, worlds, st
         np.testing.assert_array_equal(a[1][k], b[1][k])
 
 
+def test_resume_reads_the_rows_back_from_the_csv_and_ignores_rows_past_the_checkpoint(
+        tmp_path):
+    # a stop between the CSV write and the checkpoint write leaves the CSV a row ahead: the
+    # checkpoint's episode list decides, and the run still ends byte for byte as an
+    # uninterrupted one
+    world = small(**{"train.worlds": 3})
+    Trainer(world, tmp_path / "whole").run()
+    part = tmp_path / "part"
+    Trainer(world, part, should_stop=StopAfter(30)).run()
+    csv_path = part / "episodes.csv"
+    lines = csv_path.read_text().splitlines()
+    assert len(lines) >= 2  # a header and at least one row
+    extra = lines[-1].split(",")
+    extra[0] = "99"  # an episode the checkpoint never saw
+    csv_path.write_text("\n".join(lines + [",".join(extra)]) + "\n")
+    Trainer(world, part, resume=True).run()
+    a, b = files(tmp_path / "whole"), files(part)
+    assert a[0] == b[0]
+    for k in a[1]:
+        np.testing.assert_array_equal(a[1][k], b[1][k])
+
+
+def test_resume_with_a_row_missing_from_the_csv_names_the_file(tmp_path):
+    world = small()
+    part = tmp_path / "part"
+    Trainer(world, part, should_stop=StopAfter(40)).run()
+    csv_path = part / "episodes.csv"
+    lines = csv_path.read_text().splitlines()
+    assert len(lines) >= 3  # a header and at least two rows
+    csv_path.write_text("\n".join(lines[:1] + lines[2:]) + "\n")
+    with pytest.raises(RunDirError) as info:
+        Trainer(world, part, resume=True)
+    assert str(csv_path) in str(info.value) and "episode 1" in str(info.value)
+    assert "\n" not in str(info.value)
+
+
 def test_same_seed_gives_byte_identical_files(tmp_path):
     world = small()
     Trainer(world, tmp_path / "a").run()
