@@ -223,8 +223,8 @@ class Sim:
         return st
 
     def invalidate_caches(self) -> None:
-        """After state was set from outside: forget move_obstacles' caches, and tell the
-        one-world engine (``navrl.single``) to read the state again."""
+        """After state was set from outside: forget move_obstacles' test agendas, and tell
+        the one-world engine (``navrl.single``) to read the state again."""
         self.forget_caches()
         self.epoch += 1
 

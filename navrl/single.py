@@ -163,7 +163,6 @@ class OneWorld:
         """Read world 0's state from the VecEnv's arrays."""
         env, sim = self.env, self.sim
         self._epoch = sim.epoch
-        sim.forget_caches()  # the batched engine's caches go stale from here
         self.x, self.y, self.h = sim.pose[0].tolist()
         self.cx, self.cy = sim.center[0, :, 0].tolist(), sim.center[0, :, 1].tolist()
         self.vx, self.vy = sim.velocity[0, :, 0].tolist(), sim.velocity[0, :, 1].tolist()
