@@ -85,6 +85,9 @@ class VecEnv:
             raise ValueError(f"engine must be one of {', '.join(ENGINES)} (got {engine!r})")
         if engine == "single" and num_worlds != 1:
             raise ValueError(f"engine 'single' steps one world (got num_worlds={num_worlds})")
+        if engine == "single" and not trig_agrees():
+            raise ValueError("engine 'single' needs math.cos / math.sin to give NumPy's bits, "
+                             "which they do not on this platform; use engine='batched'")
         self.world = world
         self.num_worlds = b = int(num_worlds)
         self.seed = int(seed)

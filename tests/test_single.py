@@ -125,6 +125,16 @@ def test_unknown_or_misused_engines_are_refused(engine, b):
         VecEnv(load_world(WORLDS / "tiny.yaml"), b, engine=engine)
 
 
+def test_where_math_trig_differs_one_world_keeps_the_batched_engine(monkeypatch):
+    import navrl.env as env_module
+
+    monkeypatch.setattr(env_module, "trig_agrees", lambda: False)
+    world = load_world(WORLDS / "tiny.yaml")
+    assert VecEnv(world, 1).engine == "batched"
+    with pytest.raises(ValueError, match="NumPy's bits"):
+        VecEnv(world, 1, engine="single")
+
+
 @settings(max_examples=200, deadline=None)
 @given(key=st.integers(0, 2**64 - 1), stream=st.integers(0, 5), counter=st.integers(0, 2**40))
 def test_uniform1_is_uniform_for_one_draw(key, stream, counter):
