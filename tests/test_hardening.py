@@ -197,7 +197,9 @@ def test_no_module_writes_files_except_through_atomic():
 
 
 # --------------------------------------------------------------------------- interrupts
-TRAIN = ["train", TINY, "--episodes", "40", "--seed", "1", "--checkpoint-every", "5", "-q"]
+# 150 episodes train for about a second: the interrupts below (up to 0.3 s in) must land while
+# the run is still going (40 episodes, 0.3 s with the one-world engine, did not always)
+TRAIN = ["train", TINY, "--episodes", "150", "--seed", "1", "--checkpoint-every", "5", "-q"]
 
 
 @pytest.fixture(scope="module")
