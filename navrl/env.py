@@ -373,16 +373,21 @@ class VecEnv:
         done = (terminated | truncated) & self.active & ~self.done
         result = StepResult(obs, obs, reward, terms, terminated, truncated, cls, z, z)
         if done.any():
-            rows = np.flatnonzero(done)
-            result.episodes = self._records(rows, success, collision)
-            if self.autoreset:
-                result.final_obs, result.final_zone = obs.copy(), z.copy()
-                self._autoreset(rows)
-                result.obs = self.obs
-                result.zone = self.zone
-            else:
-                self.done[rows] = True
+            self._end_episodes(result, np.flatnonzero(done), success, collision)
         return result
+
+    def _end_episodes(self, result: StepResult, rows: np.ndarray, success: np.ndarray,
+                      collision: np.ndarray) -> None:
+        """Record the episodes that ended in worlds ``rows`` into ``result``; then restart
+        those worlds (autoreset: ``result.obs`` / ``zone`` become the new episodes' first) or
+        mark them done."""
+        result.episodes = self._records(rows, success, collision)
+        if self.autoreset:
+            result.final_obs, result.final_zone = result.obs.copy(), result.zone.copy()
+            self._autoreset(rows)
+            result.obs, result.zone = self.obs, self.zone
+        else:
+            self.done[rows] = True
 
     def _step_single(self, action: int) -> StepResult:
         """``step`` for one world by the scalar engine (``navrl.single``): the same bits."""
@@ -394,14 +399,8 @@ class VecEnv:
                             z)
         if (terminated or truncated) and self.active[0] and not self.done[0]:
             self._single.flush()
-            rows = np.zeros(1, np.int64)
-            result.episodes = self._records(rows, np.array([success]), np.array([collision]))
-            if self.autoreset:
-                result.final_obs, result.final_zone = obs.copy(), z.copy()
-                self._autoreset(rows)
-                result.obs, result.zone = self.obs, self.zone
-            else:
-                self.done[0] = True
+            self._end_episodes(result, np.zeros(1, np.int64), np.array([success]),
+                               np.array([collision]))
         return result
 
     def _records(self, rows: np.ndarray, success: np.ndarray, collision: np.ndarray) -> Episodes:

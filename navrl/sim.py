@@ -25,9 +25,11 @@ _MOTION_IDS = {"static": STATIC, "bounce": BOUNCE, "wander": WANDER, "patrol": P
 _PLACEMENT_CANDIDATES = 16  # positions drawn per world per round; the first valid one is used
 _PLACEMENT_ROUNDS = 64
 _FIRST_TRIES = 8  # of the first round, tested for every slot at once (about half pass)
-# move_obstacles' agendas: a test waits while the gap it measured, less this margin [m] (far
-# more than rounding, far less than any distance that matters), cannot have closed
-_MARGIN = 1e-9
+# Skipping tests that cannot come true (move_obstacles here, and navrl.single): a gap is
+# trusted less SKIP_MARGIN [m] (far more than rounding, far less than any distance that
+# matters), and a move's nominal length is widened to STRIDE_WIDEN x it + STRIDE_PAD [m].
+SKIP_MARGIN = 1e-9
+STRIDE_WIDEN, STRIDE_PAD = 1.0 + 1e-9, 1e-12
 _NEVER = 1 << 62  # the step a slot's test with itself is due
 
 
@@ -420,8 +422,8 @@ class Sim:
         # g / (the strides) steps (the centre kept after a step is within a stride of the
         # one proposed, each later proposal within a stride of the last).
         stride = np.maximum(self.speed, geo.norm2(self.velocity[..., 0], self.velocity[..., 1]))
-        stride *= dt * (1.0 + 1e-9)
-        stride += 1e-12
+        stride *= dt * STRIDE_WIDEN
+        stride += STRIDE_PAD
         blocked = edge & self._moving
         self._tick += 1
         if lay.inner_a.size:
@@ -476,14 +478,14 @@ class Sim:
         b = bound.take(at)
         p = new.reshape(-1, 2).take(at, 0)
         wd = self._wall_clearance(p)  # (S', K)
-        close = (wd < b).any(0)
+        below = wd < b
+        close = below.any(0)
         if close.any():
             k = np.flatnonzero(close)
-            hit = (wd[:, k] < b[k]) & (wd[:, k] < self._wall_clearance(
-                c.reshape(-1, 2).take(at[k], 0)))
+            hit = below[:, k] & (wd[:, k] < self._wall_clearance(c.reshape(-1, 2).take(at[k], 0)))
             blocked.reshape(-1)[at[k[hit.any(0)]]] = True
         st = stride.take(at)
-        due.reshape(-1)[f] = self._next_due(wd.min(0) - b - _MARGIN - st, st)
+        due.reshape(-1)[f] = self._next_due(wd.min(0) - b - SKIP_MARGIN - st, st)
 
     def _test_pairs(self, c, new, bound, stride, blocked) -> None:
         """The obstacle-pair tests due now (Sim.move_obstacles), by bounding circles:
@@ -518,7 +520,7 @@ class Sim:
             ox += oy
             blocked.reshape(-1)[at_i[k[dx[k] < ox]]] = True
         run = stride.take(at_i) + stride.take(at_j)
-        due.reshape(-1)[f] = self._next_due(np.sqrt(dx) - bb - _MARGIN - run, run)
+        due.reshape(-1)[f] = self._next_due(np.sqrt(dx) - bb - SKIP_MARGIN - run, run)
 
     def _reflect(self, bw: np.ndarray, bm: np.ndarray, c: np.ndarray, new: np.ndarray,
                  edge_x: np.ndarray, edge_y: np.ndarray) -> None:

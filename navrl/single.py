@@ -13,7 +13,7 @@ engines together step by step.
 Work that cannot change a result is skipped, with bounds that hold in floating point: a wall
 or obstacle is not measured while it cannot have come within sensor range of the robot (nor
 nearer than the nearest thing measured), and an obstacle's wall and pair tests wait while the
-distance travelled since the last test cannot have closed the gap (``_MARGIN`` covers
+distance travelled since the last test cannot have closed the gap (``SKIP_MARGIN`` covers
 rounding). Conditional expressions stand in for min() and max(): the same values, without a
 function call each.
 
@@ -45,17 +45,20 @@ from navrl.reward import (
     rule_values,
 )
 from navrl.sensors import Scan
-from navrl.sim import BOUNCE, PATROL, STATIC, WANDER
+from navrl.sim import (
+    BOUNCE,
+    PATROL,
+    SKIP_MARGIN,
+    STATIC,
+    STRIDE_PAD,
+    STRIDE_WIDEN,
+    WANDER,
+)
 from navrl.spaces import CS, DS, FS, GOAL, SS, WS
 
 _INF = math.inf
 _PI = math.pi
 _TWO_PI = 2 * math.pi
-# [m] added to every skip bound: far more than the rounding of any distance in a world of
-# 10 km (a few ulps of 1e4, about 1e-11), far less than any distance that matters
-_MARGIN = 1e-9
-# a displacement bound is the step's nominal length, widened for rounding
-_WIDEN, _PAD = 1.0 + 1e-9, 1e-12
 _cos, _sin, _sqrt, _floor, _copysign = math.cos, math.sin, math.sqrt, math.floor, math.copysign
 _arctan2, _hypot = np.arctan2, np.hypot
 
@@ -115,7 +118,7 @@ class OneWorld:
         self.act = list(zip(sim._dx.tolist(), sim._dy.tolist(), sim._dh.tolist()))
         self.goal_turn_max = sim._goal_turn_max
         self.step_length = sim.step_length
-        self.robot_step = sim.step_length * _WIDEN + _PAD
+        self.robot_step = sim.step_length * STRIDE_WIDEN + STRIDE_PAD
         # walls: (ax, ay, ex, ey, den) for contact and the rays, and the interior ones
         w = sim._walls
         self.walls = list(zip(w.ax.tolist(), w.ay.tolist(), w.ex.tolist(), w.ey.tolist(),
@@ -279,7 +282,7 @@ class OneWorld:
                 d2 = dx * dx + dy * dy
                 bb = bound[i] + bound[j]
                 run = stride[i] + stride[j]
-                gap = _sqrt(d2) - bb - _MARGIN - run
+                gap = _sqrt(d2) - bb - SKIP_MARGIN - run
                 if d2 < bb * bb:
                     ox = cx[i] - cx[j]
                     oy = cy[i] - cy[j]
@@ -295,7 +298,7 @@ class OneWorld:
                 b, seg = bound[i], inner[s]
                 d = _seg_distance(nx[i], ny[i], *seg)
                 run = stride[i]
-                gap = d - b - _MARGIN - run
+                gap = d - b - SKIP_MARGIN - run
                 if d < b and d < _seg_distance(cx[i], cy[i], *seg):
                     blocked[i] = True
                     if hits_w is None:
@@ -386,7 +389,8 @@ class OneWorld:
         """A bound on how far slot i moves in one step [m]."""
         if self.motion[i] == STATIC:
             return 0.0
-        return max(self.speed[i], math.hypot(self.vx[i], self.vy[i])) * self.dt * _WIDEN + _PAD
+        return (max(self.speed[i], math.hypot(self.vx[i], self.vy[i])) * self.dt * STRIDE_WIDEN
+                + STRIDE_PAD)
 
     # ------------------------------------------------------------------ contact and rays
     def _contact(self) -> tuple[float, list, list, list]:
@@ -409,7 +413,7 @@ class OneWorld:
                 skipped.append(s)
                 continue
             d = _seg_distance(x, y, *seg)
-            base[s] = d + t * rate[s] - _MARGIN
+            base[s] = d + t * rate[s] - SKIP_MARGIN
             if d < best:
                 best = d
             if d <= d_bou:
@@ -421,7 +425,7 @@ class OneWorld:
                 skipped.append(o + i)
                 continue
             d = self._circle_distance(i, x, y, cx, cy, radius)
-            base[o + i] = d + t * rate[o + i] - _MARGIN
+            base[o + i] = d + t * rate[o + i] - SKIP_MARGIN
             if d < best:
                 best = d
             if d <= d_bou:
@@ -431,7 +435,7 @@ class OneWorld:
                 skipped.append(o + i)
                 continue
             d = self._box_distance(i, x, y, cx, cy)
-            base[o + i] = d + t * rate[o + i] - _MARGIN
+            base[o + i] = d + t * rate[o + i] - SKIP_MARGIN
             if d < best:
                 best = d
             if d <= d_bou:
@@ -446,7 +450,7 @@ class OneWorld:
                     d = self._circle_distance(s - o, x, y, cx, cy, radius)
                 else:
                     d = self._box_distance(s - o, x, y, cx, cy)
-                base[s] = d + t * rate[s] - _MARGIN
+                base[s] = d + t * rate[s] - SKIP_MARGIN
                 if d < best:
                     best = d
         return best, near_w, near_c, near_b
