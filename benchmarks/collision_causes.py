@@ -20,11 +20,11 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def main() -> None:
-    from navrl.config import load_world
-    from navrl.env import VecEnv
-    from navrl.policies import make_policy
-    from navrl.profiles import PRESETS, apply_preset
+    from navrl.agent.policies import make_policy
+    from navrl.engine.env import VecEnv
     from navrl.spaces import ACTION_NAMES, CLASS_NAMES, COLLISION, GOAL, GOAL_NAME
+    from navrl.world.config import load_world
+    from navrl.world.profiles import PRESETS, apply_preset
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--world", default=str(ROOT / "worlds" / "a.yaml"))

@@ -14,9 +14,9 @@ import json
 import time
 from pathlib import Path
 
-from navrl.config import load_world
-from navrl.evaluate import evaluate, summarize_eval
-from navrl.policies import BASELINES, make_policy
+from navrl.agent.policies import BASELINES, make_policy
+from navrl.run.evaluate import evaluate, summarize_eval
+from navrl.world.config import load_world
 
 ROOT = Path(__file__).resolve().parent.parent
 

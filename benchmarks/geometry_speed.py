@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from navrl.geometry import ray_boxes, ray_circles, ray_segments
+from navrl.kernels.geometry import ray_boxes, ray_circles, ray_segments
 
 K, M, S = 21, 7, 8
 

@@ -28,8 +28,8 @@ def loop(world: str, worlds: int, steps: int, engine: str) -> None:
     """The measured loop (run inside valgrind)."""
     import numpy as np
 
-    from navrl.config import load_world
-    from navrl.env import VecEnv
+    from navrl.engine.env import VecEnv
+    from navrl.world.config import load_world
 
     env = VecEnv(load_world(world), worlds, seed=0, engine=engine)
     env.reset()

@@ -32,7 +32,7 @@ import numpy as np
 
 from navrl.agent import mlp
 from navrl.agent.qlearning import DQNLearner, PaperLearner
-from navrl.config import Agent
+from navrl.world.config import Agent
 
 N_INPUTS = 16
 N_ACTIONS = 6
@@ -216,8 +216,8 @@ def measure_train_step(worlds: tuple[int, ...] = (1, 8), episodes: int = 6) -> l
     import tempfile
     from pathlib import Path
 
-    from navrl.config import apply_overrides, load_world
-    from navrl.train import Trainer
+    from navrl.run.train import Trainer
+    from navrl.world.config import apply_overrides, load_world
 
     world_file = Path(__file__).resolve().parent.parent / "worlds" / "a.yaml"
     rows = []

@@ -1,5 +1,5 @@
 """What the simulator's NumPy idioms cost here, side by side: the measurements behind the choices
-in navrl.geometry.norm2, navrl.folds and the leading-axis layouts of navrl.sim.
+in navrl.kernels.geometry.norm2, navrl.kernels.folds and the leading-axis layouts of navrl.engine.sim.
 
     python benchmarks/numpy_costs.py
 
@@ -13,8 +13,8 @@ import timeit
 
 import numpy as np
 
-from navrl.folds import min_last
-from navrl.geometry import norm2
+from navrl.kernels.folds import min_last
+from navrl.kernels.geometry import norm2
 from navrl.memory import tune_malloc
 
 

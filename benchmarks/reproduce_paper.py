@@ -31,7 +31,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parent.parent
 WORLD = ROOT / "worlds" / "a.yaml"
 
-# name -> (preset, extra --set overrides, what it tests); presets live in navrl.profiles
+# name -> (preset, extra --set overrides, what it tests); presets live in navrl.world.profiles
 VARIANTS: dict[str, tuple[str, list[str], str]] = {
     "paper": ("paper", [], "the paper's method as SPEC.md reads it, one world"),
     "paper-8": ("paper", ["train.worlds=8"], "the same, 8 worlds feeding one network"),
@@ -49,8 +49,8 @@ VARIANTS: dict[str, tuple[str, list[str], str]] = {
 
 
 def variant_world(name: str, extra: list[str]):
-    from navrl.config import load_world
-    from navrl.profiles import apply_preset
+    from navrl.world.config import load_world
+    from navrl.world.profiles import apply_preset
 
     preset, overrides, _ = VARIANTS[name]
     return apply_preset(load_world(WORLD), preset, overrides + extra)
@@ -59,9 +59,9 @@ def variant_world(name: str, extra: list[str]):
 def train_one(job: tuple[str, list[str], int, str, int]) -> dict:
     """One protocol run in its own process; returns its row (no network kept in memory)."""
     name, seed, out_root, episodes = job
-    from navrl.chart import trend
     from navrl.memory import tune_malloc
-    from navrl.train import Trainer, summarize
+    from navrl.run.chart import trend
+    from navrl.run.train import Trainer, summarize
 
     tune_malloc()
     half = episodes // 2
@@ -75,7 +75,7 @@ def train_one(job: tuple[str, list[str], int, str, int]) -> dict:
     rows = sorted(res.rows, key=lambda r: r["episode"])
     rewards = [r["total_reward"] for r in rows]
     s = summarize(rows)
-    from navrl.reward import TERMS
+    from navrl.engine.reward import TERMS
 
     terms = {t: sum(r[f"r_{t}"] for r in rows) / len(rows) for t in TERMS}
     return {"variant": name, "seed": seed, "run": str(out), "wall_s": wall, "terms": terms,
@@ -88,10 +88,10 @@ def train_one(job: tuple[str, list[str], int, str, int]) -> dict:
 def eval_one(job: tuple[str, int, str | None, str, int, int]) -> dict:
     """Greedy evaluation of one trained network (or one baseline) on one mission's cases."""
     name, seed, weights, mission, cases, eval_seed = job
-    from navrl.config import load_world
-    from navrl.evaluate import evaluate, summarize_eval
+    from navrl.agent.policies import make_policy
     from navrl.memory import tune_malloc
-    from navrl.policies import make_policy
+    from navrl.run.evaluate import evaluate, summarize_eval
+    from navrl.world.config import load_world
 
     tune_malloc()
     world = variant_world(name, []) if weights else load_world(WORLD)
@@ -180,8 +180,8 @@ def main() -> None:
 
 
 def render(args, names, runs, evals, total, shipped=None) -> str:
-    from navrl.chart import reward_chart
-    from navrl.reward import TERMS
+    from navrl.engine.reward import TERMS
+    from navrl.run.chart import reward_chart
 
     cmd = "python benchmarks/reproduce_paper.py " + " ".join(sys.argv[1:])
     load = os.getloadavg()

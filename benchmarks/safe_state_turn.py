@@ -22,10 +22,10 @@ ROOT = Path(__file__).resolve().parent.parent
 def main() -> None:
     import numpy as np
 
-    from navrl.config import apply_overrides, load_world
-    from navrl.evaluate import evaluate, summarize_eval
-    from navrl.policies import PotentialFieldPolicy
+    from navrl.agent.policies import PotentialFieldPolicy
+    from navrl.run.evaluate import evaluate, summarize_eval
     from navrl.spaces import GOAL, SS
+    from navrl.world.config import apply_overrides, load_world
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=200)

@@ -7,7 +7,7 @@ environment steps as a navrl training run, then evaluates it greedily on navrl's
 ``NavrlVectorEnv`` reset with ``options={"episodes": range(N)}`` and read up to its first end
 (identical to ``NavrlEnv.reset(seed=S, options={"episode": i})``, see tests/test_gym.py).
 navrl's trained runs (``--navrl-run DIR``) and baselines are evaluated with
-``navrl.evaluate`` on the same cases. Prints one Markdown table.
+``navrl.run.evaluate`` on the same cases. Prints one Markdown table.
 
 Needs ``pip install stable-baselines3 torch==2.13.0`` (the CPU wheel) besides navrl[gym];
 not run in CI. Example (a navrl run folder from ``navrl train worlds/a.yaml --out runs/a``)::
@@ -66,7 +66,7 @@ def evaluate_sb3(model, world, cases: int, seed: int, mission: str) -> dict:
 
 
 def evaluate_navrl(world, policy, cases: int, seed: int, mission: str) -> dict:
-    from navrl.evaluate import evaluate, summarize_eval
+    from navrl.run.evaluate import evaluate, summarize_eval
 
     s = summarize_eval(evaluate(world, policy, cases, seed=seed, mission=mission))
     return {"success": s["success_rate"], "collision": s["collision_rate"],
@@ -101,9 +101,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     import torch
 
-    from navrl.config import load_world
+    from navrl.agent.policies import make_policy
     from navrl.gym import NavrlEnv
-    from navrl.policies import make_policy
+    from navrl.world.config import load_world
 
     torch.set_num_threads(1)
     world = load_world(args.world)

@@ -10,7 +10,7 @@ Each configuration runs in a fresh process (glibc's allocator state differs betw
 these VMs: RESULTS.md finding F1), warms up, then times ``--repeats`` runs and reports the median.
 Actions are uniformly random over the six actions (as the ir-sim anchor drives random wheel
 speeds); finished worlds reset inside ``step`` and that cost is included. One world runs
-navrl's one-world engine (``navrl.single``, the default for B = 1); the table also times the
+navrl's one-world engine (``navrl.engine.single``, the default for B = 1); the table also times the
 batched engine on one world, which gives the same bits.
 
     python benchmarks/sim_speed.py            # the table
@@ -43,9 +43,9 @@ def one(path: str, worlds: int, obstacles: int, steps: int, repeats: int, tune: 
     """Time one configuration in this process."""
     import numpy as np
 
-    from navrl.config import apply_overrides, load_world
-    from navrl.env import VecEnv
+    from navrl.engine.env import VecEnv
     from navrl.memory import tune_malloc
+    from navrl.world.config import apply_overrides, load_world
 
     if tune:
         tune_malloc()

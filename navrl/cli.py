@@ -24,9 +24,9 @@ from typing import Any  # noqa: E402
 
 import click  # noqa: E402
 
-from navrl import tour  # noqa: E402
-from navrl.config import World, load_world  # noqa: E402
 from navrl.errors import NavrlError  # noqa: E402
+from navrl.world import tour  # noqa: E402
+from navrl.world.config import World, load_world  # noqa: E402
 
 signal.signal(signal.SIGINT, signal.default_int_handler)
 
@@ -121,8 +121,8 @@ def resolve_world(path: str, sets: tuple[str, ...] = (), profile: str | None = N
                   **train: Any) -> World:
     """World file < preset (--profile, only when given) < --set < explicit train flags, all
     validated alike."""
-    from navrl.config import apply_overrides
-    from navrl.profiles import apply_preset
+    from navrl.world.config import apply_overrides
+    from navrl.world.profiles import apply_preset
 
     world = load_world(path)
     extra = list(sets) + [f"train.{k}={v}" for k, v in train.items() if v is not None]
@@ -131,7 +131,7 @@ def resolve_world(path: str, sets: tuple[str, ...] = (), profile: str | None = N
 
 
 def _profile_option(what: str):
-    from navrl.profiles import PRESETS
+    from navrl.world.profiles import PRESETS
 
     return click.option("--profile", type=click.Choice(list(PRESETS)), help=what + " " + "; ".join(
         f"{k}: {v[0]}" for k, v in PRESETS.items()) + ".")
@@ -202,7 +202,7 @@ def train(world_file: str, episodes: int | None, seed: int | None, out_dir: str 
     from pathlib import Path
 
     from navrl.memory import tune_malloc
-    from navrl.train import Trainer, next_free_dir
+    from navrl.run.train import Trainer, next_free_dir
 
     tune_malloc()
     world = resolve_world(world_file, sets, episodes=episodes, seed=seed, profile=profile,
@@ -256,8 +256,8 @@ def _console(stderr: bool = False):
 
 
 def _train_report(result, world: World, quiet: bool) -> None:
-    from navrl.chart import reward_chart
-    from navrl.train import summarize
+    from navrl.run.chart import reward_chart
+    from navrl.run.train import summarize
 
     s = summarize(result.rows)
     rows = sorted(result.rows, key=lambda r: r["episode"])
@@ -362,9 +362,9 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     """Evaluate policies on the same N cases of WORLD: success, collision and timeout rates
     with 95 % Wilson intervals, SPL, path over the optimal tour, clearance, near misses,
     reward and the failed case ids (replay one with `navrl render --case N`)."""
+    from navrl.agent.policies import BASELINES, make_policy
     from navrl.atomic import atomic_write_text
-    from navrl.evaluate import check_mission, csv_text, evaluate, summarize_eval
-    from navrl.policies import BASELINES, make_policy
+    from navrl.run.evaluate import check_mission, csv_text, evaluate, summarize_eval
 
     world = resolve_world(world_file, sets, profile)
     check_mission(world, mission)
@@ -401,7 +401,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
 def _styled(frame):
     from rich.text import Text
 
-    from navrl.render import STYLES
+    from navrl.run.render import STYLES
 
     text = Text()
     for i, line in enumerate(frame.header):
@@ -453,10 +453,10 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
     trail (,). The last frame says how the episode ended."""
     import time
 
+    from navrl.agent.policies import make_policy
     from navrl.atomic import atomic_write_text
-    from navrl.evaluate import check_mission
-    from navrl.policies import make_policy
-    from navrl.render import replay
+    from navrl.run.evaluate import check_mission
+    from navrl.run.render import replay
 
     if policy is None:
         if weights is None:

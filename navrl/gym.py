@@ -21,7 +21,7 @@ everywhere and GOAL is never available.
 
 Seeding. ``reset(seed=s)`` selects run seed s and starts its episode 0; a plain ``reset()``
 starts the next episode index; ``reset(options={"episode": i})`` starts (replays) episode i.
-Episode i of seed s is a pure function of (s, i) (``navrl.rng``), so evaluation case i of
+Episode i of seed s is a pure function of (s, i) (``navrl.kernels.rng``), so evaluation case i of
 ``navrl eval --seed s`` is ``reset(seed=s, options={"episode": i})``. The first reset without
 a seed draws a run seed from gymnasium's ``np_random``.
 
@@ -48,18 +48,19 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from navrl.agent.qlearning import hybrid_actions
-from navrl.config import World, apply_overrides, load_world
-from navrl.env import Episodes, StepResult, VecEnv
+from navrl.engine.env import Episodes, StepResult, VecEnv
+from navrl.engine.perception import observation_size
 from navrl.errors import NavrlError
-from navrl.evaluate import check_mission
-from navrl.perception import observation_size
-from navrl.render import render_frame
+from navrl.run.evaluate import check_mission
+from navrl.run.render import render_frame
 from navrl.spaces import CLASS_NAMES, NUM_ACTIONS, OUTCOME_NAMES, action_name
+from navrl.world.config import World, apply_overrides, load_world
+
 
 def bundled_worlds(package: Path) -> Path:
-    """The bundled worlds' folder for the ``navrl`` package at ``package``: ``navrl/worlds``
+    """The bundled worlds' folder for the ``navrl`` package at ``package``: ``navrl/bundled``
     when installed from a wheel, else the checkout's ``worlds/`` beside the package."""
-    installed = package / "worlds"
+    installed = package / "bundled"
     return installed if installed.is_dir() else package.parent / "worlds"
 
 
@@ -207,7 +208,7 @@ class NavrlEnv(gymnasium.Env):
         return info
 
     def render(self) -> str | None:
-        """The text frame of ``navrl.render`` (``render_mode="ansi"``)."""
+        """The text frame of ``navrl.run.render`` (``render_mode="ansi"``)."""
         if self.render_mode is None:
             gymnasium.logger.warn("render() without a render_mode: use render_mode='ansi'")
             return None

@@ -6,7 +6,7 @@ import copy
 
 import pytest
 
-from navrl.config import parse_world
+from navrl.world.config import parse_world
 
 ROOM = {
     "arena": {"width": 10, "height": 10},

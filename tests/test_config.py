@@ -11,9 +11,15 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from navrl.config import (MAX_FILE_BYTES, World, apply_overrides, load_world, parse_world,
-                          world_to_dict)
 from navrl.errors import NavrlError, WorldError
+from navrl.world.config import (
+    MAX_FILE_BYTES,
+    World,
+    apply_overrides,
+    load_world,
+    parse_world,
+    world_to_dict,
+)
 
 WORLDS = sorted((Path(__file__).parent.parent / "worlds").glob("*.yaml"))
 BASE = "missions: {A: [[5, 5], [8, 5]]}\n"

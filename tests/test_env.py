@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import make_world
-from navrl.config import apply_overrides
-from navrl.env import VecEnv
+
+from navrl.engine.env import VecEnv
 from navrl.spaces import FS, GOAL, SUCCESS, TIMEOUT
+from navrl.world.config import apply_overrides
 
 EMPTY = {"arena": {"width": 10, "height": 10}, "robot": {"start": {"x": 2, "y": 5}},
          "missions": {"A": [[8, 5]]}}
@@ -155,7 +155,7 @@ def test_starts_drawn_ahead_equal_starts_drawn_at_reset(room):
 
 
 def test_final_zone_is_the_zone_of_the_state_reached_before_any_reset(room):
-    from navrl.perception import zone
+    from navrl.engine.perception import zone
 
     env = VecEnv(room, 16, seed=5)
     env.reset()
@@ -363,7 +363,7 @@ def test_skipped_obstacle_tests_change_nothing(name, overrides):
     # same bits
     from pathlib import Path
 
-    from navrl.config import load_world
+    from navrl.world.config import load_world
 
     world = apply_overrides(load_world(Path(__file__).parent.parent / "worlds" / name),
                             overrides)

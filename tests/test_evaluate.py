@@ -9,13 +9,20 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import make_world, room_file, run_navrl
-from navrl.env import Episodes
-from navrl.evaluate import (CSV_FIELDS, EvalResult, _check_one_per_case, csv_text, evaluate,
-                            summarize_eval, wilson)
-from navrl.policies import make_policy
-from navrl.reward import TERMS
+
+from navrl.agent.policies import make_policy
+from navrl.engine.env import Episodes
+from navrl.engine.reward import TERMS
+from navrl.run.evaluate import (
+    CSV_FIELDS,
+    EvalResult,
+    _check_one_per_case,
+    csv_text,
+    evaluate,
+    summarize_eval,
+    wilson,
+)
 from navrl.spaces import COLLISION, SUCCESS, TIMEOUT
 
 EMPTY = {"arena": {"width": 10, "height": 10}, "robot": {"start": {"x": 2, "y": 5}},
@@ -205,7 +212,7 @@ def test_cli_eval_table_and_csv(tmp_path, capsys):
 
 def test_cli_eval_refuses_weights_of_another_encoding_in_one_line(tmp_path, capsys):
     from navrl.agent.weights import save_weights
-    from navrl.train import weights_metadata
+    from navrl.run.train import weights_metadata
 
     world = make_world({"perception.encoding": "onehot"})
     params = {"W1": np.zeros((24, 4)), "b1": np.zeros(4), "W2": np.zeros((4, 6)),

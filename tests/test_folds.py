@@ -1,4 +1,4 @@
-"""navrl.folds against NumPy's own reductions: a fold of the minimum is exact, so bit-equal."""
+"""navrl.kernels.folds against NumPy's own reductions: a fold of the minimum is exact, so bit-equal."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from navrl.folds import min_groups, min_last
+from navrl.kernels.folds import min_groups, min_last
 
 
 @settings(max_examples=200, deadline=None)

@@ -8,6 +8,7 @@ subprocess. Valid mutants must also survive a reset and a few steps of the simul
 from __future__ import annotations
 
 import copy
+import dataclasses
 import os
 import re
 import signal
@@ -24,11 +25,9 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import dataclasses
-
-from navrl.config import MAX_FILE_BYTES, World, load_world
-from navrl.env import VecEnv
+from navrl.engine.env import VecEnv
 from navrl.errors import WorldError, one_line
+from navrl.world.config import MAX_FILE_BYTES, World, load_world
 
 ROOT = Path(__file__).resolve().parents[1]
 WORLD_FILES = sorted((ROOT / "worlds").glob("*.yaml"))
@@ -325,7 +324,7 @@ def test_deep_nesting_is_refused_not_a_recursion_error(tmp_path, opener, closer)
 
 
 def test_deep_nesting_in_a_set_override_is_one_line(tmp_path):
-    from navrl.config import apply_overrides
+    from navrl.world.config import apply_overrides
 
     world = load_text(tmp_path, BASE)
     with time_limit(10), pytest.raises(WorldError, match="nested deeper") as info:

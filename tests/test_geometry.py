@@ -10,7 +10,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from navrl import geometry as g
+from navrl.kernels import geometry as g
 
 INF = math.inf
 SETTINGS = settings(max_examples=200, deadline=None)

@@ -12,17 +12,24 @@ import pytest
 
 gymnasium = pytest.importorskip("gymnasium")
 
+from conftest import make_world  # noqa: E402
 from gymnasium.error import ResetNeeded  # noqa: E402
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
-from conftest import make_world  # noqa: E402
+from navrl.agent.policies import RandomPolicy  # noqa: E402
 from navrl.agent.qlearning import hybrid_actions  # noqa: E402
-from navrl.env import VecEnv  # noqa: E402
+from navrl.engine.env import VecEnv  # noqa: E402
 from navrl.errors import NavrlError  # noqa: E402
-from navrl.evaluate import evaluate  # noqa: E402
-from navrl.gym import (ANY_WORLD_ID, BUNDLED_WORLDS, WORLD_IDS, NavrlEnv,  # noqa: E402
-                       NavrlVectorEnv, bundled_worlds, resolve_world)
-from navrl.policies import RandomPolicy  # noqa: E402
+from navrl.gym import (  # noqa: E402
+    ANY_WORLD_ID,
+    BUNDLED_WORLDS,
+    WORLD_IDS,
+    NavrlEnv,
+    NavrlVectorEnv,
+    bundled_worlds,
+    resolve_world,
+)
+from navrl.run.evaluate import evaluate  # noqa: E402
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
@@ -36,8 +43,8 @@ def actions_for(seed: int, n: int) -> np.ndarray:
 
 # --------------------------------------------------------------------------- the core stays free
 def test_core_modules_never_import_gymnasium():
-    code = ("import sys, navrl, navrl.cli, navrl.env, navrl.train, navrl.evaluate, "
-            "navrl.render, navrl.policies; print('gymnasium' in sys.modules)")
+    code = ("import sys, navrl, navrl.cli, navrl.engine.env, navrl.run.train, navrl.run.evaluate, "
+            "navrl.run.render, navrl.agent.policies; print('gymnasium' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
@@ -85,14 +92,14 @@ def test_any_world_file_by_path_and_make_vec_uses_the_batch():
 
 
 def test_bundled_worlds_come_from_the_package_when_installed_from_a_wheel(tmp_path):
-    # a wheel installs worlds/ as navrl/worlds (pyproject's package-dir); a checkout has
+    # a wheel installs worlds/ as navrl/bundled (pyproject's package-dir); a checkout has
     # worlds/ beside the package
     checkout = tmp_path / "repo"
     (checkout / "navrl").mkdir(parents=True)
     (checkout / "worlds").mkdir()
     assert bundled_worlds(checkout / "navrl") == checkout / "worlds"
-    (checkout / "navrl" / "worlds").mkdir()
-    assert bundled_worlds(checkout / "navrl") == checkout / "navrl" / "worlds"
+    (checkout / "navrl" / "bundled").mkdir()
+    assert bundled_worlds(checkout / "navrl") == checkout / "navrl" / "bundled"
     assert (BUNDLED_WORLDS / "a.yaml").is_file()
 
 

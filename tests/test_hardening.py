@@ -16,13 +16,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_weights import _breakers
 
 from navrl import cli
 from navrl.agent.weights import load_weights
-from navrl.config import apply_overrides, load_world
 from navrl.errors import OutputError, TrainingDiverged, WeightsError
-from navrl.train import Trainer
-from test_weights import _breakers
+from navrl.run.train import Trainer
+from navrl.world.config import apply_overrides, load_world
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = str(ROOT / "worlds" / "tiny.yaml")

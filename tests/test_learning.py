@@ -11,12 +11,12 @@ from __future__ import annotations
 import time
 
 import pytest
-
 from conftest import make_world
+
+from navrl.agent.policies import LearnedPolicy, RandomPolicy
 from navrl.agent.weights import load_weights
-from navrl.evaluate import evaluate, summarize_eval
-from navrl.policies import LearnedPolicy, RandomPolicy
-from navrl.train import Trainer, make_learner
+from navrl.run.evaluate import evaluate, summarize_eval
+from navrl.run.train import Trainer, make_learner
 
 ROOM = {
     "arena": {"width": 12, "height": 12},

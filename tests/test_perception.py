@@ -7,8 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from navrl.perception import (distance_levels, state_class, state_vector, target_region,
-                              zone)
+from navrl.engine.perception import (
+    distance_levels,
+    state_class,
+    state_vector,
+    target_region,
+    zone,
+)
 from navrl.spaces import CS, DS, FS, SS, WS
 
 

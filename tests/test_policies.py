@@ -7,14 +7,19 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-
 from conftest import make_world
+
+from navrl.agent.policies import (
+    GoToGoalPolicy,
+    LearnedPolicy,
+    PotentialFieldPolicy,
+    RandomPolicy,
+    make_policy,
+)
 from navrl.agent.weights import save_weights
 from navrl.errors import NavrlError, WeightsError
-from navrl.policies import (GoToGoalPolicy, LearnedPolicy, PotentialFieldPolicy, RandomPolicy,
-                            make_policy)
+from navrl.run.train import weights_metadata
 from navrl.spaces import CS, DS, GOAL, NUM_ACTIONS, SS
-from navrl.train import weights_metadata
 
 F, L30, L60, R30, R60, B = range(6)
 D_BOU = 2.0

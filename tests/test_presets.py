@@ -8,8 +8,8 @@ import pytest
 from click.testing import CliRunner
 
 from navrl.cli import cli
-from navrl.config import load_world
-from navrl.profiles import PRESETS, apply_preset
+from navrl.world.config import load_world
+from navrl.world.profiles import PRESETS, apply_preset
 
 
 @pytest.mark.parametrize("name", list(PRESETS))

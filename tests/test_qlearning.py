@@ -9,11 +9,18 @@ import numpy as np
 import pytest
 
 from navrl.agent import mlp
-from navrl.agent.qlearning import (DQNLearner, PaperLearner, boltzmann, eq4_targets,
-                                   epsilon_greedy, exploration_value, hybrid_actions)
-from navrl.config import Agent
+from navrl.agent.qlearning import (
+    DQNLearner,
+    PaperLearner,
+    boltzmann,
+    epsilon_greedy,
+    eq4_targets,
+    exploration_value,
+    hybrid_actions,
+)
 from navrl.errors import TrainingDiverged
 from navrl.spaces import CS, DS, GOAL, NUM_ACTIONS, SS
+from navrl.world.config import Agent
 
 CHI2_5DOF_P001 = 20.52  # chi-square critical value, 5 degrees of freedom, p = 0.001
 

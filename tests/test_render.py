@@ -6,13 +6,13 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import make_world, room_file, run_navrl
-from navrl.env import VecEnv
-from navrl.evaluate import evaluate
+
 from navrl.agent.mlp import init_params
-from navrl.policies import LearnedPolicy, make_policy
-from navrl.render import frame_rows, render_frame, replay
+from navrl.agent.policies import LearnedPolicy, make_policy
+from navrl.engine.env import VecEnv
+from navrl.run.evaluate import evaluate
+from navrl.run.render import frame_rows, render_frame, replay
 from navrl.spaces import OUTCOME_NAMES
 
 # A 4 x 3 m arena drawn as 8 x 6 cells of 0.5 m; cell (col c, row r) holds x in

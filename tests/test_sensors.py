@@ -8,8 +8,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from navrl.config import Sensors
-from navrl.sensors import Scanner, ray_offsets
+from navrl.engine.sensors import Scanner, ray_offsets
+from navrl.world.config import Sensors
 
 
 def ray_circle(ox, oy, dx, dy, cx, cy, r):

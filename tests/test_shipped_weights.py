@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from navrl.config import load_world
+from navrl.agent.policies import make_policy
 from navrl.errors import WeightsError
-from navrl.evaluate import evaluate, summarize_eval
-from navrl.policies import make_policy
-from navrl.profiles import apply_preset
+from navrl.run.evaluate import evaluate, summarize_eval
+from navrl.world.config import load_world
+from navrl.world.profiles import apply_preset
 
 A = "worlds/a.yaml"
 

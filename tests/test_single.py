@@ -10,11 +10,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from navrl import rng as crng
-from navrl.config import apply_overrides, load_world
-from navrl.env import VecEnv
-from navrl.single import trig_agrees
+from navrl.engine.env import VecEnv
+from navrl.engine.single import trig_agrees
+from navrl.kernels import rng as crng
 from navrl.spaces import GOAL
+from navrl.world.config import apply_overrides, load_world
 
 WORLDS = Path(__file__).parent.parent / "worlds"
 
@@ -126,7 +126,7 @@ def test_unknown_or_misused_engines_are_refused(engine, b):
 
 
 def test_where_math_trig_differs_one_world_keeps_the_batched_engine(monkeypatch):
-    import navrl.env as env_module
+    import navrl.engine.env as env_module
 
     monkeypatch.setattr(env_module, "trig_agrees", lambda: False)
     world = load_world(WORLDS / "tiny.yaml")

@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from navrl import tour
-from navrl.config import World, load_world, parse_world
 from navrl.errors import WorldError
+from navrl.world import tour
+from navrl.world.config import World, load_world, parse_world
 
 WORLDS = Path(__file__).parent.parent / "worlds"
 R = 0.2  # default robot radius

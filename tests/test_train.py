@@ -6,11 +6,11 @@ import csv
 
 import numpy as np
 import pytest
-
 from conftest import make_world
+
 from navrl.agent.weights import load_weights
 from navrl.errors import RunDirError
-from navrl.train import CSV_FIELDS, Trainer
+from navrl.run.train import CSV_FIELDS, Trainer
 
 SMALL = {
     "arena": {"width": 8, "height": 8},
@@ -157,8 +157,8 @@ def test_init_weights_start_from_a_previous_run(tmp_path):
 
 
 def test_safe_state_steps_are_labelled_with_the_nearest_forward_turn():
+    from navrl.run.train import nearest_turn_action
     from navrl.spaces import GOAL
-    from navrl.train import nearest_turn_action
 
     deg = np.radians
     actions = np.array([GOAL, GOAL, GOAL, GOAL, GOAL, 5])

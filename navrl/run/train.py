@@ -20,17 +20,22 @@ import numpy as np
 import yaml
 
 from navrl import __version__
-from navrl import rng as crng
 from navrl.agent import weights as wfile
-from navrl.agent.qlearning import DQNLearner, PaperLearner, check_finite, exploration_value
-from navrl.chart import trend
+from navrl.agent.policies import expected_weights
+from navrl.agent.qlearning import (
+    DQNLearner,
+    PaperLearner,
+    check_finite,
+    exploration_value,
+)
 from navrl.atomic import atomic_save_npz, atomic_write_text
-from navrl.config import World, parse_world, world_to_dict
-from navrl.env import Episodes, VecEnv
-from navrl.policies import expected_weights
+from navrl.engine.env import Episodes, VecEnv
+from navrl.engine.reward import TERMS
 from navrl.errors import RunDirError, TrainingDiverged, WeightsError
-from navrl.reward import TERMS
+from navrl.kernels import rng as crng
+from navrl.run.chart import trend
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, nearest_forward_action
+from navrl.world.config import World, parse_world, world_to_dict
 
 _INT_FIELDS = {"episode", "seed", "world", "steps", "waypoints_reached", "waypoints_total",
                "near_miss_steps", "updates"}

@@ -13,19 +13,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navrl import geometry as geo
-from navrl import rng as crng
-from navrl.config import World
 from navrl.errors import WorldError
-from navrl.folds import min_last
+from navrl.kernels import geometry as geo
+from navrl.kernels import rng as crng
+from navrl.kernels.folds import min_last
 from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG, GOAL
+from navrl.world.config import World
 
 STATIC, BOUNCE, WANDER, PATROL = 0, 1, 2, 3
 _MOTION_IDS = {"static": STATIC, "bounce": BOUNCE, "wander": WANDER, "patrol": PATROL}
 _PLACEMENT_CANDIDATES = 16  # positions drawn per world per round; the first valid one is used
 _PLACEMENT_ROUNDS = 64
 _FIRST_TRIES = 8  # of the first round, tested for every slot at once (about half pass)
-# Skipping tests that cannot come true (move_obstacles here, and navrl.single): a gap is
+# Skipping tests that cannot come true (move_obstacles here, and navrl.engine.single): a gap is
 # trusted less SKIP_MARGIN [m] (far more than rounding, far less than any distance that
 # matters), and a move's nominal length is widened to STRIDE_WIDEN x it + STRIDE_PAD [m].
 SKIP_MARGIN = 1e-9
@@ -226,7 +226,7 @@ class Sim:
 
     def invalidate_caches(self) -> None:
         """After state was set from outside: forget move_obstacles' test agendas, and tell
-        the one-world engine (``navrl.single``) to read the state again."""
+        the one-world engine (``navrl.engine.single``) to read the state again."""
         self.forget_caches()
         self.epoch += 1
 

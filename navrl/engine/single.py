@@ -29,10 +29,8 @@ import math
 
 import numpy as np
 
-from navrl import rng as crng
-from navrl.geometry import BOX_WIDEN, TINY, U_TOL
-from navrl.perception import FRONT_EDGE, LEVEL_EPS, SECTOR, UNIFORM
-from navrl.reward import (
+from navrl.engine.perception import FRONT_EDGE, LEVEL_EPS, SECTOR, UNIFORM
+from navrl.engine.reward import (
     APPROACH,
     APPROACH_VALUE,
     EVADE,
@@ -44,8 +42,8 @@ from navrl.reward import (
     ZONE_RULE,
     rule_values,
 )
-from navrl.sensors import Scan
-from navrl.sim import (
+from navrl.engine.sensors import Scan
+from navrl.engine.sim import (
     BOUNCE,
     PATROL,
     SKIP_MARGIN,
@@ -54,6 +52,8 @@ from navrl.sim import (
     STRIDE_WIDEN,
     WANDER,
 )
+from navrl.kernels import rng as crng
+from navrl.kernels.geometry import BOX_WIDEN, TINY, U_TOL
 from navrl.spaces import CS, DS, FS, GOAL, SS, WS
 
 _INF = math.inf
@@ -106,7 +106,7 @@ class OneWorld:
     """The scalar engine behind a one-world VecEnv (see the module docstring)."""
 
     def __init__(self, env):
-        self.env = env  # a VecEnv of one world (this module does not import navrl.env)
+        self.env = env  # a VecEnv of one world (this module does not import navrl.engine.env)
         sim, lay, world = env.sim, env.layout, env.world
         self.sim = sim
         self._epoch = -1

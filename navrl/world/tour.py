@@ -14,9 +14,9 @@ import math
 
 import numpy as np
 
-from navrl import geometry
-from navrl.config import Arena, Obstacle, Point, Wall, World
 from navrl.errors import WorldError
+from navrl.kernels import geometry
+from navrl.world.config import Arena, Obstacle, Point, Wall, World
 
 SIDES = 32  # a multiple of 4, so polygon edges lie parallel to wall and box sides
 NUDGE = 1e-6  # vertices pushed outward so tangent edges clear their own shape

@@ -16,11 +16,11 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from navrl.config import World
-from navrl.env import Episodes, VecEnv
+from navrl.engine.env import Episodes, VecEnv
+from navrl.engine.reward import TERMS
 from navrl.errors import WorldError
-from navrl.reward import TERMS
 from navrl.spaces import COLLISION, OUTCOME_NAMES, SUCCESS, TIMEOUT
+from navrl.world.config import World
 
 Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
 

@@ -14,14 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navrl import rng as crng
 from navrl.agent import mlp
 from navrl.agent.qlearning import hybrid_actions
 from navrl.agent.weights import load_weights
-from navrl.config import World
+from navrl.engine.perception import observation_size
 from navrl.errors import NavrlError, WeightsError
-from navrl.perception import observation_size
+from navrl.kernels import rng as crng
 from navrl.spaces import ACTION_NAMES, GOAL, NUM_ACTIONS, nearest_forward_action
+from navrl.world.config import World
 
 POLICY_NAMES: tuple[str, ...] = ("learned", "random", "goal", "potential-field")
 BASELINES: tuple[str, ...] = ("random", "goal", "potential-field")

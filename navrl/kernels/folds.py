@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 
-
 # Below this many rows NumPy's reduction is the cheaper one: a fold makes N calls.
 FOLD_FROM_ROWS = 64
 

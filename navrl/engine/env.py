@@ -3,7 +3,7 @@
 ``VecEnv.step(actions)`` moves every robot (one of the six actions, or GOAL for the Safe-State
 rule), then the obstacles, senses after everything has moved, classifies, rewards, advances
 missions, and restarts finished worlds on the next episode index. World b's episode e depends
-only on (run seed, e): see ``navrl.rng``.
+only on (run seed, e): see ``navrl.kernels.rng``.
 """
 
 from __future__ import annotations
@@ -13,17 +13,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from navrl import rng as crng
-from navrl import tour
-from navrl.config import World
-from navrl.folds import min_last
-from navrl.perception import (distance_levels, observation_size, state_class, state_vector,
-                              target_region, zone)
-from navrl.reward import TERMS, reward_table
-from navrl.sensors import Scan, Scanner
-from navrl.sim import Layout, Sim, build_layout
-from navrl.single import OneWorld, trig_agrees
+from navrl.engine.perception import (
+    distance_levels,
+    observation_size,
+    state_class,
+    state_vector,
+    target_region,
+    zone,
+)
+from navrl.engine.reward import TERMS, reward_table
+from navrl.engine.sensors import Scan, Scanner
+from navrl.engine.sim import Layout, Sim, build_layout
+from navrl.engine.single import OneWorld, trig_agrees
+from navrl.kernels import rng as crng
+from navrl.kernels.folds import min_last
 from navrl.spaces import COLLISION, FS, SUCCESS, TIMEOUT, WS
+from navrl.world import tour
+from navrl.world.config import World
 
 
 @dataclass
@@ -65,7 +71,7 @@ class StepResult:
     info: dict = field(default_factory=dict)
 
 
-# "auto": the one-world engine (navrl.single) for B = 1, the batched one otherwise
+# "auto": the one-world engine (navrl.engine.single) for B = 1, the batched one otherwise
 ENGINES = ("auto", "batched", "single")
 
 
@@ -390,7 +396,7 @@ class VecEnv:
             self.done[rows] = True
 
     def _step_single(self, action: int) -> StepResult:
-        """``step`` for one world by the scalar engine (``navrl.single``): the same bits."""
+        """``step`` for one world by the scalar engine (``navrl.engine.single``): the same bits."""
         obs, reward, table, terminated, truncated, cls, z, success, collision = \
             self._single.step(action)
         table = np.array(table)[:, None]

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navrl import geometry as geo
-from navrl import rng as crng
-from navrl.config import Sensors
-from navrl.folds import min_groups, min_last
+from navrl.kernels import geometry as geo
+from navrl.kernels import rng as crng
+from navrl.kernels.folds import min_groups, min_last
+from navrl.world.config import Sensors
 
 
 @dataclass

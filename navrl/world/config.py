@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from navrl import geometry
 from navrl.errors import WorldError
+from navrl.kernels import geometry
 
 Point = tuple[float, float]
 

@@ -1,0 +1,1 @@
+"""Runs: training, evaluation, rendering and the files they write."""

@@ -1,0 +1,1 @@
+"""What a world is: the typed schema, the YAML loader and its checks, presets, tours."""
