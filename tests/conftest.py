@@ -1,56 +1,11 @@
-"""Shared fixtures: small worlds built in memory, so tests do not depend on bundled files."""
+"""Shared fixtures (the helpers behind them live in support.py)."""
 
 from __future__ import annotations
 
-import copy
-
 import pytest
-
-from navrl.world.config import parse_world
-
-ROOM = {
-    "arena": {"width": 10, "height": 10},
-    "walls": [{"start": [5, 2], "end": [5, 6]}],
-    "obstacles": [
-        {"shape": "cylinder", "center": [7, 7], "radius": 0.5},
-        {"shape": "box", "center": [3, 7], "size": [1.0, 0.6], "heading_deg": 30},
-    ],
-    "dynamic": {"random": {"count": 4, "speed": [0.1, 0.3]}},
-    "robot": {"start": {"x": 1, "y": 1, "heading_deg": 0}},
-    "missions": {"A": [[8, 2], [8, 8], [2, 8]], "B": [[2, 8]]},
-}
-
-
-def make_world(overrides: dict | None = None, base: dict = ROOM):
-    data = copy.deepcopy(base)
-    for key, value in (overrides or {}).items():
-        node = data
-        parts = key.split(".")
-        for p in parts[:-1]:
-            node = node.setdefault(p, {})
-        node[parts[-1]] = value
-    return parse_world(data, "<test>")
+from support import make_world
 
 
 @pytest.fixture
 def room():
     return make_world()
-
-
-def room_file(tmp_path) -> str:
-    """ROOM written as a world file; its path."""
-    import yaml
-
-    path = tmp_path / "room.yaml"
-    path.write_text(yaml.safe_dump(ROOM))
-    return str(path)
-
-
-def run_navrl(argv, capsys):
-    """Run the console entry point in-process: (exit code, stdout, stderr)."""
-    from navrl.cli import main
-
-    with pytest.raises(SystemExit) as exc:
-        main(argv)
-    out = capsys.readouterr()
-    return exc.value.code or 0, out.out, out.err

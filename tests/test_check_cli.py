@@ -5,15 +5,14 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from support import ROOT
 
 from navrl import cli
 from navrl.errors import NavrlError
 
-ROOT = Path(__file__).parent.parent
 WORLDS = sorted(str(p) for p in (ROOT / "worlds").glob("*.yaml"))
 BROKEN = "missions: {A: [[5, 5]]}\nobstacles:\n  - {shape: cylinder, center: [3, 3], radius: -0.3}\n"
 
@@ -43,6 +42,7 @@ def test_summary_counts_walls_and_obstacles():
     assert "step cap 3060" in result.output
 
 
+@pytest.mark.slow
 def test_broken_world_is_one_line_naming_file_and_key(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text(BROKEN)
@@ -53,6 +53,7 @@ def test_broken_world_is_one_line_naming_file_and_key(tmp_path):
     assert "Traceback" not in proc.stderr + proc.stdout
 
 
+@pytest.mark.slow
 def test_bad_files_do_not_stop_the_others(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text(BROKEN)

@@ -5,16 +5,15 @@ from __future__ import annotations
 import subprocess
 import sys
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 gymnasium = pytest.importorskip("gymnasium")
 
-from conftest import make_world  # noqa: E402
 from gymnasium.error import ResetNeeded  # noqa: E402
 from gymnasium.utils.env_checker import check_env  # noqa: E402
+from support import ROOT, make_world  # noqa: E402
 
 from navrl.agent.policies import RandomPolicy  # noqa: E402
 from navrl.agent.qlearning import hybrid_actions  # noqa: E402
@@ -32,7 +31,6 @@ from navrl.gym import (  # noqa: E402
 from navrl.run.evaluate import evaluate  # noqa: E402
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES  # noqa: E402
 
-REPO = Path(__file__).resolve().parent.parent
 SEED = 7
 
 
@@ -42,6 +40,7 @@ def actions_for(seed: int, n: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- the core stays free
+@pytest.mark.slow
 def test_core_modules_never_import_gymnasium():
     code = ("import sys, navrl, navrl.cli, navrl.engine.env, navrl.run.train, navrl.run.evaluate, "
             "navrl.run.render, navrl.agent.policies; print('gymnasium' in sys.modules)")
@@ -74,7 +73,7 @@ def test_spaces_follow_the_paper_and_the_encoding():
 
 
 def test_every_bundled_world_has_a_registered_id():
-    files = sorted(p.name for p in (REPO / "worlds").glob("*.yaml"))
+    files = sorted(p.name for p in (ROOT / "worlds").glob("*.yaml"))
     assert sorted(WORLD_IDS.values()) == files
     for env_id, file in WORLD_IDS.items():
         env = gymnasium.make(env_id)
@@ -83,7 +82,7 @@ def test_every_bundled_world_has_a_registered_id():
 
 
 def test_any_world_file_by_path_and_make_vec_uses_the_batch():
-    env = gymnasium.make(ANY_WORLD_ID, world=str(REPO / "worlds" / "tiny.yaml"), mission="hop")
+    env = gymnasium.make(ANY_WORLD_ID, world=str(ROOT / "worlds" / "tiny.yaml"), mission="hop")
     assert env.unwrapped.mission == "hop"
     venv = gymnasium.make_vec("navrl/Tiny-v0", num_envs=3)
     assert isinstance(venv, NavrlVectorEnv) and venv.vec is None

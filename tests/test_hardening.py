@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support import ROOT
 from test_weights import _breakers
 
 from navrl import cli
@@ -24,7 +25,6 @@ from navrl.errors import OutputError, TrainingDiverged, WeightsError
 from navrl.run.train import Trainer
 from navrl.world.config import apply_overrides, load_world
 
-ROOT = Path(__file__).resolve().parents[1]
 TINY = str(ROOT / "worlds" / "tiny.yaml")
 RUN_FILES = ("weights.npz", "episodes.csv", "summary.json", "config.yaml")
 
@@ -89,6 +89,7 @@ def test_init_from_weights_of_another_encoding_is_refused(tmp_path, capsys, monk
                           "'scaled' (16)")
 
 
+@pytest.mark.slow
 def test_bad_weights_through_the_console_script_have_no_traceback(tmp_path):
     bad = tmp_path / "w.npz"
     bad.write_bytes(b"PK\x03\x04 truncated")
@@ -111,6 +112,7 @@ def failing_replace(name: str, errno_: int = 28, after: int = 0):
     return replace
 
 
+@pytest.mark.slow
 def test_failed_checkpoint_write_keeps_the_previous_files_and_says_so(tmp_path, monkeypatch):
     out = tmp_path / "run"
     trainer = Trainer(tiny(), out, should_stop=lambda: False)
@@ -231,6 +233,7 @@ INTERRUPTS = [(signal.SIGINT, 0.0)] + [
     (signal.SIGTERM, signal.SIGINT, signal.SIGTERM)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig, delay", INTERRUPTS,
                          ids=[f"{s.name}-{d}s" for s, d in INTERRUPTS])
 def test_interrupted_then_resumed_equals_the_uninterrupted_run(tmp_path, whole_run, sig, delay):
@@ -288,6 +291,7 @@ def poison_after(monkeypatch, n_observes: int) -> None:
     monkeypatch.setattr(PaperLearner, "observe", observe)
 
 
+@pytest.mark.slow
 def test_divergence_names_the_episode_keeps_the_last_good_checkpoint(tmp_path, capsys,
                                                                      monkeypatch):
     out = tmp_path / "run"
@@ -337,6 +341,7 @@ def test_nan_that_the_learner_has_not_seen_yet_is_never_checkpointed(tmp_path, m
 
 
 # --------------------------------------------------------------------------- reproducibility
+@pytest.mark.slow
 def test_same_command_twice_gives_byte_identical_files_but_timing(tmp_path, whole_run):
     proc = navrl(*TRAIN, "--out", str(tmp_path / "again"))
     assert proc.returncode == 0, proc.stderr
@@ -348,6 +353,7 @@ def test_same_command_twice_gives_byte_identical_files_but_timing(tmp_path, whol
     assert {"weights.npz", "checkpoint.npz", "episodes.csv"} <= set(names) - set(differ)
 
 
+@pytest.mark.slow
 def test_same_eval_twice_gives_identical_json_and_csv(tmp_path, whole_run):
     outs = []
     for i in range(2):
@@ -365,6 +371,7 @@ def test_same_eval_twice_gives_identical_json_and_csv(tmp_path, whole_run):
     assert len(outs[0][0]) == 2
 
 
+@pytest.mark.slow
 def test_worlds_b_changes_training_results(tmp_path):
     # documented in the README: B is part of the experiment (the worlds feed one network)
     a = tmp_path / "b1"

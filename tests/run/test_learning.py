@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 
 import pytest
-from conftest import make_world
+from support import make_world
 
 from navrl.agent.policies import LearnedPolicy, RandomPolicy
 from navrl.agent.weights import load_weights
@@ -46,6 +46,7 @@ def train(world, tmp_path):
     return params
 
 
+@pytest.mark.slow
 def test_trained_dqn_beats_random_and_its_untrained_self_on_success(tmp_path):
     world = make_world(SHAPED_DQN, base=ROOM)
     n_in = 24
@@ -58,6 +59,7 @@ def test_trained_dqn_beats_random_and_its_untrained_self_on_success(tmp_path):
     assert s_trained >= s_untrained + 0.35, (s_trained, s_untrained)
 
 
+@pytest.mark.slow
 def test_paper_profile_learns_to_avoid_collisions(tmp_path):
     # Table 1 pays for evading and punishes approaching; it does not pay for progress, so
     # the paper's learner is judged on what its reward teaches: fewer collisions.

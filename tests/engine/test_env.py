@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import make_world
+from support import WORLDS, make_world
 
 from navrl.engine.env import VecEnv
 from navrl.spaces import FS, GOAL, SUCCESS, TIMEOUT
@@ -87,6 +87,7 @@ def rollout(env, actions):
     return out
 
 
+@pytest.mark.slow
 def test_same_seed_same_actions_identical_arrays(room):
     acts = np.random.default_rng(5).integers(0, 7, (300, 3))
     a = rollout(VecEnv(room, 3, seed=11), acts)
@@ -103,6 +104,7 @@ def test_other_seed_other_layout(room):
     assert not np.array_equal(a.sim.center, b.sim.center)
 
 
+@pytest.mark.slow
 def test_changing_world_0_action_leaves_world_1_untouched(room):
     rng = np.random.default_rng(3)
     acts = rng.integers(0, 7, (200, 2))
@@ -131,6 +133,7 @@ def test_episode_depends_only_on_seed_and_episode_index(room):
         np.testing.assert_array_equal(one.obs[0], four.obs[2])
 
 
+@pytest.mark.slow
 def test_starts_drawn_ahead_equal_starts_drawn_at_reset(room):
     # autoreset draws episode starts PREFETCH at a time; a start is a pure function of its
     # key, so the run must equal one that draws each start when its episode begins
@@ -154,6 +157,7 @@ def test_starts_drawn_ahead_equal_starts_drawn_at_reset(room):
     np.testing.assert_array_equal(ahead.obs, fresh.obs)
 
 
+@pytest.mark.slow
 def test_final_zone_is_the_zone_of_the_state_reached_before_any_reset(room):
     from navrl.engine.perception import zone
 
@@ -171,6 +175,7 @@ def test_final_zone_is_the_zone_of_the_state_reached_before_any_reset(room):
     assert ends > 10  # resets happened, so obs / zone and final_obs / final_zone differed
 
 
+@pytest.mark.slow
 def test_a_subset_steps_its_worlds_exactly_as_the_whole_batch(room):
     acts = np.random.default_rng(7).integers(0, 7, (160, 6))
     full = VecEnv(room, 6, seed=13, autoreset=False)
@@ -200,6 +205,7 @@ def test_random_obstacles_never_overlap_and_keep_clear_of_start_and_waypoints(ro
     assert (dk - b[:, rand, None] >= gap + room.thresholds.d_win - 1e-9).all()
 
 
+@pytest.mark.slow
 def test_obstacles_move_and_stay_inside_the_arena(room):
     env = VecEnv(room, 64, seed=0)
     env.reset()
@@ -227,6 +233,7 @@ def test_a_thin_pole_between_two_rays_is_still_a_collision():
     assert r.state_class[0] == FS and r.terminated[0]
 
 
+@pytest.mark.slow
 def test_sector_range_below_d_col_means_failure(room):
     env = VecEnv(room, 128, seed=3)
     env.reset()
@@ -240,6 +247,7 @@ def test_sector_range_below_d_col_means_failure(room):
     assert seen > 0  # the property was exercised
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("noise", [0.0, 0.1])
 def test_culled_sensing_equals_casting_every_ray_at_every_shape(room, noise):
     # the scanner skips (world, shape) pairs beyond range when B >= cull_from; the observations,
@@ -350,6 +358,7 @@ def test_episode_records_carry_their_missions_waypoint_count():
     assert totals == {0: 1, 1: 1, 2: 3, 3: 3}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,overrides", [
     ("a.yaml", ["dynamic.random.motion=bounce", "dynamic.random.speed=[1.0, 2.0]",
                 "episode.dt=0.1"]),
@@ -361,11 +370,10 @@ def test_skipped_obstacle_tests_change_nothing(name, overrides):
     # the reference forgets the test agendas before every step, so every wall and pair test
     # runs (the dense computation); skipping the ones that cannot come true must give the
     # same bits
-    from pathlib import Path
 
     from navrl.world.config import load_world
 
-    world = apply_overrides(load_world(Path(__file__).parent.parent / "worlds" / name),
+    world = apply_overrides(load_world(WORLDS / name),
                             overrides)
     fast, dense = VecEnv(world, 16, seed=5), VecEnv(world, 16, seed=5)
     fast.reset(), dense.reset()

@@ -6,7 +6,7 @@ import csv
 
 import numpy as np
 import pytest
-from conftest import make_world
+from support import make_world
 
 from navrl.agent.weights import load_weights
 from navrl.errors import RunDirError
@@ -44,6 +44,7 @@ def files(run):
     return csv_text, params, meta
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("profile, worlds, stops", [
     ("paper", 1, [37]), ("paper", 3, [20, 55]), ("dqn", 2, [30])],
     ids=["paper-B1", "paper-B3-twice", "dqn-B2"])
@@ -68,6 +69,7 @@ def test_resume_ends_with_the_same_weights_and_csv(tmp_path, profile, worlds, st
         np.testing.assert_array_equal(a[1][k], b[1][k])
 
 
+@pytest.mark.slow
 def test_resume_reads_the_rows_back_from_the_csv_and_ignores_rows_past_the_checkpoint(
         tmp_path):
     # a stop between the CSV write and the checkpoint write leaves the CSV a row ahead: the
@@ -104,6 +106,7 @@ def test_resume_with_a_row_missing_from_the_csv_names_the_file(tmp_path):
     assert "\n" not in str(info.value)
 
 
+@pytest.mark.slow
 def test_same_seed_gives_byte_identical_files(tmp_path):
     world = small()
     Trainer(world, tmp_path / "a").run()
@@ -112,6 +115,7 @@ def test_same_seed_gives_byte_identical_files(tmp_path):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
 
 
+@pytest.mark.slow
 def test_other_seed_other_run(tmp_path):
     Trainer(small(), tmp_path / "a").run()
     Trainer(small(**{"train.seed": 1}), tmp_path / "b").run()
@@ -132,6 +136,7 @@ def test_csv_has_one_row_per_episode_with_every_term(tmp_path):
         assert r["mission"] == ("A" if int(r["episode"]) < 8 else "B")
 
 
+@pytest.mark.slow
 def test_existing_run_folder_is_never_overwritten_silently(tmp_path):
     Trainer(small(), tmp_path / "r").run()
     before = (tmp_path / "r" / "episodes.csv").read_bytes()
@@ -176,6 +181,7 @@ def test_nearest_forward_action_wraps_and_is_the_potential_fields_mapping():
     np.testing.assert_array_equal(nearest_forward_action(angles), [0, 0, 1, 4, 2, 4, 1, 2])
 
 
+@pytest.mark.slow
 def test_learning_in_the_safe_state_trains_more_transitions(tmp_path):
     plain = Trainer(small(), tmp_path / "a")
     plain.run()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from support import WEIGHTS, WORLDS
 
 from navrl.agent.policies import make_policy
 from navrl.errors import WeightsError
@@ -10,24 +11,25 @@ from navrl.run.evaluate import evaluate, summarize_eval
 from navrl.world.config import load_world
 from navrl.world.profiles import apply_preset
 
-A = "worlds/a.yaml"
+A = WORLDS / "a.yaml"
 
 
 def test_paper_weights_drive_the_bundled_world_as_it_is():
-    make_policy("learned", load_world(A), "worlds/weights/a-paper.npz")
+    make_policy("learned", load_world(A), WEIGHTS / "a-paper.npz")
 
 
 def test_shaped_weights_need_the_shaped_preset():
     with pytest.raises(WeightsError, match="--profile shaped"):
-        make_policy("learned", load_world(A), "worlds/weights/a-shaped.npz")
-    make_policy("learned", apply_preset(load_world(A), "shaped"), "worlds/weights/a-shaped.npz")
+        make_policy("learned", load_world(A), WEIGHTS / "a-shaped.npz")
+    make_policy("learned", apply_preset(load_world(A), "shaped"), WEIGHTS / "a-shaped.npz")
 
 
+@pytest.mark.slow
 def test_shaped_weights_reach_waypoints_on_the_documented_cases():
     # docs/results.md: 60.6 % success on cases 0..499 of seed 2026, mission A; here the first
     # 60 of those cases, with a margin for the smaller sample
     world = apply_preset(load_world(A), "shaped")
-    s = summarize_eval(evaluate(world, make_policy("learned", world, "worlds/weights/a-shaped.npz"),
+    s = summarize_eval(evaluate(world, make_policy("learned", world, WEIGHTS / "a-shaped.npz"),
                                 60, seed=2026, worlds=60, mission="A"))
     assert s["success_rate"] >= 0.35
     assert s["mean_waypoints_reached"] >= 8

@@ -3,18 +3,17 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from support import WORLDS
 
 from navrl.errors import WorldError
 from navrl.world import tour
 from navrl.world.config import World, load_world, parse_world
 
-WORLDS = Path(__file__).parent.parent / "worlds"
 R = 0.2  # default robot radius
 # The polygon of a round end of radius rho has its vertices at rho' = rho / cos(pi/32) + 1e-6,
 # so the visibility-graph path lies between the exact taut path around radius rho (it never

@@ -141,6 +141,7 @@ def ray_args(w, i, j):
     return (*w["origins"][i], *w["dirs"][i, j])
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(worlds())
 def test_ray_circles_equal_the_per_ray_reference(w):
@@ -166,6 +167,7 @@ def test_ray_circles_equal_the_per_ray_reference(w):
     assert np.all(np.isinf(got[grazing]) | (np.abs(got[grazing] - tangent[grazing]) < 1e-4))
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(worlds())
 def test_ray_segments_equal_the_per_ray_reference(w):
@@ -178,6 +180,7 @@ def test_ray_segments_equal_the_per_ray_reference(w):
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(worlds())
 def test_ray_boxes_equal_the_per_ray_reference(w):
@@ -192,6 +195,7 @@ def test_ray_boxes_equal_the_per_ray_reference(w):
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(worlds())
 def test_point_distances_equal_the_reference(w):
@@ -225,6 +229,7 @@ def test_point_distances_equal_the_reference(w):
     )
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(worlds())
 def test_no_ray_hit_is_nearer_than_the_nearest_surface_point(w):
@@ -244,6 +249,7 @@ def test_no_ray_hit_is_nearer_than_the_nearest_surface_point(w):
         assert np.all(ray >= np.maximum(point, 0.0)[:, None, :] - 1e-9)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(worlds())
 def test_a_ray_aimed_at_the_nearest_point_of_a_circle_hits_at_the_point_distance(w):
@@ -258,6 +264,7 @@ def test_a_ray_aimed_at_the_nearest_point_of_a_circle_hits_at_the_point_distance
     np.testing.assert_allclose(own[outside], point[outside], atol=1e-9)
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(worlds())
 def test_segments_intersect_agrees_with_a_ray_cast_over_the_segment_length(w):
@@ -604,6 +611,7 @@ def test_wrap_angle_leaves_in_range_values_bit_identical():
 _COORD_DIFF = st.one_of(st.just(0.0), st.floats(1e-100, 1e3), st.floats(-1e3, -1e-100))
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(hnp.arrays(np.float64, st.integers(1, 64), elements=_COORD_DIFF),
        hnp.arrays(np.float64, st.integers(1, 64), elements=_COORD_DIFF))

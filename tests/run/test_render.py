@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import make_world, room_file, run_navrl
+from support import make_world, room_file, run_navrl
 
 from navrl.agent.mlp import init_params
 from navrl.agent.policies import LearnedPolicy, make_policy
@@ -118,6 +118,7 @@ def room_eval(room):
             for name in ("random", "potential-field", "learned")}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["random", "potential-field", "learned"])
 @pytest.mark.parametrize("case", [4, 10])
 def test_replaying_case_n_ends_as_evaluation_reported(room, room_eval, name, case):
@@ -162,6 +163,7 @@ def test_header_shows_step_class_action_reward_and_waypoint(room):
 # --------------------------------------------------------------------------- the CLI
 
 
+@pytest.mark.slow
 def test_cli_render_of_case_n_ends_as_cli_eval_reported(tmp_path, capsys):
     import csv
 

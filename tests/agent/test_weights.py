@@ -283,6 +283,7 @@ def test_atomic_save_npz_refuses_object_arrays(tmp_path):
     assert os.listdir(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_every_truncation_and_bit_flip_is_refused_or_harmless(tmp_path):
     # Exhaustive over a tiny file: each prefix and each single flipped bit (lowest bit of each
     # byte) must raise WeightsError, or, where the flip hits bytes nobody reads (zip

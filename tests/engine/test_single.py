@@ -3,20 +3,18 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from support import WORLDS
 
 from navrl.engine.env import VecEnv
 from navrl.engine.single import trig_agrees
 from navrl.kernels import rng as crng
 from navrl.spaces import GOAL
 from navrl.world.config import apply_overrides, load_world
-
-WORLDS = Path(__file__).parent.parent / "worlds"
 
 RESULT_FIELDS = ("obs", "final_obs", "reward", "terminated", "truncated", "state_class", "zone",
                  "final_zone")
@@ -76,6 +74,7 @@ def test_this_platform_runs_the_single_engine():
     assert VecEnv(load_world(WORLDS / "tiny.yaml"), 2).engine == "batched"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,overrides", CASES)
 def test_single_engine_gives_the_batched_engines_bits(name, overrides):
     world = apply_overrides(load_world(WORLDS / name), overrides)
@@ -88,6 +87,7 @@ def test_single_engine_gives_the_batched_engines_bits(name, overrides):
                                                              f"step {t}")
 
 
+@pytest.mark.slow
 def test_single_engine_reads_state_loaded_from_outside():
     # a checkpoint taken from a batched world mid-episode, loaded into a one-world env that
     # has already stepped elsewhere: both continue identically
@@ -106,6 +106,7 @@ def test_single_engine_reads_state_loaded_from_outside():
         assert_same_step(ref.step(a), one.step(a), ref, one, f"step {150 + t}")
 
 
+@pytest.mark.slow
 def test_single_engine_without_autoreset_stops_like_the_batched_one():
     world = load_world(WORLDS / "tiny.yaml")
     envs = [VecEnv(world, 1, seed=1, autoreset=False, engine=e) for e in ("batched", "single")]

@@ -24,12 +24,12 @@ import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from support import ROOT
 
 from navrl.engine.env import VecEnv
 from navrl.errors import WorldError, one_line
 from navrl.world.config import MAX_FILE_BYTES, World, load_world
 
-ROOT = Path(__file__).resolve().parents[1]
 WORLD_FILES = sorted((ROOT / "worlds").glob("*.yaml"))
 TEXTS = {p.name: p.read_text() for p in WORLD_FILES}
 PARSED = {name: yaml.safe_load(text) for name, text in TEXTS.items()}
@@ -178,6 +178,7 @@ def exercise(world: World) -> None:
         assert "\n" not in str(e)
 
 
+@pytest.mark.slow
 @FUZZ
 @given(mutant=tree_mutants())
 def test_mutated_world_loads_or_names_the_key(tmp_path_factory, mutant):
@@ -231,6 +232,7 @@ def byte_mutants(draw):
     return raw
 
 
+@pytest.mark.slow
 @FUZZ
 @given(raw=byte_mutants())
 def test_mangled_bytes_load_or_fail_in_one_line(tmp_path_factory, raw):
@@ -252,6 +254,7 @@ def run_check(file: Path) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=60, env=env)
 
 
+@pytest.mark.slow
 @settings(max_examples=24, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(mutant=tree_mutants(), raw=byte_mutants(), pick=st.booleans())
@@ -332,6 +335,7 @@ def test_deep_nesting_in_a_set_override_is_one_line(tmp_path):
     assert str(info.value).startswith("--set: agent.hidden: ")
 
 
+@pytest.mark.slow
 def test_largest_allowed_file_parses_in_bounded_time(tmp_path):
     # just under the size limit, a long but well-formed list: refused for its length, in
     # seconds (pure-Python YAML parses ~30 KB/s: the old 10 MB limit meant minutes and GBs)
@@ -354,6 +358,7 @@ def test_file_over_the_limit_is_refused_without_reading_it(tmp_path):
     assert time.perf_counter() - t0 < 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("key, n", [("missions", 1001), ("dynamic.obstacles", 501),
                                     ("dynamic.obstacles[0].motion.points", 1001),
                                     ("missions.A", 10001)])
@@ -377,6 +382,7 @@ def test_enormous_lists_are_refused_by_length(tmp_path, key, n):
     assert info.value.key == key and f"got {n}" in info.value.message
 
 
+@pytest.mark.slow
 def test_a_list_too_long_for_the_file_limit_is_refused_by_size(tmp_path):
     data = yaml.safe_load(BASE)
     data["walls"] = [{"start": [1, 1], "end": [2, 2]}] * 10001
@@ -406,6 +412,7 @@ def test_obstacles_that_cannot_be_packed_are_refused_at_load(tmp_path):
     assert info.value.key == "dynamic.random.count"
 
 
+@pytest.mark.slow
 def test_obstacles_that_fail_random_placement_are_a_world_error(tmp_path):
     # packs in principle (the load check is a bound), but random placement gives up: the
     # simulator reports it like the loader, and `navrl train` exits 2 with one line

@@ -10,6 +10,7 @@ import pytest
 import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from support import WORLDS
 
 from navrl.errors import NavrlError, WorldError
 from navrl.world.config import (
@@ -21,7 +22,7 @@ from navrl.world.config import (
     world_to_dict,
 )
 
-WORLDS = sorted((Path(__file__).parent.parent / "worlds").glob("*.yaml"))
+WORLD_FILES = sorted(WORLDS.glob("*.yaml"))
 BASE = "missions: {A: [[5, 5], [8, 5]]}\n"
 
 
@@ -35,7 +36,7 @@ def load_text(tmp_path: Path, text: str | bytes) -> World:
 
 
 # --------------------------------------------------------------------------- good files
-@pytest.mark.parametrize("path", WORLDS, ids=[p.name for p in WORLDS])
+@pytest.mark.parametrize("path", WORLD_FILES, ids=[p.name for p in WORLD_FILES])
 def test_bundled_world_loads(path):
     world = load_world(path)
     assert world.source == str(path)
@@ -43,18 +44,18 @@ def test_bundled_world_loads(path):
 
 
 def test_bundled_worlds_exist():
-    names = {p.name for p in WORLDS}
+    names = {p.name for p in WORLD_FILES}
     assert {"a.yaml", "b.yaml", "empty.yaml", "corridor.yaml", "crowded.yaml",
             "tiny.yaml"} <= names
 
 
 def test_paper_world_protocol():
-    a = load_world(WORLDS[0].parent / "a.yaml")
+    a = load_world(WORLDS / "a.yaml")
     assert [m.name for m in a.missions] == ["A", "B"]
     assert [(e.mission, e.from_episode) for e in a.train.schedule] == [("A", 1), ("B", 201)]
     assert a.train.episodes == 400
     assert a.dynamic.random.count == 7
-    b = load_world(WORLDS[0].parent / "b.yaml")
+    b = load_world(WORLDS / "b.yaml")
     assert b.mission().name == "B" and b.train.schedule == () and b.train.episodes == 200
     # same room in both files
     assert (a.arena, a.walls, a.obstacles, a.dynamic) == (b.arena, b.walls, b.obstacles,
@@ -342,7 +343,7 @@ def test_no_overrides_returns_same_world(world):
 
 
 # --------------------------------------------------------------------------- round trip
-@pytest.mark.parametrize("path", WORLDS, ids=[p.name for p in WORLDS])
+@pytest.mark.parametrize("path", WORLD_FILES, ids=[p.name for p in WORLD_FILES])
 def test_bundled_world_round_trips_through_yaml_and_json(path):
     world = load_world(path)
     data = world_to_dict(world)
@@ -355,6 +356,7 @@ finite = st.floats(allow_nan=False, allow_infinity=False)
 inside = st.floats(0.5, 9.5, allow_nan=False)
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(hidden=st.integers(1, 4096), gamma=st.floats(0, 1, exclude_max=True),
        r6=st.floats(-10, 10), grad_clip=st.none() | st.floats(1e-6, 1e6),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -76,6 +77,7 @@ box = st.tuples(coord, coord, st.floats(0.05, 0.8), st.floats(0.05, 0.8),
 wall = st.tuples(st.tuples(coord, coord), st.tuples(coord, coord))
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(pose=st.tuples(coord, coord, st.floats(-math.pi, math.pi)),
        circles=st.lists(circle, min_size=1, max_size=5),

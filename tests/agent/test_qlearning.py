@@ -239,6 +239,7 @@ def _train_on_chain(learner, n_steps: int, rows: int, seed: int) -> np.ndarray:
     return learner.q_values(eye[:N_CHAIN - 1])
 
 
+@pytest.mark.slow
 def test_paper_learner_reaches_value_iteration_on_chain():
     cfg = Agent(hidden=32, lr=0.05, alpha=0.5, gamma=GAMMA, hybrid=False)
     learner = PaperLearner(cfg, N_CHAIN, np.random.default_rng(20), n_actions=2)
@@ -246,6 +247,7 @@ def test_paper_learner_reaches_value_iteration_on_chain():
     assert np.max(np.abs(q - _chain_q_star())) < 0.05
 
 
+@pytest.mark.slow
 def test_dqn_learner_reaches_value_iteration_on_chain():
     cfg = Agent(hidden=32, lr=0.003, alpha=1.0, gamma=GAMMA, optimizer="adam", hybrid=False,
                 replay_size=2000, batch_size=32, learning_starts=100, target_update=50,

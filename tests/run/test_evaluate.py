@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import make_world, room_file, run_navrl
+from support import make_world, room_file, run_navrl
 
 from navrl.agent.policies import make_policy
 from navrl.engine.env import Episodes
@@ -35,6 +35,7 @@ def room():
     return make_world()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["random", "goal", "potential-field"])
 def test_outcome_counts_sum_to_n_and_every_case_ends_once(room, name):
     res = evaluate(room, make_policy(name, room), 30, seed=5, worlds=8)
@@ -100,6 +101,7 @@ def test_go_to_goal_finishes_every_tour_in_an_empty_world():
     assert s["path_over_optimal"] <= 1.0 + 3 * 0.2 / 25.0
 
 
+@pytest.mark.slow
 def test_potential_field_beats_random_and_go_to_goal_among_obstacles(room):
     # tests/conftest.py's room: a wall, two static and four wandering obstacles, 3 waypoints.
     # Measured over cases 0..99, seed 0: potential field 0.89, go-to-goal 0.27, random 0.00
@@ -114,6 +116,7 @@ def test_potential_field_beats_random_and_go_to_goal_among_obstacles(room):
     assert rate["potential-field"] >= rate["goal"] + 0.3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["random", "potential-field"])
 def test_same_seed_same_cases_for_one_world_and_seven(room, name):
     policy = make_policy(name, room)
@@ -123,6 +126,7 @@ def test_same_seed_same_cases_for_one_world_and_seven(room, name):
         np.testing.assert_array_equal(getattr(one, field), getattr(seven, field), err_msg=field)
 
 
+@pytest.mark.slow
 def test_other_seed_other_cases(room):
     policy = make_policy("potential-field", room)
     a = evaluate(room, policy, 12, seed=2, worlds=6).records
@@ -167,6 +171,7 @@ def test_summary_without_successes_has_no_success_means_and_is_json(room):
     assert back["failed_cases"] == list(range(10))
 
 
+@pytest.mark.slow
 def test_csv_has_one_row_per_episode_and_terms_add_up_to_the_reward(room):
     results = [evaluate(room, make_policy(n, room), 9, seed=1, worlds=4)
                for n in ("goal", "potential-field")]
@@ -182,6 +187,7 @@ def test_csv_has_one_row_per_episode_and_terms_add_up_to_the_reward(room):
 # --------------------------------------------------------------------------- the CLI
 
 
+@pytest.mark.slow
 def test_cli_eval_json_parses_one_object_per_policy(tmp_path, capsys):
     code, out, _ = run_navrl(["eval", room_file(tmp_path), "--policy", "goal", "--policy",
                            "potential-field", "--episodes", "6", "--worlds", "3", "--json"],
@@ -197,6 +203,7 @@ def test_cli_eval_json_parses_one_object_per_policy(tmp_path, capsys):
             assert key in o
 
 
+@pytest.mark.slow
 def test_cli_eval_table_and_csv(tmp_path, capsys):
     out_csv = tmp_path / "eval.csv"
     code, out, err = run_navrl(["eval", room_file(tmp_path), "--episodes", "5", "--worlds", "5",

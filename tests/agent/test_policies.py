@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from conftest import make_world
+from support import make_world
 
 from navrl.agent.policies import (
     GoToGoalPolicy,
