@@ -230,8 +230,8 @@ def measure_train_step(worlds: tuple[int, ...] = (1, 8), episodes: int = 6) -> l
             res = Trainer(world, Path(tmp) / "run").run()
             dt = time.perf_counter() - t0
         rows.append({"measure": "train_step", "impl": "numpy", "hidden": world.agent.hidden,
-                     "worlds": b, "per_s": res.env_steps * b / dt,
-                     "env_steps": res.env_steps * b})
+                     "worlds": b, "per_s": res.env_steps / dt,
+                     "env_steps": res.env_steps})
     return rows
 
 

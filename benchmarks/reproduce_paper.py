@@ -79,7 +79,7 @@ def train_one(job: tuple[str, list[str], int, str, int]) -> dict:
 
     terms = {t: sum(r[f"r_{t}"] for r in rows) / len(rows) for t in TERMS}
     return {"variant": name, "seed": seed, "run": str(out), "wall_s": wall, "terms": terms,
-            "env_steps": res.env_steps * world.train.worlds,
+            "env_steps": res.env_steps,
             "slope_all": trend(rewards)[0], "slope_a": trend(rewards[:half])[0],
             "slope_b": trend(rewards[half:])[0], "train_success": s["success_rate"],
             "train_collision": s["collision_rate"], "rewards": rewards}

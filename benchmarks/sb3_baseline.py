@@ -31,7 +31,7 @@ DEFAULT_STEPS = 200_000  # about what `navrl train worlds/a.yaml` steps (195 504
 def run_budget(run_dir: Path) -> tuple[int, float | None]:
     """(world-steps, training wall time [s]) of a navrl run folder."""
     summary = json.loads((run_dir / "summary.json").read_text())
-    steps = int(summary["env_steps"]) * int(summary.get("worlds", 1))
+    steps = int(summary["env_steps"])  # world-steps, all worlds counted
     elapsed = summary.get("elapsed_s")
     timing = run_dir / "timing.json"
     if timing.exists():

@@ -79,3 +79,24 @@ def atomic_save_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> N
         if np.asarray(a).dtype == object:
             raise ValueError(f"array {name!r} has dtype object, which would need pickle")
     _atomic_write(path, lambda fh: np.savez(fh, allow_pickle=False, **arrays))
+
+
+def append_at(path: str | os.PathLike, offset: int, data: bytes) -> int:
+    """Write ``data`` at byte ``offset`` of ``path`` (created if missing), cutting whatever
+    followed, and fsync; returns the new length.
+
+    Not atomic on its own: a crash mid-write can leave a torn tail. Callers record the
+    returned length in an atomically written file (a checkpoint) and cut back to it when they
+    read, so a torn tail is never taken for data.
+    """
+    path = Path(path)
+    try:
+        with open(path, "r+b" if path.exists() else "w+b") as fh:
+            fh.truncate(offset)
+            fh.seek(offset)
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+    except OSError as e:
+        raise OutputError(str(path), e, path.exists()) from e
+    return offset + len(data)

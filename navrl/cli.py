@@ -158,24 +158,110 @@ class _StopFlag:
         signal.signal(signal.SIGTERM, handler)
 
 
+def _count(n: float) -> str:
+    """1,234 / 12.3k / 4.56M: a count short enough for a progress line."""
+    if n >= 10_000_000:
+        return f"{n / 1e6:.1f}M"
+    if n >= 1_000_000:
+        return f"{n / 1e6:.2f}M"
+    if n >= 100_000:
+        return f"{n / 1e3:.0f}k"
+    return f"{n:,.0f}"
+
+
+def _duration(s: float) -> str:
+    if s != s or s == float("inf"):
+        return "?"
+    s = int(round(s))
+    return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else \
+        f"{s // 60}m{s % 60:02d}s" if s >= 60 else f"{s}s"
+
+
+SPARK = "▁▂▃▄▅▆▇█"
+
+
+def _spark(values: list[float]) -> str:
+    """Success rates in [0, 1] as a bar per value."""
+    return "".join(SPARK[min(len(SPARK) - 1, int(v * len(SPARK)))] for v in values)
+
+
 def _progress_line(p) -> str:
-    last = p.last
-    return (f"episode {p.episodes_done}/{p.episodes_total} [{last['mission']}] "
-            f"{last['outcome']:<9} reward {last['total_reward']:8.2f}  "
-            f"waypoints {last['waypoints_reached']}/{last['waypoints_total']}  "
-            f"success(last {min(p.window, p.episodes_done)}) {100 * p.success_rate:5.1f}%  "
-            f"explore {p.explore:.3f}  loss {last['mean_loss']:.4f}  "
-            f"{p.steps_per_s:,.0f} steps/s  ETA {p.eta_s:5.0f}s")
+    """One line: budget done with ETA, speed, recent rates, loss, exploration, validation."""
+    if p.env_steps_total:
+        done = f"steps {_count(p.env_steps)}/{_count(p.env_steps_total)}"
+    else:
+        done = f"episode {p.episodes_done}/{p.episodes_total}"
+    parts = [f"{done} ({100 * p.fraction:3.0f}%)", f"ETA {_duration(p.eta_s)}",
+             f"{p.steps_per_s:,.0f} steps/s"]
+    if p.last is not None:
+        if not p.env_steps_total:
+            parts.append(f"[{p.last['mission']}] {p.last['outcome']:<9} reward "
+                         f"{p.last['total_reward']:8.2f} waypoints "
+                         f"{p.last['waypoints_reached']}/{p.last['waypoints_total']}")
+        else:
+            parts.append(f"episodes {p.episodes_done:,}")
+        parts.append(f"success/collision(last {p.window}) {100 * p.success_rate:5.1f}%/"
+                     f"{100 * p.collision_rate:5.1f}%")
+    parts.append(f"explore {p.explore:.3f}  loss {p.mean_loss:.4f}")
+    if p.replay_ratio is not None:
+        parts.append(f"replay ratio {p.replay_ratio:.2f}")
+    if p.validation:
+        steps, success = p.validation[-1]
+        parts.append(f"validation {_spark([v for _, v in p.validation[-20:]])} "
+                     f"{100 * success:.1f}% @ {_count(steps)}")
+    return "  ".join(parts)
+
+
+class _TrainDisplay:
+    """The progress of a run: a live line on a terminal (redrawn at most 8 times a second),
+    else one line per 1/40 of the budget and one per validation."""
+
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+        self.live = None
+        self.next_mark = 0.0
+        self.validations = 0
+        if not quiet and sys.stderr.isatty():
+            from rich.live import Live
+            from rich.text import Text
+
+            self.live = Live(Text("starting ..."), console=_console(stderr=True),
+                             refresh_per_second=8, transient=True)
+
+    def __call__(self, p) -> None:
+        if self.quiet:
+            return
+        if self.live is not None:
+            from rich.text import Text
+
+            self.live.update(Text(_progress_line(p)))
+        elif p.fraction >= self.next_mark or len(p.validation) > self.validations \
+                or p.fraction >= 1.0:
+            click.echo(_progress_line(p), err=True)
+            while self.next_mark <= p.fraction:
+                self.next_mark += 1 / 40
+            self.validations = len(p.validation)
+
+    def __enter__(self):
+        if self.live is not None:
+            self.live.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.live is not None:
+            self.live.__exit__(*exc)
 
 
 @cli.command(context_settings=CONTEXT, epilog=example(
     "navrl train worlds/a.yaml",
     "navrl train worlds/tiny.yaml --episodes 200 --seed 3 --out runs/tiny",
     "navrl train worlds/a.yaml --profile shaped",
-    "navrl train worlds/a.yaml --profile dqn --worlds 8 --set agent.hidden=64",
+    "navrl train worlds/a.yaml --profile dqn --worlds 64 --steps 2000000 --set agent.hidden=64",
     "navrl train worlds/a.yaml --out runs/a --resume"))
 @click.argument("world_file", metavar="WORLD", type=click.Path())
 @click.option("--episodes", type=int, help="Training episodes (default: the world's train.episodes).")
+@click.option("--steps", type=int, help="Training budget in env steps (one world stepped once is "
+              "one step), instead of episodes.")
 @click.option("--seed", type=int, help="Run seed (default: the world's train.seed).")
 @click.option("--out", "out_dir", type=click.Path(), help="Run folder (default: runs/<world>, "
               "numbered -2, -3 ... when it exists).")
@@ -188,16 +274,17 @@ def _progress_line(p) -> str:
               help="Override any config field, e.g. --set agent.hidden=64 (repeatable).")
 @click.option("--checkpoint-every", type=int, help="Episodes between checkpoints.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress display, no chart.")
-def train(world_file: str, episodes: int | None, seed: int | None, out_dir: str | None,
-          profile: str | None, worlds: int | None, resume: bool, force: bool,
-          init_weights: str | None, sets: tuple[str, ...], checkpoint_every: int | None,
-          quiet: bool) -> None:
+def train(world_file: str, episodes: int | None, steps: int | None, seed: int | None,
+          out_dir: str | None, profile: str | None, worlds: int | None, resume: bool,
+          force: bool, init_weights: str | None, sets: tuple[str, ...],
+          checkpoint_every: int | None, quiet: bool) -> None:
     """Train the Q-network on WORLD and write a run folder.
 
     The folder gets weights.npz, episodes.csv (one row per episode, every reward term),
-    config.yaml (the resolved settings), summary.json and checkpoint.npz. Ctrl-C or SIGTERM
-    saves a checkpoint; --resume continues it to the same result as an uninterrupted run.
-    On worlds/a.yaml the defaults are the paper's protocol: 400 episodes, mission A then B.
+    config.yaml (the resolved settings), summary.json and checkpoint.npz; with
+    train.validate_every also validation.csv and best.npz. Ctrl-C or SIGTERM saves a
+    checkpoint; --resume continues it to the same result as an uninterrupted run. On
+    worlds/a.yaml the defaults are the paper's protocol: 400 episodes, mission A then B.
     """
     from pathlib import Path
 
@@ -205,8 +292,8 @@ def train(world_file: str, episodes: int | None, seed: int | None, out_dir: str 
     from navrl.run.train import Trainer, next_free_dir
 
     tune_malloc()
-    world = resolve_world(world_file, sets, episodes=episodes, seed=seed, profile=profile,
-                          worlds=worlds, checkpoint_every=checkpoint_every)
+    world = resolve_world(world_file, sets, episodes=episodes, steps=steps, seed=seed,
+                          profile=profile, worlds=worlds, checkpoint_every=checkpoint_every)
     if out_dir is None:
         base = Path("runs") / Path(world_file).stem
         out = base if resume else next_free_dir(base)
@@ -214,32 +301,11 @@ def train(world_file: str, episodes: int | None, seed: int | None, out_dir: str 
         out = Path(out_dir)
     stop = _StopFlag()
     stop.install()
-    live = not quiet and sys.stderr.isatty()
-    err = _console(stderr=True)
-
-    if live:
-        from rich.live import Live
-        from rich.text import Text
-
-        display = Live(Text("starting ..."), console=err, refresh_per_second=8, transient=True)
-
-        def callback(p) -> None:
-            display.update(Text(_progress_line(p)))
-    else:
-        display = None
-        every = max(1, world.train.episodes // 40)
-
-        def callback(p) -> None:
-            if not quiet and (p.episodes_done % every == 0 or p.episodes_done == p.episodes_total):
-                click.echo(_progress_line(p), err=True)
-
+    display = _TrainDisplay(quiet)
     trainer = Trainer(world, out, resume=resume, force=force,
                       init_weights=Path(init_weights) if init_weights else None,
-                      callback=callback, should_stop=stop)
-    if display is not None:
-        with display:
-            result = trainer.run()
-    else:
+                      callback=display, should_stop=stop)
+    with display:
         result = trainer.run()
     if result.interrupted:
         click.echo(f"interrupted by {stop.signal} after {len(result.rows)} episodes: checkpoint "
@@ -282,7 +348,7 @@ def _train_report(result, world: World, quiet: bool) -> None:
                  f"{100 * s['timeout_rate']:.1f}%"),
                 ("mean total reward", f"{s['mean_total_reward']:.2f}"),
                 ("mean waypoints reached", f"{s['mean_waypoints_reached']:.2f}"),
-                ("env steps", f"{result.env_steps * world.train.worlds:,}"),
+                ("env steps", f"{result.env_steps:,}"),
                 ("wall time", f"{result.elapsed_s:.1f} s")):
             table.add_row(name, value)
         _console().print(table)

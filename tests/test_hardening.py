@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from support import ROOT
-from test_weights import _breakers
+from agent.test_weights import _breakers
 
 from navrl import cli
 from navrl.agent.weights import load_weights
@@ -112,6 +112,17 @@ def failing_replace(name: str, errno_: int = 28, after: int = 0):
     return replace
 
 
+def failing_fsync(name: str, errno_: int = 28):
+    """os.fsync that fails with ``errno_`` on a file named ``name`` (appends end in fsync)."""
+    real = os.fsync
+
+    def fsync(fd):
+        if Path(os.readlink(f"/proc/self/fd/{fd}")).name == name:
+            raise OSError(errno_, os.strerror(errno_))
+        return real(fd)
+    return fsync
+
+
 @pytest.mark.slow
 def test_failed_checkpoint_write_keeps_the_previous_files_and_says_so(tmp_path, monkeypatch):
     out = tmp_path / "run"
@@ -140,7 +151,10 @@ def load_checkpoint_meta(path: Path):
                                     "weights.npz"])
 def test_cli_train_write_failure_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, target):
     out = tmp_path / "run"
-    monkeypatch.setattr(os, "replace", failing_replace(target, errno_=13))
+    if target == "episodes.csv":  # appended, not replaced
+        monkeypatch.setattr(os, "fsync", failing_fsync(target, errno_=13))
+    else:
+        monkeypatch.setattr(os, "replace", failing_replace(target, errno_=13))
     code, err = run_main(capsys, monkeypatch, "train", TINY, "--episodes", "2", "--out",
                          str(out), "-q")
     assert code == 2

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from navrl.agent import mlp
-from navrl.agent.replay import ReplayBuffer
+from navrl.agent.replay import NStepWindow, ReplayBuffer
 from navrl.errors import TrainingDiverged
 from navrl.spaces import GOAL, NUM_ACTIONS, SS
 
@@ -20,8 +20,9 @@ from navrl.spaces import GOAL, NUM_ACTIONS, SS
 def eq4_targets(q_sa, rewards, q_next_max, terminated, alpha: float, gamma: float):
     """Eq. 4: ``y = Q(s,a) + alpha [r + gamma (1 - terminated) max_a' Q(s',a') - Q(s,a)]``.
 
-    All arguments ``(N,)`` (or scalars). Only termination (collision, last waypoint) stops the
-    bootstrap; a truncated episode (step cap) is not terminated and bootstraps.
+    All arguments ``(N,)`` (or scalars); ``gamma`` may be ``(N,)`` too (``gamma ** horizon`` for
+    n-step returns). Only termination (collision, last waypoint) stops the bootstrap; a
+    truncated episode (step cap) is not terminated and bootstraps.
     """
     if np.ndim(terminated) == 0:  # one transition (the online loop): stay in Python floats
         bootstrap = 0.0 if terminated else q_next_max
@@ -66,6 +67,13 @@ def exploration_value(episode_index: int, start: float, decay: float, min_value:
     ``episode_index`` counts from 0 (the first episode gets ``start``).
     """
     return max(min_value, start * decay ** episode_index)
+
+
+def linear_schedule(step: int, start: float, end: float, steps: int) -> float:
+    """``start`` at step 0, moving linearly to ``end`` at ``steps``, then ``end``."""
+    if step >= steps:
+        return end
+    return start + (end - start) * (step / steps)
 
 
 def hybrid_actions(net_actions: np.ndarray, classes: np.ndarray, hybrid: bool) -> np.ndarray:
@@ -114,6 +122,15 @@ class _Learner:
         self.optimizer = mlp.make_optimizer(agent_cfg.optimizer, agent_cfg.lr,
                                             agent_cfg.momentum)
         self.n_updates = 0
+
+    @property
+    def lr(self) -> float:
+        """The step size the next update takes (a schedule may move it)."""
+        return self.optimizer.lr
+
+    @lr.setter
+    def lr(self, value: float) -> None:
+        self.optimizer.lr = value
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """``obs (N,D) -> (N,A)``."""
@@ -171,11 +188,13 @@ class PaperLearner(_Learner):
 
     def observe(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
                 next_obs: np.ndarray, terminated: np.ndarray,
-                learn_mask: np.ndarray | None = None) -> tuple[int, float]:
+                learn_mask: np.ndarray | None = None, ended: np.ndarray | None = None
+                ) -> tuple[int, float]:
         """Learn from ``obs (N,D), actions (N,), rewards (N,), next_obs (N,D), terminated (N,)``
         on the rows where ``learn_mask (N,)`` (the network chose the action); returns
         ``(n_updates, loss_sum)``. The bootstrap is max_a' Q(s',a') of the current network,
-        also when s' is a Safe State."""
+        also when s' is a Safe State. ``ended`` (episode ends) is not needed: one-step
+        targets."""
         cfg = self.cfg
         params, act = self.params, self.activation
         rows = self._rows(learn_mask, len(actions))
@@ -195,7 +214,7 @@ class PaperLearner(_Learner):
             if not math.isfinite(y):
                 raise _diverged_target(y, self.n_updates)
             if fast:
-                _, loss = mlp.sgd_update_single(params, pair[0], a, y, cfg.lr, act, cfg.loss,
+                _, loss = mlp.sgd_update_single(params, pair[0], a, y, self.lr, act, cfg.loss,
                                                 hidden=cache["h"][0])
             else:
                 loss = self._general_step(cache, q_sa, a, y)
@@ -227,47 +246,73 @@ class PaperLearner(_Learner):
 
 
 class DQNLearner(_Learner):
-    """Beyond the paper: experience replay, a target network, minibatches, optional double-Q.
+    """Beyond the paper: experience replay, a target network, minibatches, optional double-Q
+    and n-step returns.
 
-    Each ``observe`` call is one environment step: its learned rows go into the replay ring;
-    once ``learning_starts`` transitions are stored, every ``train_every``-th call does one
-    minibatch update of mean loss with the configured optimiser (and gradient clipping). The
-    target network is copied from the online one every ``target_update`` updates. Targets are
-    Eq. 4 with Q(s,a) from the online network and the bootstrap from the target network
-    (double-Q: evaluated at the online network's argmax); ``alpha = 1`` is the textbook DQN.
+    Each ``observe`` call is one environment step of every world: the transitions of the rows
+    the network chose go into the replay ring (through an n-step window when ``n_step > 1``);
+    once ``learning_starts`` transitions are stored, every ``train_every``-th call makes
+    ``updates_per_step`` minibatch updates of mean loss with the configured optimiser (and
+    gradient clipping). The target network is copied from the online one every
+    ``target_update`` updates. Targets are Eq. 4 with Q(s,a) from the online network and the
+    bootstrap from the target network (double-Q: evaluated at the online network's argmax),
+    discounted by gamma ** horizon; ``alpha = 1`` is the textbook DQN.
     """
 
     def __init__(self, agent_cfg, n_inputs: int, rng: np.random.Generator,
-                 n_actions: int = NUM_ACTIONS):
+                 n_actions: int = NUM_ACTIONS, num_worlds: int = 1):
         super().__init__(agent_cfg, n_inputs, rng, n_actions)
         self.target = mlp.copy_params(self.params)
         self.replay = ReplayBuffer(agent_cfg.replay_size, n_inputs, agent_cfg.dtype)
+        self.window = (NStepWindow(agent_cfg.n_step, num_worlds, n_inputs, agent_cfg.gamma,
+                                   agent_cfg.dtype) if agent_cfg.n_step > 1 else None)
         self.sample_rng = rng.spawn(1)[0]
         self.env_steps = 0
+        self.samples = 0  # transitions drawn into minibatches (for the replay ratio)
+
+    @property
+    def replay_ratio(self) -> float:
+        """Samples drawn per transition stored, so far."""
+        return self.samples / max(self.replay.added, 1)
 
     def observe(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
                 next_obs: np.ndarray, terminated: np.ndarray,
-                learn_mask: np.ndarray | None = None) -> tuple[int, float]:
+                learn_mask: np.ndarray | None = None, ended: np.ndarray | None = None
+                ) -> tuple[int, float]:
         """Store the learned rows, maybe train; returns ``(n_updates, loss_sum)`` where each
-        update contributes its minibatch mean loss."""
+        update contributes its minibatch mean loss. ``ended (N,)`` marks rows whose episode
+        ended this step (terminated or truncated): the n-step window closes there."""
         cfg = self.cfg
         rows = self._rows(learn_mask, len(actions))
         actions = np.asarray(actions)
         if rows.size and int(actions[rows].max()) >= self.n_actions:
             raise _not_an_output(int(actions[rows].max()))
-        self.replay.add(np.asarray(obs)[rows], actions[rows], np.asarray(rewards)[rows],
-                        np.asarray(next_obs)[rows], np.asarray(terminated)[rows])
+        if self.window is None:
+            self.replay.add(np.asarray(obs)[rows], actions[rows], np.asarray(rewards)[rows],
+                            np.asarray(next_obs)[rows], np.asarray(terminated)[rows])
+        else:
+            learn = np.zeros(len(actions), bool)
+            learn[rows] = True
+            ended = np.asarray(terminated) if ended is None else np.asarray(ended)
+            closed = self.window.push(obs, actions, rewards, next_obs,
+                                      np.asarray(terminated), ended, learn)
+            if closed:
+                self.replay.add(*closed)
         self.env_steps += 1
         starts = max(1, min(cfg.learning_starts, self.replay.capacity))
         if len(self.replay) < starts or self.env_steps % cfg.train_every:
             return 0, 0.0
-        return 1, self.update(*self.replay.sample(cfg.batch_size, self.sample_rng))
+        loss = 0.0
+        for _ in range(cfg.updates_per_step):
+            loss += self.update(*self.replay.sample(cfg.batch_size, self.sample_rng))
+        return cfg.updates_per_step, loss
 
-    def update(self, obs, actions, rewards, next_obs, terminated) -> float:
+    def update(self, obs, actions, rewards, next_obs, terminated, horizon=None) -> float:
         """One minibatch step on ``(B,...)`` arrays; returns the mean loss."""
         cfg, act = self.cfg, self.activation
         n = len(actions)
         rows = np.arange(n)
+        actions = actions.astype(np.intp)
         q_next_target = mlp.forward(self.target, next_obs, act)[0]
         if cfg.double_q:  # the online net picks a' (one product for s and s'), the target rates it
             q_both, cache = mlp.forward(self.params, np.concatenate((obs, next_obs)), act)
@@ -277,7 +322,8 @@ class DQNLearner(_Learner):
             q, cache = mlp.forward(self.params, obs, act)
             q_next = q_next_target.max(axis=1)
         q_sa = q[rows, actions]
-        y = eq4_targets(q_sa, rewards, q_next, terminated, cfg.alpha, cfg.gamma)
+        gamma = cfg.gamma if horizon is None or cfg.n_step == 1 else cfg.gamma ** horizon
+        y = eq4_targets(q_sa, rewards, q_next, terminated, cfg.alpha, gamma)
         if not np.isfinite(y).all():
             raise _diverged_target(y[~np.isfinite(y)][0], self.n_updates)
         losses, g = mlp.loss_and_grad(q_sa, y, cfg.loss)
@@ -289,19 +335,24 @@ class DQNLearner(_Learner):
             mlp.clip_grad_norm(grads, cfg.grad_clip)
         self.optimizer.step(self.params, grads)
         self.n_updates += 1
+        self.samples += n
         if self.n_updates % cfg.target_update == 0:
             for k, p in self.params.items():
                 self.target[k][...] = p
-        check_finite(self.params, "dqn learner")
+        if self.n_updates % CHECK_EVERY == 0:
+            check_finite(self.params, "dqn learner")
         return float(np.mean(losses))
 
     def state_dict(self) -> dict:
-        """Params, optimiser, target net, replay contents and position, counters, and the
-        replay sampler's RNG state (a JSON string)."""
+        """Params, optimiser, target net, replay contents and position, the n-step window,
+        counters, and the replay sampler's RNG state (a JSON string)."""
         d = self._base_state()
         d.update({f"target.{k}": v.copy() for k, v in self.target.items()})
         d.update({f"replay.{k}": v for k, v in self.replay.state_dict().items()})
+        if self.window is not None:
+            d.update({f"window.{k}": v for k, v in self.window.state_dict().items()})
         d["env_steps"] = np.array(self.env_steps, dtype=np.int64)
+        d["samples"] = np.array(self.samples, dtype=np.int64)
         d["sample_rng"] = np.array(json.dumps(self.sample_rng.bit_generator.state))
         return d
 
@@ -310,5 +361,9 @@ class DQNLearner(_Learner):
         for k, p in self.target.items():
             p[...] = d[f"target.{k}"]
         self.replay.load_state_dict({k[7:]: v for k, v in d.items() if k.startswith("replay.")})
+        if self.window is not None:
+            self.window.load_state_dict({k[7:]: v for k, v in d.items()
+                                         if k.startswith("window.")})
         self.env_steps = int(d["env_steps"])
+        self.samples = int(d["samples"])
         self.sample_rng.bit_generator.state = json.loads(str(d["sample_rng"]))

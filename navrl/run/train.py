@@ -1,71 +1,82 @@
 """Training: act, step the worlds, reward, learn (Eq. 4), log; checkpoints and resume.
 
-A run folder holds ``config.yaml`` (the resolved world and settings), ``episodes.csv`` (one row
-per episode), ``weights.npz`` (the final network), ``checkpoint.npz`` (everything needed to
-continue bit-exactly) and ``summary.json``. Every file is written atomically.
+B worlds feed one learner. The budget is episodes (``train.episodes``, the paper's protocol)
+or env steps (``train.steps``: one world stepped once is one env step). The run folder's
+files are described in ``navrl.run.rundir``.
 """
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from navrl import __version__
 from navrl.agent import weights as wfile
-from navrl.agent.policies import expected_weights
+from navrl.agent.policies import LearnedPolicy, expected_weights
 from navrl.agent.qlearning import (
     DQNLearner,
     PaperLearner,
     check_finite,
     exploration_value,
+    linear_schedule,
 )
-from navrl.atomic import atomic_save_npz, atomic_write_text
 from navrl.engine.env import Episodes, VecEnv
 from navrl.engine.reward import TERMS
 from navrl.errors import RunDirError, TrainingDiverged, WeightsError
 from navrl.kernels import rng as crng
 from navrl.run.chart import trend
+from navrl.run.evaluate import evaluate, summarize_eval
+from navrl.run.rundir import CHECKPOINT_FORMAT, RunDir, next_free_dir
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, nearest_forward_action
-from navrl.world.config import World, parse_world, world_to_dict
+from navrl.world.config import World, world_to_dict
 
-_INT_FIELDS = {"episode", "seed", "world", "steps", "waypoints_reached", "waypoints_total",
-               "near_miss_steps", "updates"}
-_TEXT_FIELDS = {"mission", "outcome"}
-CHECKPOINT_FORMAT = 2  # 2: the rows are read back from episodes.csv
 CSV_FIELDS = (["episode", "seed", "world", "mission", "outcome", "total_reward"]
               + [f"r_{t}" for t in TERMS]
               + ["steps", "waypoints_reached", "waypoints_total", "path_length",
                  "optimal_length", "min_clearance", "near_miss_steps", "updates", "mean_loss",
                  "explore"])
+VALIDATION_FIELDS = ["env_steps", "mission", "cases", "success_rate", "collision_rate",
+                     "timeout_rate", "spl", "mean_waypoints_reached"]
+RECENT = 100  # episodes behind the progress display's recent rates
 
 
 @dataclass
 class Progress:
-    """What the progress callback sees after each finished episode."""
+    """What the progress callback sees: after each step that finished episodes, and after
+    each validation."""
 
     episodes_done: int
-    episodes_total: int
-    last: dict  # the CSV row of the episode that just ended
+    episodes_total: int | None  # None: the budget is env steps
+    env_steps: int  # world-steps so far, all worlds counted
+    env_steps_total: int | None  # None: the budget is episodes
+    last: dict | None  # the CSV row of the latest episode
     success_rate: float  # over the last ``window`` episodes
-    mean_reward: float  # over the last ``window`` episodes
+    collision_rate: float
+    mean_reward: float
+    mean_loss: float  # over the last ``window`` episodes that learned
     explore: float
-    steps_per_s: float
+    steps_per_s: float  # env steps per second of this session
     elapsed_s: float
-    window: int = 20
+    window: int
+    validation: list[tuple[int, float]] = field(default_factory=list)  # (env steps, success)
+    replay_ratio: float | None = None
+
+    @property
+    def fraction(self) -> float:
+        if self.env_steps_total:
+            return min(1.0, self.env_steps / self.env_steps_total)
+        return self.episodes_done / max(self.episodes_total or 1, 1)
 
     @property
     def eta_s(self) -> float:
-        left = self.episodes_total - self.episodes_done
-        return self.elapsed_s / max(self.episodes_done, 1) * left
+        f = self.fraction
+        return self.elapsed_s * (1 - f) / f if f > 0 else float("inf")
 
 
 @dataclass
@@ -73,7 +84,7 @@ class TrainResult:
     out_dir: Path
     rows: list[dict]
     elapsed_s: float
-    env_steps: int
+    env_steps: int  # world-steps, all worlds counted
     interrupted: bool = False
 
 
@@ -85,8 +96,9 @@ def world_hash(world: World) -> str:
 
 def make_learner(world: World, n_inputs: int, seed: int):
     init_rng = crng.child_generator(seed, crng.INIT_STREAM)
-    cls = DQNLearner if world.train.profile == "dqn" else PaperLearner
-    return cls(world.agent, n_inputs, init_rng)
+    if world.train.profile == "dqn":
+        return DQNLearner(world.agent, n_inputs, init_rng, num_worlds=world.train.worlds)
+    return PaperLearner(world.agent, n_inputs, init_rng)
 
 
 def weights_metadata(world: World, n_inputs: int) -> dict:
@@ -102,14 +114,10 @@ def weights_metadata(world: World, n_inputs: int) -> dict:
     }
 
 
-def next_free_dir(base: Path) -> Path:
-    """``base`` if it does not exist, else ``base-2``, ``base-3``, ..."""
-    if not base.exists():
-        return base
-    i = 2
-    while Path(f"{base}-{i}").exists():
-        i += 1
-    return Path(f"{base}-{i}")
+def nearest_turn_action(actions: np.ndarray, bearing: np.ndarray) -> np.ndarray:
+    """GOAL rows relabelled with the forward action whose turn is nearest the waypoint
+    bearing (B,) [rad] (a turn beyond 60 deg takes L60 / R60); other rows unchanged."""
+    return np.where(actions == GOAL, nearest_forward_action(bearing), actions)
 
 
 # --------------------------------------------------------------------------- the run
@@ -120,87 +128,92 @@ class Trainer:
                  force: bool = False, init_weights: Path | None = None,
                  callback: Callable[[Progress], None] | None = None,
                  should_stop: Callable[[], bool] = lambda: False):
-        self.out = Path(out_dir)
+        self.dir = RunDir(out_dir)
+        self.out = self.dir.path
         self.callback = callback
         self.should_stop = should_stop
         if resume:
-            world = self._open_for_resume(world)
+            stored = self.dir.stored_world(world.source)
+            if world_hash(stored) != world_hash(world):
+                raise RunDirError(f"{self.out}: the world or settings differ from the run "
+                                  "being resumed (config.yaml); resume with the same world "
+                                  "and --set values, or start a new run")
+            world = stored
         else:
-            self._prepare_dir(force)
+            self.dir.prepare(force)
         self.world = world
         t = world.train
         self.seed = t.seed
-        self.total = t.episodes
-        self.env = VecEnv(world, t.worlds, t.seed, episode_limit=t.episodes)
-        n_in = self.env.obs_size
-        self.learner = make_learner(world, n_in, t.seed)
+        self.episode_budget = None if t.steps else t.episodes
+        self.step_budget = t.steps
+        self.env = VecEnv(world, t.worlds, t.seed, episode_limit=self.episode_budget)
+        self.learner = make_learner(world, self.env.obs_size, t.seed)
         self.explore_rng = crng.child_generator(t.seed, crng.EXPLORE_STREAM)
         self.rows: list[dict] = []
-        self.env_steps = 0
+        self.batched_steps = 0  # env.step calls; env steps = batched_steps x B
+        self.csv_bytes = 0  # valid length of episodes.csv
         self.loss_sum = np.zeros(t.worlds)
         self.updates = np.zeros(t.worlds, np.int64)
         self.explore_at_start = np.zeros(t.worlds)
         self.elapsed_before = 0.0
+        self.validation: list[tuple[int, float]] = []  # (env steps, mean success)
+        self.best = (-1.0, 0.0)  # (success, -collisions) of best.npz
         self.obs = self.env.reset()
         if init_weights is not None and not resume:
             params, _ = wfile.load_weights(init_weights, expect=expected_weights(world))
             for k, p in self.learner.params.items():
                 p[...] = params[k]
         self.explore_at_start[:] = self.explore_value()
+        self._set_lr()
         if resume:
             self._load_checkpoint()
         else:
-            atomic_write_text(self.out / "config.yaml",
-                              yaml.safe_dump(world_to_dict(world), sort_keys=False))
+            self.dir.write_config(world)
 
-    # ------------------------------------------------------------------ folders
-    def _prepare_dir(self, force: bool) -> None:
-        if self.out.exists() and not self.out.is_dir():
-            raise RunDirError(f"{self.out}: exists and is not a folder")
-        if self.out.exists() and any(self.out.iterdir()) and not force:
-            raise RunDirError(f"{self.out}: run folder exists; use --resume to continue it, "
-                              "--force to overwrite it, or another --out")
-        try:
-            self.out.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise RunDirError(f"{self.out}: cannot create the run folder ({e.strerror})") from e
-        if force:
-            for name in ("checkpoint.npz", "weights.npz", "episodes.csv", "summary.json",
-                         "timing.json"):
-                (self.out / name).unlink(missing_ok=True)
+    @property
+    def env_steps(self) -> int:
+        """World-steps so far: every world's step counts."""
+        return self.batched_steps * self.env.num_worlds
 
-    def _open_for_resume(self, world: World) -> World:
-        ck = self.out / "checkpoint.npz"
-        cfg = self.out / "config.yaml"
-        if not ck.is_file() or not cfg.is_file():
-            raise RunDirError(f"{self.out}: nothing to resume (no checkpoint.npz and "
-                              "config.yaml); start a new run without --resume")
-        stored = parse_world(yaml.safe_load(cfg.read_text()), str(cfg))
-        stored = replace(stored, source=world.source)
-        if world_hash(stored) != world_hash(world):
-            raise RunDirError(f"{self.out}: the world or settings differ from the run being "
-                              "resumed (config.yaml); resume with the same world and --set "
-                              "values, or start a new run")
-        return stored
-
-    # ------------------------------------------------------------------ exploration
+    # ------------------------------------------------------------------ schedules
     def explore_value(self) -> float:
-        """Temperature (or epsilon) after as many episodes as have finished."""
+        """Temperature (or epsilon): by env steps when ``agent.explore_decay_steps`` is set,
+        else after as many episodes as have finished."""
         a = self.world.agent
+        if a.explore_decay_steps:
+            return linear_schedule(self.env_steps, a.explore_start, a.explore_min,
+                                   a.explore_decay_steps)
         return exploration_value(len(self.rows), a.explore_start, a.explore_decay,
                                  a.explore_min)
 
+    def _set_lr(self) -> None:
+        a = self.world.agent
+        if a.lr_decay_steps:
+            self.learner.lr = linear_schedule(self.env_steps, a.lr, a.lr_min, a.lr_decay_steps)
+
+    def _done(self) -> bool:
+        if self.step_budget is not None:
+            return self.env_steps >= self.step_budget
+        return len(self.rows) >= self.episode_budget
+
     # ------------------------------------------------------------------ the loop
     def run(self) -> TrainResult:
-        env, learner = self.env, self.learner
+        env, learner, t = self.env, self.learner, self.world.train
         learn_safe = self.world.agent.learn_safe_state
         t0 = time.perf_counter()
         steps_at_t0 = self.env_steps
         interrupted = False
-        next_ck = (len(self.rows) // self.world.train.checkpoint_every + 1) \
-            * self.world.train.checkpoint_every
+        ck_episodes = None if self.step_budget else t.checkpoint_every
+        ck_steps = t.checkpoint_every_steps or (max(1, self.step_budget // 10)
+                                                if self.step_budget else None)
+        next_ck_episode = (len(self.rows) // ck_episodes + 1) * ck_episodes if ck_episodes \
+            else None
+        next_ck_step = (self.env_steps // ck_steps + 1) * ck_steps if ck_steps else None
+        next_val = ((self.env_steps // t.validate_every + 1) * t.validate_every
+                    if t.validate_every else None)
+        pending: list[dict] = []  # rows finished since the last checkpoint
         try:
-            while len(self.rows) < self.total:
+            while not self._done():
                 if self.should_stop():
                     interrupted = True
                     break
@@ -213,37 +226,53 @@ class Trainer:
                 # step every world; sensing happens after everything has moved
                 learn = (labels != GOAL) & env.active  # worlds still running an episode
                 res = env.step(actions)
-                self.env_steps += 1
+                self.batched_steps += 1
                 # learn (Eq. 4) from the transitions the network chose
                 n, loss = learner.observe(obs, labels, res.reward, res.final_obs,
-                                          res.terminated, learn)
+                                          res.terminated, learn,
+                                          ended=res.terminated | res.truncated)
                 if n:  # each learning world is credited the mean loss of the updates made
                     share = loss / n  # (one per row for the paper learner, a minibatch for dqn)
                     self.loss_sum += np.where(learn, share, 0.0)
                     self.updates += learn
                 self.obs = res.obs
+                self._set_lr()
                 # log
                 if res.episodes is not None:
-                    self._log(res.episodes, explore, t0, steps_at_t0)
-                    if len(self.rows) >= next_ck and len(self.rows) < self.total:
-                        self.save_checkpoint(time.perf_counter() - t0)
-                        next_ck += self.world.train.checkpoint_every
+                    pending += self._log(res.episodes)
+                    self._report(t0, steps_at_t0)
+                if next_val is not None and self.env_steps >= next_val:
+                    self._validate()
+                    next_val += t.validate_every
+                    self._report(t0, steps_at_t0)
+                if not self._done() and (
+                        (next_ck_episode is not None and len(self.rows) >= next_ck_episode)
+                        or (next_ck_step is not None and self.env_steps >= next_ck_step)):
+                    self.save_checkpoint(time.perf_counter() - t0, pending)
+                    pending = []
+                    while next_ck_episode is not None and len(self.rows) >= next_ck_episode:
+                        next_ck_episode += ck_episodes
+                    while next_ck_step is not None and self.env_steps >= next_ck_step:
+                        next_ck_step += ck_steps
             elapsed = time.perf_counter() - t0
-            self.save_checkpoint(elapsed)
+            self.save_checkpoint(elapsed, pending)
         except TrainingDiverged as e:
             ep = len(self.rows) + 1
-            raise TrainingDiverged(f"training diverged in episode {ep}: {e}; the last good "
-                                   f"checkpoint in {self.out} is kept") from None
+            kept = (f"the last good checkpoint in {self.out} is kept"
+                    if self.dir.file("checkpoint.npz").exists() else "no checkpoint was saved")
+            raise TrainingDiverged(f"training diverged in episode {ep}: {e}; {kept}") from None
         if not interrupted:
             self._finish()
         return TrainResult(self.out, self.rows, self.elapsed_before + elapsed, self.env_steps,
                            interrupted)
 
-    def _log(self, eps: Episodes, explore: float, t0: float, steps_at_t0: int) -> None:
+    def _log(self, eps: Episodes) -> list[dict]:
+        """CSV rows of the episodes that just ended (in episode order), kept in ``rows``."""
         env = self.env
+        new = []
         for i in np.argsort(eps.episode, kind="stable"):
             r = int(eps.rows[i])
-            if len(self.rows) >= self.total:
+            if self.episode_budget is not None and len(self.rows) >= self.episode_budget:
                 break
             upd = int(self.updates[r])
             row = {
@@ -262,39 +291,77 @@ class Trainer:
                 "explore": round(float(self.explore_at_start[r]), 6),
             }
             self.rows.append(row)
+            new.append(row)
             self.loss_sum[r] = 0.0
             self.updates[r] = 0
             self.explore_at_start[r] = self.explore_value()
-            if self.callback is not None:
-                window = self.rows[-Progress.window:]
-                elapsed = time.perf_counter() - t0
-                self.callback(Progress(
-                    len(self.rows), self.total, row,
-                    sum(w["outcome"] == "success" for w in window) / len(window),
-                    sum(w["total_reward"] for w in window) / len(window),
-                    self.explore_value(),
-                    (self.env_steps - steps_at_t0) * env.num_worlds / max(elapsed, 1e-9),
-                    self.elapsed_before + elapsed))
+        return new
+
+    def _report(self, t0: float, steps_at_t0: int) -> None:
+        if self.callback is None:
+            return
+        window = self.rows[-RECENT:]
+        n = max(len(window), 1)
+        learned = [w["mean_loss"] for w in window if w["updates"]]
+        elapsed = time.perf_counter() - t0
+        ratio = getattr(self.learner, "replay_ratio", None)
+        self.callback(Progress(
+            len(self.rows), self.episode_budget, self.env_steps, self.step_budget,
+            self.rows[-1] if self.rows else None,
+            sum(w["outcome"] == "success" for w in window) / n,
+            sum(w["outcome"] == "collision" for w in window) / n,
+            sum(w["total_reward"] for w in window) / n,
+            sum(learned) / len(learned) if learned else 0.0,
+            self.explore_value(),
+            (self.env_steps - steps_at_t0) / max(elapsed, 1e-9),
+            self.elapsed_before + elapsed, min(RECENT, len(self.rows)),
+            list(self.validation), ratio))
+
+    # ------------------------------------------------------------------ validation
+    def _validate(self) -> None:
+        """Greedy success on the validation cases (every mission, seed ``validate_seed``);
+        one validation.csv row per mission; best.npz when the mean success is the best yet
+        (ties: fewer collisions). Runs its own worlds: training's bytes do not depend on it."""
+        t = self.world.train
+        policy = LearnedPolicy(self.learner.params, self.learner.activation,
+                               self.world.agent.hybrid)
+        rows = []
+        for m in self.world.missions:
+            s = summarize_eval(evaluate(self.world, policy, t.validate_cases, t.validate_seed,
+                                        worlds=min(t.validate_cases, 256), mission=m.name))
+            rows.append({"env_steps": self.env_steps, "mission": m.name,
+                         "cases": t.validate_cases, "success_rate": s["success_rate"],
+                         "collision_rate": s["collision_rate"],
+                         "timeout_rate": s["timeout_rate"], "spl": s["spl"],
+                         "mean_waypoints_reached": s["mean_waypoints_reached"]})
+        self.dir.append_validation(rows, VALIDATION_FIELDS)
+        success = float(np.mean([r["success_rate"] for r in rows]))
+        score = (success, -float(np.mean([r["collision_rate"] for r in rows])))
+        self.validation.append((self.env_steps, success))
+        if score > self.best:
+            self.best = score
+            wfile.save_weights(self.dir.file("best.npz"), self.learner.params,
+                               {**weights_metadata(self.world, self.env.obs_size),
+                                "validation": {"env_steps": self.env_steps,
+                                               "success_rate": success,
+                                               "collision_rate": -score[1]}})
 
     # ------------------------------------------------------------------ files
-    def csv_text(self) -> str:
-        buf = io.StringIO()
-        w = csv.DictWriter(buf, fieldnames=CSV_FIELDS, lineterminator="\n")
-        w.writeheader()
-        w.writerows(sorted(self.rows, key=lambda r: r["episode"]))
-        return buf.getvalue()
-
-    def save_checkpoint(self, elapsed: float) -> None:
+    def save_checkpoint(self, elapsed: float, pending: list[dict]) -> None:
         # the learner scans its weights only every so many updates: never let a NaN that
         # slipped in since then replace the last good checkpoint
         check_finite(self.learner.params, "training", "at a checkpoint")
+        # the CSV first: a checkpoint never points past the rows on disk
+        self.csv_bytes = self.dir.append_rows(pending, CSV_FIELDS, self.csv_bytes)
         meta = {
             "format": CHECKPOINT_FORMAT, "navrl_version": __version__,
-            "world_hash": world_hash(self.world), "env_steps": self.env_steps,
+            "world_hash": world_hash(self.world), "batched_steps": self.batched_steps,
             "explore_rng": self.explore_rng.bit_generator.state,
-            "next_episode": self.env.next_episode,
-            # the rows themselves are in episodes.csv (written first): their order is enough
+            "next_episode": self.env.next_episode, "csv_bytes": self.csv_bytes,
+            # the rows themselves are in episodes.csv: their order is enough
             "episodes": [r["episode"] for r in self.rows],
+            "validation": self.validation, "best": list(self.best),
+            "validation_csv": self.dir.read_validation(),
         }
         arrays = {f"env.{k}": v for k, v in self.env.state_dict().items()}
         for k, v in self.learner.state_dict().items():
@@ -303,87 +370,57 @@ class Trainer:
         arrays["trainer.updates"] = self.updates
         arrays["trainer.explore_at_start"] = self.explore_at_start
         arrays["trainer.obs"] = self.obs
-        arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
-        # the CSV first: a checkpoint never points past the rows on disk
-        atomic_write_text(self.out / "episodes.csv", self.csv_text())
-        atomic_save_npz(self.out / "checkpoint.npz", arrays)
-        self._write_timing(self.elapsed_before + elapsed)
-
-    def _write_timing(self, elapsed: float) -> None:
-        """Wall time lives in its own file: every other output is a pure function of the
-        command and its seed."""
-        timing = {"elapsed_s": round(elapsed, 3), "env_steps": self.env_steps,
-                  "env_steps_per_s": round(self.env_steps * self.env.num_worlds
-                                           / max(elapsed, 1e-9), 1)}
-        atomic_write_text(self.out / "timing.json", json.dumps(timing, indent=2) + "\n")
-
-    def _rows_from_csv(self, episodes: list[int]) -> list[dict]:
-        """The rows of ``episodes`` (in that order) read back from episodes.csv, typed as
-        ``_log`` made them: what the CSV writes reads back to the same value."""
-        path = self.out / "episodes.csv"
-        try:
-            with open(path, newline="") as f:
-                rows = {}
-                for r in csv.DictReader(f):
-                    row = {k: (int(v) if k in _INT_FIELDS else v if k in _TEXT_FIELDS
-                               else float(v)) for k, v in r.items()}
-                    rows[row["episode"]] = row
-            return [rows[e] for e in episodes]
-        except KeyError as e:
-            raise RunDirError(f"{path}: episode {e} of the checkpoint is missing; the run "
-                              "folder was changed: start a new run without --resume") from None
-        except (OSError, ValueError, TypeError) as e:
-            raise RunDirError(f"{path}: unreadable ({' '.join(str(e).split())}); the run "
-                              "folder was changed: start a new run without --resume") from None
+        self.dir.save_checkpoint(arrays, meta)
+        self.dir.write_timing(self.elapsed_before + elapsed, self.env_steps)
 
     def _load_checkpoint(self) -> None:
-        path = self.out / "checkpoint.npz"
-        data = wfile.read_npz(path)  # one line naming the file if missing, truncated, corrupt
+        data, meta = self.dir.load_checkpoint()
+        path = self.dir.file("checkpoint.npz")
+        if meta.get("world_hash") != world_hash(self.world):
+            raise RunDirError(f"{path}: this checkpoint belongs to another run (its world or "
+                              f"settings differ from {self.dir.file('config.yaml')}); start a "
+                              "new run without --resume")
         try:
-            meta = json.loads(data.pop("meta").tobytes().decode())
-        except (ValueError, KeyError, UnicodeDecodeError) as e:
-            raise WeightsError(str(path), f"unreadable checkpoint metadata ({e})") from None
-        if meta.get("format") != CHECKPOINT_FORMAT:
-            raise WeightsError(str(path), f"checkpoint format {meta.get('format')} is not "
-                                          f"supported (this navrl reads {CHECKPOINT_FORMAT})")
-        self.env.load_state_dict({k[4:]: v for k, v in data.items() if k.startswith("env.")})
-        try:
+            self.env.load_state_dict({k[4:]: v for k, v in data.items()
+                                      if k.startswith("env.")})
             self.learner.load_state_dict({k[8:]: v for k, v in data.items()
                                           if k.startswith("learner.")})
-        except (KeyError, ValueError) as e:
-            raise WeightsError(str(path), f"checkpoint does not fit this learner ({e})") from None
-        self.loss_sum = data["trainer.loss_sum"]
-        self.updates = data["trainer.updates"]
-        self.explore_at_start = data["trainer.explore_at_start"]
-        self.obs = data["trainer.obs"]
-        self.explore_rng.bit_generator.state = meta["explore_rng"]
-        self.env.next_episode = int(meta["next_episode"])
-        self.env_steps = int(meta["env_steps"])
-        try:
-            self.elapsed_before = float(json.loads((self.out / "timing.json").read_text())
-                                        ["elapsed_s"])
-        except (OSError, ValueError, KeyError):
-            self.elapsed_before = 0.0
-        self.rows = self._rows_from_csv(meta["episodes"])
+            self.loss_sum = data["trainer.loss_sum"]
+            self.updates = data["trainer.updates"]
+            self.explore_at_start = data["trainer.explore_at_start"]
+            self.obs = data["trainer.obs"]
+            self.explore_rng.bit_generator.state = meta["explore_rng"]
+            self.env.next_episode = int(meta["next_episode"])
+            self.batched_steps = int(meta["batched_steps"])
+            self.csv_bytes = int(meta["csv_bytes"])
+            self.validation = [tuple(v) for v in meta["validation"]]
+            self.best = tuple(meta["best"])
+            episodes = list(meta["episodes"])
+            validation_csv = str(meta["validation_csv"])
+        except (KeyError, ValueError, TypeError) as e:
+            raise WeightsError(str(path), f"checkpoint does not fit this run ({e})") from None
+        self.elapsed_before = self.dir.read_elapsed()
+        self.rows = self.dir.read_rows(self.csv_bytes, episodes)
+        self.dir.restore_validation(validation_csv)
+        self._set_lr()
 
     def _finish(self) -> None:
-        """The final weights and summary (episodes.csv and timing.json are the last
-        checkpoint's)."""
-        n_in = self.env.obs_size
-        wfile.save_weights(self.out / "weights.npz", self.learner.params,
-                           weights_metadata(self.world, n_in))
+        """The final weights and summary; episodes.csv in episode order (worlds finish
+        episodes out of order when B > 1)."""
+        ordered = sorted(self.rows, key=lambda r: r["episode"])
+        if [r["episode"] for r in ordered] != [r["episode"] for r in self.rows]:
+            self.csv_bytes = self.dir.rewrite_rows(ordered, CSV_FIELDS)
+        wfile.save_weights(self.dir.file("weights.npz"), self.learner.params,
+                           weights_metadata(self.world, self.env.obs_size))
         summary = summarize(self.rows)
         summary.update({"env_steps": self.env_steps, "worlds": self.world.train.worlds,
                         "profile": self.world.train.profile, "seed": self.seed})
-        atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=2) + "\n")
-
-
-
-
-def nearest_turn_action(actions: np.ndarray, bearing: np.ndarray) -> np.ndarray:
-    """GOAL rows relabelled with the forward action whose turn is nearest the waypoint
-    bearing (B,) [rad] (a turn beyond 60 deg takes L60 / R60); other rows unchanged."""
-    return np.where(actions == GOAL, nearest_forward_action(bearing), actions)
+        if isinstance(self.learner, DQNLearner):
+            summary["replay_ratio"] = round(self.learner.replay_ratio, 4)
+        if self.validation:
+            summary["best_validation"] = {"success_rate": self.best[0],
+                                          "collision_rate": -self.best[1]}
+        self.dir.write_summary(summary)
 
 
 # --------------------------------------------------------------------------- summaries
@@ -408,7 +445,6 @@ def summarize(rows: list[dict]) -> dict:
             m: round(trend([r["total_reward"] for r in rows if r["mission"] == m])[0], 6)
             for m in missions}
     return out
-
 
 
 __all__ = ["Trainer", "TrainResult", "Progress", "summarize", "trend", "CSV_FIELDS",

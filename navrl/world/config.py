@@ -216,6 +216,22 @@ class Agent:
     train_every: int = f(1, "dqn: environment steps between updates.", ge=1)
     target_update: int = f(500, "dqn: updates between target-network copies.", ge=1)
     double_q: bool = f(True, "dqn: double Q-learning target.")
+    updates_per_step: int = f(1, "dqn: minibatch updates made every train_every env steps; the "
+                                 "replay ratio is batch_size x updates_per_step / (train_every "
+                                 "x the transitions stored per step).", ge=1, le=1024,
+                              omit_default=True)
+    n_step: int = f(1, "dqn: n-step returns: the target bootstraps after n steps of the same "
+                       "world, summing their discounted rewards.", ge=1, le=64,
+                    omit_default=True)
+    explore_decay_steps: int | None = f(
+        None, "Exploration by env steps: from explore_start down to explore_min linearly over "
+              "this many env steps (all worlds counted); null = per episode (explore_decay).",
+        ge=1, le=10**12, omit_default=True)
+    lr_decay_steps: int | None = f(
+        None, "Step size by env steps: from lr down to lr_min linearly over this many env "
+              "steps; null = constant lr.", ge=1, le=10**12, omit_default=True)
+    lr_min: float = f(0.0, "The step size at the end of lr_decay_steps.", ge=0, le=10,
+                      omit_default=True)
 
 
 @dataclass(frozen=True)
@@ -228,6 +244,20 @@ class Train:
     schedule: tuple[ScheduleEntry, ...] = f((), "Which mission runs from which episode; "
                                                 "empty = the first mission throughout.")
     checkpoint_every: int = f(50, "Episodes between checkpoints.", ge=1)
+    steps: int | None = f(None, "Training budget in env steps (one world stepped once is one "
+                                "env step); when set it replaces train.episodes.", ge=1,
+                          le=10**12, omit_default=True)
+    checkpoint_every_steps: int | None = f(
+        None, "Env steps between checkpoints, besides checkpoint_every.", ge=1, le=10**12,
+        omit_default=True)
+    validate_every: int | None = f(
+        None, "Env steps between greedy evaluations on the validation cases (validation.csv; "
+              "the best network is kept as best.npz); null = none.", ge=1, le=10**12,
+        omit_default=True)
+    validate_cases: int = f(100, "Validation cases per mission.", ge=1, le=100000,
+                            omit_default=True)
+    validate_seed: int = f(100, "Case seed of the validation cases: never a seed reported as "
+                                "held out.", ge=0, omit_default=True)
 
 
 # --------------------------------------------------------------------------- the whole world
@@ -460,6 +490,8 @@ def _unconvert(value: Any) -> Any:
             if fl.metadata.get("internal"):
                 continue
             item = getattr(value, fl.name)
+            if fl.metadata.get("omit_default") and item == fl.default:
+                continue  # a setting added later: files written before it keep their bytes
             if isinstance(item, tuple) and item and type(item[0]) in _MAPPED:
                 name_field, value_field = _MAPPED[type(item[0])]
                 out[fl.name] = {getattr(x, name_field): _unconvert(getattr(x, value_field))

@@ -195,11 +195,11 @@ def test_learning_in_the_safe_state_trains_more_transitions(tmp_path):
 def test_mean_loss_is_the_mean_loss_of_the_updates_whatever_the_number_of_worlds(tmp_path,
                                                                                per_row):
     # a learner whose every update has loss 0.5: one update per learning row (the paper's), or
-    # one minibatch update per step however many worlds learn (dqn's). The old code divided
-    # the minibatch's loss by the number of learning worlds.
+    # one minibatch update per step however many worlds learn (dqn's); dividing the
+    # minibatch's loss by the number of learning worlds would log less than 0.5
     t = Trainer(small(**{"train.worlds": 3}), tmp_path / "r")
 
-    def observe(obs, actions, rewards, next_obs, terminated, learn_mask):
+    def observe(obs, actions, rewards, next_obs, terminated, learn_mask, ended=None):
         n = int(learn_mask.sum()) if per_row else int(learn_mask.any())
         return n, 0.5 * n
 
@@ -236,3 +236,81 @@ def test_cli_reports_the_least_squares_trend_of_each_mission(tmp_path):
     expect = [fit(rows)] + [fit([r for r in rows if r["mission"] == m]) for m in ("A", "B")]
     assert "episodes 1-7 (mission A)" in line and "episodes 8-14 (mission B)" in line
     np.testing.assert_allclose(slopes, expect, atol=6e-5)
+
+
+# --------------------------------------------------------------------------- budgets in steps
+DQN_STEPS = {"train.profile": "dqn", "train.worlds": 3, "train.steps": 600,
+             "train.checkpoint_every_steps": 150, "agent.learning_starts": 16,
+             "agent.batch_size": 8, "agent.target_update": 10, "agent.n_step": 3,
+             "agent.updates_per_step": 2, "agent.explore_decay_steps": 400}
+
+
+def test_a_step_budget_runs_that_many_env_steps_and_logs_only_finished_episodes(tmp_path):
+    world = small(**DQN_STEPS)
+    res = Trainer(world, tmp_path / "r").run()
+    # 600 env steps of 3 worlds: 200 batched steps
+    assert res.env_steps == 600
+    rows = list(csv.DictReader(open(tmp_path / "r" / "episodes.csv")))
+    assert sum(int(r["steps"]) for r in rows) <= 600 and len(rows) == len(res.rows)
+    assert [int(r["episode"]) for r in rows] == sorted(int(r["episode"]) for r in rows)
+
+
+def test_a_step_budget_not_divisible_by_the_worlds_rounds_up_to_whole_steps(tmp_path):
+    world = small(**{**DQN_STEPS, "train.steps": 601})
+    assert Trainer(world, tmp_path / "r").run().env_steps == 603
+
+
+@pytest.mark.slow
+def test_resume_with_a_step_budget_nstep_and_replay_is_byte_identical(tmp_path):
+    world = small(**DQN_STEPS)
+    Trainer(world, tmp_path / "whole").run()
+    part = tmp_path / "part"
+    assert Trainer(world, part, should_stop=StopAfter(70)).run().interrupted
+    assert Trainer(world, part, resume=True, should_stop=StopAfter(45)).run().interrupted
+    Trainer(world, part, resume=True).run()
+    a, b = files(tmp_path / "whole"), files(part)
+    assert a[0] == b[0]
+    for k in a[1]:
+        np.testing.assert_array_equal(a[1][k], b[1][k])
+
+
+def test_exploration_by_env_steps_falls_linearly_to_its_floor(tmp_path):
+    world = small(**{**DQN_STEPS, "agent.explore_start": 1.0, "agent.explore_min": 0.2})
+    t = Trainer(world, tmp_path / "r")
+    for batched, want in ((0, 1.0), (50, 1.0 - 0.8 * 150 / 400), (100, 1.0 - 0.8 * 300 / 400),
+                          (200, 0.2)):
+        t.batched_steps = batched
+        assert t.explore_value() == pytest.approx(want)
+
+
+def test_the_step_size_follows_its_schedule(tmp_path):
+    world = small(**{**DQN_STEPS, "agent.lr": 0.01, "agent.lr_min": 0.001,
+                     "agent.lr_decay_steps": 300})
+    t = Trainer(world, tmp_path / "r")
+    assert t.learner.lr == pytest.approx(0.01)
+    t.run()
+    assert t.learner.lr == pytest.approx(0.001)  # 600 env steps is past the decay
+
+
+def test_validation_writes_its_curve_and_the_best_network_and_leaves_training_alone(tmp_path):
+    plain = small(**DQN_STEPS)
+    validated = small(**{**DQN_STEPS, "train.validate_every": 300, "train.validate_cases": 4})
+    Trainer(plain, tmp_path / "plain").run()
+    Trainer(validated, tmp_path / "val").run()
+    # validation runs its own worlds: the training run is the same bytes with or without it
+    assert files(tmp_path / "plain")[0] == files(tmp_path / "val")[0]
+    rows = list(csv.DictReader(open(tmp_path / "val" / "validation.csv")))
+    assert [(r["env_steps"], r["mission"]) for r in rows] == [
+        ("300", "A"), ("300", "B"), ("600", "A"), ("600", "B")]
+    _, meta = load_weights(tmp_path / "val" / "best.npz")
+    assert meta["validation"]["env_steps"] in (300, 600)
+
+
+def test_progress_reports_the_step_budget_and_recent_rates(tmp_path):
+    seen = []
+    Trainer(small(**DQN_STEPS), tmp_path / "r", callback=seen.append).run()
+    assert seen and seen[-1].env_steps_total == 600
+    assert all(a.env_steps <= b.env_steps for a, b in zip(seen, seen[1:]))
+    last = seen[-1]
+    assert 0.0 <= last.collision_rate <= 1.0 and last.replay_ratio > 0
+    assert last.fraction <= 1.0

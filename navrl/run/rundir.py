@@ -1,0 +1,187 @@
+"""A training run's folder: what is in it, and how each file is written and read back.
+
+``config.yaml`` (the resolved world and settings), ``episodes.csv`` (one row per episode),
+``weights.npz`` (the final network), ``best.npz`` (the best network on the validation cases),
+``validation.csv`` (one row per validation and mission), ``checkpoint.npz`` (everything needed
+to continue bit-exactly), ``summary.json`` and ``timing.json`` (wall time: the one file that
+is not a pure function of the command and its seed).
+
+Whole files are written atomically (temporary file, fsync, rename). episodes.csv grows by
+appending the rows finished since the last checkpoint; the checkpoint records how many bytes
+of it are valid, and ``--resume`` cuts anything after that (rows written past a checkpoint
+by a run that was then killed).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from navrl.agent import weights as wfile
+from navrl.atomic import append_at, atomic_save_npz, atomic_write_text
+from navrl.errors import RunDirError, WeightsError
+from navrl.world.config import World, parse_world, world_to_dict
+
+CHECKPOINT_FORMAT = 3  # 3: episodes.csv is appended; the checkpoint holds its valid length
+# the files a run writes, which --force clears before a new run starts
+RUN_FILES = ("checkpoint.npz", "weights.npz", "best.npz", "episodes.csv", "validation.csv",
+             "summary.json", "timing.json")
+_INT_FIELDS = {"episode", "seed", "world", "steps", "waypoints_reached", "waypoints_total",
+               "near_miss_steps", "updates", "env_steps", "cases"}
+_TEXT_FIELDS = {"mission", "outcome"}
+
+
+def next_free_dir(base: Path) -> Path:
+    """``base`` if it does not exist, else ``base-2``, ``base-3``, ..."""
+    if not base.exists():
+        return base
+    i = 2
+    while Path(f"{base}-{i}").exists():
+        i += 1
+    return Path(f"{base}-{i}")
+
+
+def csv_lines(rows: list[dict], fields: list[str], header: bool) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n")
+    if header:
+        w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+class RunDir:
+    """The files of one run folder; every method names the file in its errors."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+
+    def file(self, name: str) -> Path:
+        return self.path / name
+
+    # ------------------------------------------------------------------ opening
+    def prepare(self, force: bool) -> None:
+        """A folder for a new run: refuses to overwrite a run without ``force``."""
+        p = self.path
+        if p.exists() and not p.is_dir():
+            raise RunDirError(f"{p}: exists and is not a folder")
+        if p.exists() and any(p.iterdir()) and not force:
+            raise RunDirError(f"{p}: run folder exists; use --resume to continue it, "
+                              "--force to overwrite it, or another --out")
+        try:
+            p.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise RunDirError(f"{p}: cannot create the run folder ({e.strerror})") from e
+        if force:
+            for name in RUN_FILES:
+                self.file(name).unlink(missing_ok=True)
+
+    def stored_world(self, source: str) -> World:
+        """The resolved world of the run being resumed (config.yaml), with ``source``."""
+        ck, cfg = self.file("checkpoint.npz"), self.file("config.yaml")
+        if not ck.is_file() or not cfg.is_file():
+            raise RunDirError(f"{self.path}: nothing to resume (no checkpoint.npz and "
+                              "config.yaml); start a new run without --resume")
+        stored = parse_world(yaml.safe_load(cfg.read_text()), str(cfg))
+        return replace(stored, source=source)
+
+    def write_config(self, world: World) -> None:
+        atomic_write_text(self.file("config.yaml"),
+                          yaml.safe_dump(world_to_dict(world), sort_keys=False))
+
+    # ------------------------------------------------------------------ episodes.csv
+    def append_rows(self, rows: list[dict], fields: list[str], valid_bytes: int) -> int:
+        """Append ``rows`` to episodes.csv (with the header when it is new) after its first
+        ``valid_bytes`` bytes; returns the new valid length."""
+        text = csv_lines(rows, fields, header=valid_bytes == 0).encode()
+        return append_at(self.file("episodes.csv"), valid_bytes, text)
+
+    def rewrite_rows(self, rows: list[dict], fields: list[str]) -> int:
+        """Replace episodes.csv with ``rows`` in the given order; returns its length."""
+        text = csv_lines(rows, fields, header=True)
+        atomic_write_text(self.file("episodes.csv"), text)
+        return len(text.encode())
+
+    def read_rows(self, valid_bytes: int, episodes: list[int]) -> list[dict]:
+        """The rows of ``episodes`` (in that order) from episodes.csv's first ``valid_bytes``
+        bytes, typed as the trainer made them: what the CSV writes reads back to the same
+        value. Anything past ``valid_bytes`` came after the checkpoint and is ignored."""
+        path = self.file("episodes.csv")
+        try:
+            with open(path, "rb") as fh:
+                data = fh.read(valid_bytes)
+            reader = csv.DictReader(io.StringIO(data.decode()))
+            rows = {}
+            for r in reader:
+                row = {k: (int(v) if k in _INT_FIELDS else v if k in _TEXT_FIELDS
+                           else float(v)) for k, v in r.items()}
+                rows[row["episode"]] = row
+            return [rows[e] for e in episodes]
+        except KeyError as e:
+            raise RunDirError(f"{path}: episode {e} of the checkpoint is missing; the run "
+                              "folder was changed: start a new run without --resume") from None
+        except (OSError, ValueError, TypeError, UnicodeDecodeError) as e:
+            raise RunDirError(f"{path}: unreadable ({' '.join(str(e).split())}); the run "
+                              "folder was changed: start a new run without --resume") from None
+
+    def append_validation(self, rows: list[dict], fields: list[str]) -> None:
+        """Add rows to validation.csv (small: rewritten whole)."""
+        path = self.file("validation.csv")
+        old = path.read_text() if path.exists() else csv_lines([], fields, header=True)
+        atomic_write_text(path, old + csv_lines(rows, fields, header=False))
+
+    def read_validation(self) -> str:
+        path = self.file("validation.csv")
+        return path.read_text() if path.exists() else ""
+
+    def restore_validation(self, text: str) -> None:
+        """Put validation.csv back as a checkpoint knew it (rows past it came after)."""
+        if text:
+            atomic_write_text(self.file("validation.csv"), text)
+        else:
+            self.file("validation.csv").unlink(missing_ok=True)
+
+    # ------------------------------------------------------------------ checkpoint
+    def save_checkpoint(self, arrays: dict[str, np.ndarray], meta: dict) -> None:
+        arrays = dict(arrays)
+        arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)
+        atomic_save_npz(self.file("checkpoint.npz"), arrays)
+
+    def load_checkpoint(self) -> tuple[dict[str, np.ndarray], dict]:
+        """(arrays, meta) of checkpoint.npz; one line naming the file if it is missing,
+        truncated, corrupt or of another format."""
+        path = self.file("checkpoint.npz")
+        data = wfile.read_npz(path)
+        try:
+            meta = json.loads(data.pop("meta").tobytes().decode())
+        except (ValueError, KeyError, UnicodeDecodeError) as e:
+            raise WeightsError(str(path), f"unreadable checkpoint metadata ({e})") from None
+        if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
+            got = meta.get("format") if isinstance(meta, dict) else None
+            raise WeightsError(str(path), f"checkpoint format {got} is not supported (this "
+                                          f"navrl reads {CHECKPOINT_FORMAT})")
+        return data, meta
+
+    # ------------------------------------------------------------------ results
+    def write_timing(self, elapsed: float, env_steps: int) -> None:
+        timing = {"elapsed_s": round(elapsed, 3), "env_steps": env_steps,
+                  "env_steps_per_s": round(env_steps / max(elapsed, 1e-9), 1)}
+        atomic_write_text(self.file("timing.json"), json.dumps(timing, indent=2) + "\n")
+
+    def read_elapsed(self) -> float:
+        """The wall time a resumed run had already spent (0 when timing.json is unreadable:
+        it is informative only)."""
+        try:
+            value = float(json.loads(self.file("timing.json").read_text())["elapsed_s"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return 0.0
+        return value if np.isfinite(value) and value >= 0 else 0.0
+
+    def write_summary(self, summary: dict) -> None:
+        atomic_write_text(self.file("summary.json"), json.dumps(summary, indent=2) + "\n")
