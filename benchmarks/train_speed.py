@@ -1,0 +1,304 @@
+"""End-to-end training speed: env-steps/s of the whole loop (act, step, store, sample, update,
+log) beside the pure simulator at the same number of worlds, in the same process.
+
+Each configuration runs in a fresh process (so peak RSS is its own): worlds/a.yaml, the dqn
+learner (float32 network and replay, one minibatch of max(64, B / 4) per step, so the replay
+ratio is at least 0.25), or another preset with --learner. Timed: ``--seconds`` of training
+after a warm-up that fills the replay past ``learning_starts``; checkpoint writes are left out
+(their cost is the disk's; a step budget checkpoints every 10 % of the run). Then the pure
+simulator (``VecEnv.step`` with random actions) for as long, in the same process.
+
+Where the time goes: each phase's share of the loop, timed by wrapping the calls:
+``sim`` (VecEnv.step), ``act`` (forward + exploration + the hybrid rule), ``replay`` (storing
+and the n-step window), ``update`` (sampling and minibatch updates), ``log`` (episode rows),
+``other`` (the rest of the loop).
+
+When stable-baselines3 and torch import (a separate venv, as benchmarks/sb3_baseline.py
+uses), SB3's DQN and a plain torch DQN run through ``navrl.gym`` in the same run; otherwise
+a note says so.
+
+    python benchmarks/train_speed.py                      # B = 1 ... 4,096, table
+    python benchmarks/train_speed.py --worlds 1024 --json # one JSON object per row
+    python benchmarks/train_speed.py --replay-sizes 10000,100000,1000000 --worlds 1024
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+WORLD = ROOT / "worlds" / "a.yaml"
+PHASES = ("sim", "act", "replay", "update", "log")
+
+
+def _settings(learner: str, b: int, replay_size: int) -> tuple[str, list[str]]:
+    """(preset, overrides) of a benchmark configuration."""
+    batch = max(64, b // 4)
+    common = [f"train.worlds={b}", "train.steps=1000000000000",
+              "train.checkpoint_every_steps=1000000000000", f"agent.replay_size={replay_size}",
+              "agent.dtype=float32", f"agent.batch_size={batch}",
+              f"agent.learning_starts={min(replay_size, max(1000, 4 * batch))}"]
+    if learner == "dqn":
+        return "dqn", common + ["agent.explore_decay_steps=1000000"]
+    return learner, common
+
+
+def _timed(obj, name: str, bucket: dict, key: str) -> None:
+    """Wrap ``obj.name`` so its wall time adds to ``bucket[key]``."""
+    inner = getattr(obj, name)
+
+    def wrapper(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return inner(*args, **kwargs)
+        finally:
+            bucket[key] += time.perf_counter() - t0
+    setattr(obj, name, wrapper)
+
+
+def measure_one(learner: str, b: int, replay_size: int, seconds: float) -> dict:
+    """One configuration, in this process."""
+    from navrl.engine.env import VecEnv
+    from navrl.memory import tune_malloc
+    from navrl.run.train import Trainer
+    from navrl.world.config import load_world
+    from navrl.world.profiles import apply_preset
+
+    tune_malloc()
+    preset, sets = _settings(learner, b, replay_size)
+    world = apply_preset(load_world(WORLD), preset, sets)
+    with tempfile.TemporaryDirectory() as tmp:
+        trainer = Trainer(world, Path(tmp) / "run")
+        trainer.save_checkpoint = lambda *a, **k: None  # the disk's cost, not the loop's
+        bucket = dict.fromkeys(PHASES, 0.0)
+        lr = trainer.learner
+        _timed(trainer.env, "step", bucket, "sim")
+        _timed(lr, "act", bucket, "act")
+        _timed(trainer, "_log", bucket, "log")
+        if hasattr(lr, "update"):
+            _timed(lr, "update", bucket, "update")
+            _timed(lr.replay, "add", bucket, "replay")
+            _timed(lr.replay, "sample", bucket, "update")
+            if lr.window is not None:
+                _timed(lr.window, "push", bucket, "replay")
+        # warm-up: until learning has started (or 2 s), then the timed window
+        state = {"phase": "warm", "t": time.perf_counter(), "steps": 0, "updates": 0,
+                 "samples": 0}
+        starts = world.agent.learning_starts
+
+        def should_stop() -> bool:
+            now = time.perf_counter()
+            if state["phase"] == "warm":
+                stored = len(lr.replay) if hasattr(lr, "replay") else starts
+                if stored >= starts and now - state["t"] > 0.5 or now - state["t"] > 20:
+                    state.update(phase="timed", t=now, steps=trainer.env_steps,
+                                 updates=lr.n_updates, samples=getattr(lr, "samples", 0))
+                    for k in bucket:
+                        bucket[k] = 0.0
+                return False
+            return now - state["t"] >= seconds
+
+        trainer.should_stop = should_stop
+        trainer.run()
+        elapsed = time.perf_counter() - state["t"]
+        env_steps = trainer.env_steps - state["steps"]
+        updates = lr.n_updates - state["updates"]
+        samples = getattr(lr, "samples", 0) - state["samples"]
+        stored_per_step = env_steps  # upper bound; the ratio below is measured
+        ratio = getattr(lr, "replay_ratio", None)
+    # the pure simulator, same worlds, same process
+    env = VecEnv(world, b, 0)
+    env.reset()
+    rng = np.random.default_rng(0)
+    t0, n = time.perf_counter(), 0
+    while time.perf_counter() - t0 < seconds:
+        env.step(rng.integers(0, 6, b))
+        n += 1
+    sim_rate = n * b / (time.perf_counter() - t0)
+    phases = {k: round(v / elapsed, 4) for k, v in bucket.items()}
+    phases["other"] = round(max(0.0, 1 - sum(phases.values())), 4)
+    return {"worlds": b, "learner": learner, "replay_size": replay_size,
+            "batch_size": world.agent.batch_size,
+            "env_steps_per_s": round(env_steps / elapsed, 1),
+            "sim_env_steps_per_s": round(sim_rate, 1),
+            "share_of_sim": round(env_steps / elapsed / sim_rate, 4),
+            "updates_per_s": round(updates / elapsed, 2),
+            "samples_per_update": round(samples / updates, 1) if updates else 0,
+            "replay_ratio": round(ratio, 4) if ratio is not None else None,
+            "samples_per_transition_timed": round(samples / max(stored_per_step, 1), 4),
+            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+            "phases": phases, "seconds": round(elapsed, 2)}
+
+
+def _sb3_rows(seconds: float) -> list[dict] | str:
+    """SB3 DQN and a plain torch DQN through navrl.gym, or why they were not run."""
+    try:
+        import stable_baselines3  # noqa: F401
+        import torch
+    except ImportError:
+        return ("stable-baselines3 / torch not importable here: run this script from a venv "
+                "with `pip install -e '.[gym]' stable-baselines3 torch==2.13.0` for their rows")
+    import gymnasium as gym
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.env_util import make_vec_env
+
+    import navrl.gym  # noqa: F401  (registers the ids)
+
+    torch.set_num_threads(1)
+    rows = []
+    for n_envs in (1, 8):
+        venv = make_vec_env("navrl/A-v0", n_envs=n_envs)
+        model = DQN("MlpPolicy", venv, learning_starts=1000, verbose=0, seed=0)
+        model.learn(2000)  # warm-up past learning_starts
+        t0 = time.perf_counter()
+        steps = 0
+        chunk = 2000
+        while time.perf_counter() - t0 < seconds:
+            model.learn(chunk, reset_num_timesteps=False)
+            steps += chunk
+        rate = steps / (time.perf_counter() - t0)
+        rows.append({"worlds": n_envs, "learner": "sb3-dqn", "env_steps_per_s": round(rate, 1)})
+    rows.append(_torch_dqn(seconds, gym, torch))
+    return rows
+
+
+def _torch_dqn(seconds: float, gym, torch) -> dict:
+    """A plain torch DQN (64 x 64 tanh MLP, Adam, replay, target net) on navrl.gym's batched
+    vector env, the same per-step work as navrl's dqn learner."""
+    best = None
+    for n in (64, 256, 1024):
+        venv = gym.make_vec("navrl/A-v0", num_envs=n, vectorization_mode="vector_entrypoint")
+        d = venv.single_observation_space.shape[0]
+        net = torch.nn.Sequential(torch.nn.Linear(d, 64), torch.nn.Tanh(), torch.nn.Linear(64, 6))
+        target = torch.nn.Sequential(torch.nn.Linear(d, 64), torch.nn.Tanh(),
+                                     torch.nn.Linear(64, 6))
+        target.load_state_dict(net.state_dict())
+        opt = torch.optim.Adam(net.parameters(), lr=1e-3)
+        cap, batch = 1_000_000, max(64, n // 4)
+        buf_o = torch.zeros(cap, d)
+        buf_n = torch.zeros(cap, d)
+        buf_a = torch.zeros(cap, dtype=torch.long)
+        buf_r = torch.zeros(cap)
+        buf_t = torch.zeros(cap)
+        obs, _ = venv.reset(seed=0)
+        pos = size = steps = 0
+        t0 = None
+        while t0 is None or time.perf_counter() - t0 < seconds:
+            if t0 is None and size >= 4 * batch:
+                t0 = time.perf_counter()
+                steps = 0
+            with torch.no_grad():
+                q = net(torch.as_tensor(obs, dtype=torch.float32))
+            actions = q.argmax(1).numpy()
+            explore = np.random.random(n) < 0.1
+            actions = np.where(explore, np.random.randint(0, 6, n), actions)
+            nxt, r, term, trunc, _ = venv.step(actions)
+            idx = (pos + np.arange(n)) % cap
+            buf_o[idx] = torch.as_tensor(obs, dtype=torch.float32)
+            buf_n[idx] = torch.as_tensor(nxt, dtype=torch.float32)
+            buf_a[idx] = torch.as_tensor(actions)
+            buf_r[idx] = torch.as_tensor(r, dtype=torch.float32)
+            buf_t[idx] = torch.as_tensor(term, dtype=torch.float32)
+            pos, size = (pos + n) % cap, min(size + n, cap)
+            obs = nxt
+            steps += n
+            if size >= batch:
+                j = torch.randint(0, size, (batch,))
+                with torch.no_grad():
+                    y = buf_r[j] + 0.9 * (1 - buf_t[j]) * target(buf_n[j]).max(1).values
+                qsa = net(buf_o[j]).gather(1, buf_a[j, None])[:, 0]
+                loss = torch.nn.functional.smooth_l1_loss(qsa, y)
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+        rate = steps / (time.perf_counter() - t0)
+        if best is None or rate > best["env_steps_per_s"]:
+            best = {"worlds": n, "learner": "torch-dqn", "env_steps_per_s": round(rate, 1)}
+    return best
+
+
+def run_child(learner: str, b: int, replay_size: int, seconds: float) -> dict:
+    proc = subprocess.run([sys.executable, __file__, "--one", learner, str(b), str(replay_size),
+                           str(seconds)], capture_output=True, text=True,
+                          env={**os.environ, "OPENBLAS_NUM_THREADS": "1",
+                               "OMP_NUM_THREADS": "1"})
+    if proc.returncode:
+        raise SystemExit(f"configuration {learner} B={b} failed:\n{proc.stderr}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _table(rows: list[dict]) -> str:
+    head = ("| worlds B | learner | replay | env-steps/s | sim env-steps/s | share of sim | "
+            "updates/s | samples/update | replay ratio | peak RSS [MB] | "
+            + " | ".join(PHASES + ("other",)) + " |")
+    lines = [head, "|" + "---:|" * (10 + len(PHASES) + 1)]
+    for r in rows:
+        ph = r.get("phases", {})
+        lines.append(
+            f"| {r['worlds']:,} | {r['learner']} | {r.get('replay_size', 0):,} | "
+            f"{r['env_steps_per_s']:,.0f} | {r.get('sim_env_steps_per_s', 0):,.0f} | "
+            f"{100 * r.get('share_of_sim', 0):.0f} % | {r.get('updates_per_s', 0):,.1f} | "
+            f"{r.get('samples_per_update', 0):,.0f} | {r.get('replay_ratio') or 0:.2f} | "
+            f"{r.get('peak_rss_mb', 0):,.0f} | "
+            + " | ".join(f"{100 * ph.get(k, 0):.0f} %" for k in PHASES + ("other",)) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--worlds", default="1,8,64,256,1024,4096")
+    ap.add_argument("--learner", default="dqn", help="comma separated: dqn or a preset name")
+    ap.add_argument("--replay-size", type=int, default=1_000_000)
+    ap.add_argument("--replay-sizes", default="", help="also: these replay sizes at the "
+                    "largest --worlds (how RSS and speed grow with the replay)")
+    ap.add_argument("--seconds", type=float, default=10.0, help="timed seconds per row")
+    ap.add_argument("--json", action="store_true", help="one JSON object per row")
+    ap.add_argument("--no-sb3", action="store_true", help="skip the SB3 / torch rows")
+    ap.add_argument("--one", nargs=4, metavar=("LEARNER", "B", "REPLAY", "SECONDS"),
+                    help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.one:
+        learner, b, replay, seconds = args.one
+        print(json.dumps(measure_one(learner, int(b), int(replay), float(seconds))))
+        return
+    rows = []
+    worlds = [int(w) for w in args.worlds.split(",")]
+    for learner in args.learner.split(","):
+        for b in worlds:
+            rows.append(run_child(learner, b, args.replay_size, args.seconds))
+            if args.json:
+                print(json.dumps(rows[-1]), flush=True)
+        for size in (int(s) for s in args.replay_sizes.split(",") if s):
+            rows.append(run_child(learner, worlds[-1], size, args.seconds))
+            if args.json:
+                print(json.dumps(rows[-1]), flush=True)
+    extra = [] if args.no_sb3 else _sb3_rows(args.seconds)
+    if isinstance(extra, str):
+        note, extra = extra, []
+    else:
+        note = ""
+    if args.json:
+        for r in extra:
+            print(json.dumps(r))
+        if note:
+            print(json.dumps({"note": note}))
+        return
+    print(_table(rows))
+    for r in extra:
+        print(f"{r['learner']} (B = {r['worlds']}): {r['env_steps_per_s']:,.0f} env-steps/s")
+    if note:
+        print(f"note: {note}")
+
+
+if __name__ == "__main__":
+    main()
