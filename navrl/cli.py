@@ -130,6 +130,24 @@ def resolve_world(path: str, sets: tuple[str, ...] = (), profile: str | None = N
         apply_preset(world, profile, extra)
 
 
+def policy_world(world_file: str, sets: tuple[str, ...], profile: str | None,
+                 weights: str | None, policies: list[str]) -> World:
+    """The world a policy runs on: as resolve_world, then, when a learned policy runs, the
+    settings its weights carry (sensors, encoding, Safe-State move ...) applied over it; a
+    --profile or --set that contradicts them is refused."""
+    world = resolve_world(world_file, sets, profile)
+    if weights is None or "learned" not in policies:
+        return world
+    from navrl.agent.settings import apply_weights_settings
+    from navrl.agent.weights import load_weights
+    from navrl.world.profiles import PRESETS
+
+    _, meta = load_weights(weights)
+    explicit = [s.partition("=")[0].strip() for s in
+                (list(PRESETS[profile][1]) if profile else []) + list(sets)]
+    return apply_weights_settings(world, meta, weights, explicit)
+
+
 def _profile_option(what: str):
     from navrl.world.profiles import PRESETS
 
@@ -419,7 +437,7 @@ def _eval_table(summaries: list[dict], title: str):
               help="Worlds stepped at once.")
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per policy on stdout.")
 @click.option("--csv", "csv_path", type=click.Path(), help="Write one row per episode here.")
-@_profile_option("The preset the weights were trained with.")
+@_profile_option("A preset over the world file (weights bring their own settings).")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override any config field (repeatable), as for train.")
 def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...], episodes: int,
@@ -432,9 +450,9 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     from navrl.atomic import atomic_write_text
     from navrl.run.evaluate import check_mission, csv_text, evaluate, summarize_eval
 
-    world = resolve_world(world_file, sets, profile)
-    check_mission(world, mission)
     names = list(policies) or (["learned"] if weights else list(BASELINES))
+    world = policy_world(world_file, sets, profile, weights, names)
+    check_mission(world, mission)
     chosen = [make_policy(name, world, weights) for name in names]  # every check first
     results, summaries = [], []
     for name, policy in zip(names, chosen):
@@ -507,7 +525,7 @@ def _styled(frame):
 @click.option("--delay", type=click.FloatRange(0), default=0.05, show_default=True,
               help="--live: seconds between frames.")
 @click.option("--out", "out_path", type=click.Path(), help="Write the plain frames to FILE.")
-@_profile_option("The preset the weights were trained with.")
+@_profile_option("A preset over the world file (weights bring their own settings).")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override any config field (repeatable), as for train.")
 def render_command(world_file: str, weights: str | None, policy: str | None, seed: int,
@@ -528,7 +546,7 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
         if weights is None:
             raise click.UsageError("give --weights PATH or --policy NAME")
         policy = "learned"
-    world = resolve_world(world_file, sets, profile)
+    world = policy_world(world_file, sets, profile, weights, [policy])
     check_mission(world, mission)
     frames = replay(world, make_policy(policy, world, weights), seed, case, steps, every,
                     mission, width, height)

@@ -1,4 +1,5 @@
-"""The bundled weights in worlds/weights/ load, need their preset, and act as docs/results.md says."""
+"""The bundled weights in worlds/weights/ load, refuse a world of other settings, and act as
+docs/results.md says."""
 
 from __future__ import annotations
 
@@ -18,8 +19,10 @@ def test_paper_weights_drive_the_bundled_world_as_it_is():
     make_policy("learned", load_world(A), WEIGHTS / "a-paper.npz")
 
 
-def test_shaped_weights_need_the_shaped_preset():
-    with pytest.raises(WeightsError, match="--profile shaped"):
+def test_shaped_weights_refuse_a_world_of_another_encoding_when_not_given_their_settings():
+    # the CLI applies the settings the weights carry (tests/agent/test_settings.py); the
+    # library call on a world of other settings refuses
+    with pytest.raises(WeightsError, match="encoding"):
         make_policy("learned", load_world(A), WEIGHTS / "a-shaped.npz")
     make_policy("learned", apply_preset(load_world(A), "shaped"), WEIGHTS / "a-shaped.npz")
 

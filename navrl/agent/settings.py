@@ -1,0 +1,89 @@
+"""The settings a trained network depends on, carried by its weights file and applied to any
+world it drives.
+
+A network reads observations made by particular sensors and encoded a particular way, and acts
+through the Safe-State move and the masks it was trained with: those settings belong to the
+robot the network learned to be, not to the room. A weights file records the whole resolved
+world it was trained on (``config`` in its metadata); evaluating or rendering it on a world
+applies the carried part of that over the world file, so no ``--profile`` is needed. A
+``--profile`` or ``--set`` that sets one of them to another value is refused, naming the field.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from navrl.errors import WeightsError, WorldError
+from navrl.world.config import World, apply_overrides, world_to_dict
+
+#: Dotted keys (a section means every key in it) that a network depends on.
+CARRIED: tuple[str, ...] = (
+    "perception", "sensors", "thresholds.level_width", "robot.step_length",
+    "robot.goal_turn_max_deg", "agent.hybrid", "agent.activation",
+)
+
+
+def _leaves(data: Any, prefix: str = "") -> dict[str, Any]:
+    """A nested mapping as {dotted key: leaf value}."""
+    if isinstance(data, dict):
+        out: dict[str, Any] = {}
+        for k, v in data.items():
+            out.update(_leaves(v, f"{prefix}.{k}" if prefix else str(k)))
+        return out
+    return {prefix: data}
+
+
+def _carried(key: str) -> bool:
+    return any(key == c or key.startswith(c + ".") for c in CARRIED)
+
+
+def carried_settings(world: World) -> dict[str, Any]:
+    """The settings of ``world`` that a network trained on it depends on: {dotted key: value}.
+    Keys a newer navrl added and left at their default are absent (``world_to_dict``)."""
+    return {k: v for k, v in _leaves(world_to_dict(world)).items() if _carried(k)}
+
+
+def settings_of(meta: dict) -> dict[str, Any]:
+    """The carried settings a weights file records (from its ``config``); {} without one."""
+    if isinstance(meta.get("config"), dict):
+        return {k: v for k, v in _leaves(meta["config"]).items() if _carried(k)}
+    return {}
+
+
+def _set_by(key: str, explicit: list[str]) -> str | None:
+    """The explicit key (from --profile / --set) that sets ``key``, if any."""
+    for e in explicit:
+        if key == e or key.startswith(e + "."):
+            return e
+    return None
+
+
+def apply_weights_settings(world: World, meta: dict, file: str,
+                           explicit: list[str] = ()) -> World:
+    """``world`` with the weights' carried settings applied over it.
+
+    ``explicit`` lists the dotted keys the user set (by ``--profile`` or ``--set``): one that
+    sets a carried setting to another value than the weights' is refused (WeightsError naming
+    the field and both values)."""
+    wanted = settings_of(meta)
+    have = carried_settings(world)
+    changes = []
+    for key, value in sorted(wanted.items()):
+        current = have.get(key)
+        if current == value:
+            continue
+        by = _set_by(key, list(explicit))
+        if by is not None:
+            raise WeightsError(file, f"trained with {key}={json.dumps(value)}, but --profile / "
+                                     f"--set gives {key}={json.dumps(current)}; drop that "
+                                     "setting (the weights carry their own)")
+        changes.append(f"{key}={json.dumps(value)}")
+    # settings this navrl knows but the file predates stay the world's (their defaults)
+    if not changes:
+        return world
+    try:
+        return apply_overrides(world, changes)
+    except WorldError as e:
+        raise WeightsError(file, f"carries a setting this navrl cannot apply ({e.key}: "
+                                 f"{e.message})") from None
