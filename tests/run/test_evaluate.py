@@ -218,13 +218,17 @@ def test_cli_eval_table_and_csv(tmp_path, capsys):
 
 
 def test_cli_eval_refuses_weights_of_another_encoding_in_one_line(tmp_path, capsys):
+    # a file that says its encoding but not the config it came from carries no settings to
+    # apply (weights with a config bring their own: tests/agent/test_settings.py)
     from navrl.agent.weights import save_weights
     from navrl.run.train import weights_metadata
 
     world = make_world({"perception.encoding": "onehot"})
     params = {"W1": np.zeros((24, 4)), "b1": np.zeros(4), "W2": np.zeros((4, 6)),
               "b2": np.zeros(6)}
-    save_weights(tmp_path / "w.npz", params, weights_metadata(world, 24))
+    meta = weights_metadata(world, 24)
+    del meta["config"]
+    save_weights(tmp_path / "w.npz", params, meta)
     code, out, err = run_navrl(["eval", room_file(tmp_path), "--weights",
                              str(tmp_path / "w.npz"), "--episodes", "2"], capsys)
     assert code == 2 and out == ""
