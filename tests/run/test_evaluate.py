@@ -226,9 +226,13 @@ def test_cli_eval_refuses_weights_of_another_encoding_in_one_line(tmp_path, caps
     world = make_world({"perception.encoding": "onehot"})
     params = {"W1": np.zeros((24, 4)), "b1": np.zeros(4), "W2": np.zeros((4, 6)),
               "b2": np.zeros(6)}
-    meta = weights_metadata(world, 24)
+    save_weights(tmp_path / "w.npz", params, weights_metadata(world, 24))
+    with np.load(tmp_path / "w.npz") as z:  # the same file, its config taken out by hand
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(arrays["metadata"].tobytes())
     del meta["config"]
-    save_weights(tmp_path / "w.npz", params, meta)
+    arrays["metadata"] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
+    np.savez(tmp_path / "w.npz", **arrays)
     code, out, err = run_navrl(["eval", room_file(tmp_path), "--weights",
                              str(tmp_path / "w.npz"), "--episodes", "2"], capsys)
     assert code == 2 and out == ""
