@@ -100,3 +100,20 @@ def append_at(path: str | os.PathLike, offset: int, data: bytes) -> int:
     except OSError as e:
         raise OutputError(str(path), e, path.exists()) from e
     return offset + len(data)
+
+
+def create_exclusive(path: str | os.PathLike, data: bytes) -> bool:
+    """Create ``path`` holding ``data`` only if it does not exist (one atomic ``O_EXCL``
+    open): True when this call created it, False when it was there already."""
+    try:
+        fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+    except FileExistsError:
+        return False
+    except OSError as e:
+        raise OutputError(str(path), e, False) from e
+    try:
+        os.write(fd, data)
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    return True

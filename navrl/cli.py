@@ -130,6 +130,22 @@ def resolve_world(path: str, sets: tuple[str, ...] = (), profile: str | None = N
         apply_preset(world, profile, extra)
 
 
+def resumed_world(out, world_file: str | None, sets: tuple[str, ...], profile: str | None,
+                  options: dict[str, Any]) -> World:
+    """The world of the run in ``out`` (its config.yaml), with whatever WORLD, --profile,
+    --set and options were given applied over it: the trainer refuses any that differ."""
+    from navrl.run.rundir import RunDir
+    from navrl.world.config import apply_overrides
+    from navrl.world.profiles import apply_preset
+
+    stored = RunDir(out).stored_world()
+    base = load_world(world_file) if world_file else stored
+    extra = list(sets) + [f"train.{k}={v}" for k, v in options.items() if v is not None]
+    if world_file is None and profile is None:
+        return apply_overrides(base, extra) if extra else stored
+    return apply_overrides(base, extra) if profile is None else apply_preset(base, profile, extra)
+
+
 def policy_world(world_file: str, sets: tuple[str, ...], profile: str | None,
                  weights: str | None, policies: list[str]) -> World:
     """The world a policy runs on: as resolve_world, then, when a learned policy runs, the
@@ -275,8 +291,8 @@ class _TrainDisplay:
     "navrl train worlds/tiny.yaml --episodes 200 --seed 3 --out runs/tiny",
     "navrl train worlds/a.yaml --profile shaped",
     "navrl train worlds/a.yaml --profile dqn --worlds 64 --steps 2000000 --set agent.hidden=64",
-    "navrl train worlds/a.yaml --out runs/a --resume"))
-@click.argument("world_file", metavar="WORLD", type=click.Path())
+    "navrl train --out runs/a --resume"))
+@click.argument("world_file", metavar="[WORLD]", type=click.Path(), required=False)
 @click.option("--episodes", type=int, help="Training episodes (default: the world's train.episodes).")
 @click.option("--steps", type=int, help="Training budget in env steps (one world stepped once is "
               "one step), instead of episodes.")
@@ -298,7 +314,8 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
           checkpoint_every: int | None, quiet: bool) -> None:
     """Train the Q-network on WORLD and write a run folder.
 
-    The folder gets weights.npz, episodes.csv (one row per episode, every reward term),
+    --resume continues the run in --out with the settings it was started with (WORLD and
+    options may be left out; any given must agree with them). The folder gets weights.npz, episodes.csv (one row per episode, every reward term),
     config.yaml (the resolved settings), summary.json and checkpoint.npz; with
     train.validate_every also validation.csv and best.npz. Ctrl-C or SIGTERM saves a
     checkpoint; --resume continues it to the same result as an uninterrupted run. On
@@ -310,13 +327,18 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
     from navrl.run.train import Trainer, next_free_dir
 
     tune_malloc()
-    world = resolve_world(world_file, sets, episodes=episodes, steps=steps, seed=seed,
-                          profile=profile, worlds=worlds, checkpoint_every=checkpoint_every)
-    if out_dir is None:
-        base = Path("runs") / Path(world_file).stem
-        out = base if resume else next_free_dir(base)
+    options = {"episodes": episodes, "steps": steps, "seed": seed, "worlds": worlds,
+               "checkpoint_every": checkpoint_every}
+    if resume:
+        if out_dir is None and world_file is None:
+            raise click.UsageError("--resume needs --out RUN (or WORLD, for runs/<world>)")
+        out = Path(out_dir) if out_dir else Path("runs") / Path(world_file).stem
+        world = resumed_world(out, world_file, sets, profile, options)
     else:
-        out = Path(out_dir)
+        if world_file is None:
+            raise click.UsageError("missing argument WORLD")
+        world = resolve_world(world_file, sets, profile=profile, **options)
+        out = Path(out_dir) if out_dir else next_free_dir(Path("runs") / Path(world_file).stem)
     stop = _StopFlag()
     stop.install()
     display = _TrainDisplay(quiet)
@@ -328,7 +350,7 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
     if result.interrupted:
         click.echo(f"interrupted by {stop.signal} after {len(result.rows)} episodes: checkpoint "
                    f"saved in {out}", err=True)
-        click.echo(f"resume with: navrl train {world_file} --out {out} --resume", err=True)
+        click.echo(f"resume with: navrl train --out {out} --resume", err=True)
         sys.exit(130)
     _train_report(result, world, quiet)
 
@@ -581,10 +603,19 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: run the click group, turning NavrlError into one line and exit 2."""
     try:
-        cli.main(args=argv, prog_name="navrl")
+        code = cli.main(args=argv, prog_name="navrl", standalone_mode=False)
     except NavrlError as exc:
         fail(str(exc))
         sys.exit(2)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.ClickException as exc:  # usage errors: click's own message, exit 2
+        exc.show()
+        sys.exit(exc.exit_code)
+    except (KeyboardInterrupt, click.exceptions.Abort):
+        # Ctrl-C before a run could save anything: nothing was written, leave quietly
+        sys.exit(130)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,11 @@ Whole files are written atomically (temporary file, fsync, rename). episodes.csv
 appending the rows finished since the last checkpoint; the checkpoint records how many bytes
 of it are valid, and ``--resume`` cuts anything after that (rows written past a checkpoint
 by a run that was then killed).
+
+One run writes a folder at a time: ``lock`` holds the writer's pid while it runs; a second
+writer is refused, naming that pid, and a lock left by a process that is gone is taken over.
+``--force`` moves the previous run's files aside (``.replaced/``) and deletes them only once
+the new run has saved its first checkpoint; a new run that fails before that puts them back.
 """
 
 from __future__ import annotations
@@ -17,6 +22,8 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
+import shutil
 from dataclasses import replace
 from pathlib import Path
 
@@ -24,7 +31,7 @@ import numpy as np
 import yaml
 
 from navrl.agent import weights as wfile
-from navrl.atomic import append_at, atomic_save_npz, atomic_write_text
+from navrl.atomic import append_at, atomic_save_npz, atomic_write_text, create_exclusive
 from navrl.errors import RunDirError, WeightsError
 from navrl.world.config import World, parse_world, world_to_dict
 
@@ -37,14 +44,50 @@ _INT_FIELDS = {"episode", "seed", "world", "steps", "waypoints_reached", "waypoi
 _TEXT_FIELDS = {"mission", "outcome"}
 
 
+LOCK = "lock"
+REPLACED = ".replaced"
+
+
 def next_free_dir(base: Path) -> Path:
-    """``base`` if it does not exist, else ``base-2``, ``base-3``, ..."""
-    if not base.exists():
-        return base
-    i = 2
-    while Path(f"{base}-{i}").exists():
-        i += 1
-    return Path(f"{base}-{i}")
+    """``base`` if it does not exist, else ``base-2``, ``base-3``, ...: created here (one
+    atomic mkdir each), so two runs started together never pick the same folder."""
+    base = Path(base)
+    base.parent.mkdir(parents=True, exist_ok=True)
+    i = 1
+    while True:
+        path = base if i == 1 else Path(f"{base}-{i}")
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            i += 1
+        except OSError as e:
+            raise RunDirError(f"{path}: cannot create the run folder ({e.strerror})") from e
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: alive
+        return True
+    except OSError:
+        return False
+    return True
+
+
+def world_diff(a: World, b: World) -> list[str]:
+    """The dotted keys whose values differ between two worlds' settings."""
+    def leaves(data, prefix=""):
+        if isinstance(data, dict):
+            out = {}
+            for k, v in data.items():
+                out.update(leaves(v, f"{prefix}.{k}" if prefix else str(k)))
+            return out
+        return {prefix: data}
+    la, lb = leaves(world_to_dict(a)), leaves(world_to_dict(b))
+    return sorted(k for k in la.keys() | lb.keys() if la.get(k) != lb.get(k))
 
 
 def csv_lines(rows: list[dict], fields: list[str], header: bool) -> str:
@@ -61,35 +104,108 @@ class RunDir:
 
     def __init__(self, path: Path):
         self.path = Path(path)
+        self.locked = False
+        self.replacing = False  # the previous run's files wait in .replaced/
 
     def file(self, name: str) -> Path:
         return self.path / name
 
+    # ------------------------------------------------------------------ the lock
+    def lock(self) -> None:
+        """Hold the folder for this process; RunDirError when another live one holds it."""
+        path = self.file(LOCK)
+        for _ in range(3):
+            if create_exclusive(path, f"{os.getpid()}\n".encode()):
+                self.locked = True
+                return
+            try:
+                pid = int(path.read_text().split()[0])
+            except (OSError, ValueError, IndexError):
+                pid = None  # being written, or garbage: judge it by its age below
+            if pid == os.getpid():
+                self.locked = True  # this process already holds it
+                return
+            if pid is not None and _alive(pid):
+                raise RunDirError(f"{self.path}: in use by another navrl run (pid {pid}); "
+                                  "wait for it to finish, or use another --out")
+            path.unlink(missing_ok=True)  # left by a process that is gone: take it over
+        raise RunDirError(f"{self.path}: cannot take the run folder's lock ({path})")
+
+    def unlock(self) -> None:
+        if self.locked:
+            self.file(LOCK).unlink(missing_ok=True)
+            self.locked = False
+
     # ------------------------------------------------------------------ opening
     def prepare(self, force: bool) -> None:
-        """A folder for a new run: refuses to overwrite a run without ``force``."""
+        """A folder for a new run, locked: refuses to overwrite a run without ``force``;
+        with it, the previous run's files move aside until ``commit`` (or back, ``abandon``)."""
         p = self.path
         if p.exists() and not p.is_dir():
             raise RunDirError(f"{p}: exists and is not a folder")
-        if p.exists() and any(p.iterdir()) and not force:
-            raise RunDirError(f"{p}: run folder exists; use --resume to continue it, "
-                              "--force to overwrite it, or another --out")
         try:
             p.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             raise RunDirError(f"{p}: cannot create the run folder ({e.strerror})") from e
-        if force:
-            for name in RUN_FILES:
-                self.file(name).unlink(missing_ok=True)
+        self.lock()
+        present = [q for q in p.iterdir() if q.name not in (LOCK, REPLACED)]
+        if present and not force:
+            self.unlock()
+            raise RunDirError(f"{p}: run folder exists; use --resume to continue it, "
+                              "--force to overwrite it, or another --out")
+        if force and present:
+            self._move_aside()
 
-    def stored_world(self, source: str) -> World:
-        """The resolved world of the run being resumed (config.yaml), with ``source``."""
+    def _move_aside(self) -> None:
+        aside = self.file(REPLACED)
+        try:
+            if aside.exists():  # left by a forced run that died before its first checkpoint
+                self._restore_from(aside)
+            aside.mkdir()
+            for name in RUN_FILES + ("config.yaml",):
+                if self.file(name).exists():
+                    os.replace(self.file(name), aside / name)
+        except OSError as e:
+            raise RunDirError(f"{self.path}: cannot move the previous run aside "
+                              f"({e.strerror})") from e
+        self.replacing = True
+
+    def _restore_from(self, aside: Path) -> None:
+        for q in aside.iterdir():
+            os.replace(q, self.file(q.name))
+        aside.rmdir()
+
+    def commit(self) -> None:
+        """The new run stands on its own (it has a checkpoint): drop the previous one's files."""
+        if self.replacing:
+            shutil.rmtree(self.file(REPLACED), ignore_errors=True)
+            self.replacing = False
+
+    def abandon(self) -> None:
+        """The new run failed before its first checkpoint: put the previous run back."""
+        if self.replacing:
+            try:
+                for name in RUN_FILES + ("config.yaml",):
+                    self.file(name).unlink(missing_ok=True)
+                self._restore_from(self.file(REPLACED))
+            except OSError:
+                pass  # the previous files stay in .replaced/, where a later --force finds them
+            self.replacing = False
+
+    def stored_world(self, source: str | None = None) -> World:
+        """The resolved world of the run being resumed (config.yaml), with ``source`` (default:
+        the one it was trained from)."""
         ck, cfg = self.file("checkpoint.npz"), self.file("config.yaml")
         if not ck.is_file() or not cfg.is_file():
             raise RunDirError(f"{self.path}: nothing to resume (no checkpoint.npz and "
                               "config.yaml); start a new run without --resume")
-        stored = parse_world(yaml.safe_load(cfg.read_text()), str(cfg))
-        return replace(stored, source=source)
+        try:
+            data = yaml.safe_load(cfg.read_text())
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+            raise RunDirError(f"{cfg}: unreadable ({' '.join(str(e).split())[:200]}); the run "
+                              "folder was changed: start a new run") from None
+        stored = parse_world(data, str(cfg))
+        return replace(stored, source=source or stored.source)
 
     def write_config(self, world: World) -> None:
         atomic_write_text(self.file("config.yaml"),

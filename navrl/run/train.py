@@ -11,7 +11,7 @@ import hashlib
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +32,7 @@ from navrl.errors import RunDirError, TrainingDiverged, WeightsError
 from navrl.kernels import rng as crng
 from navrl.run.chart import trend
 from navrl.run.evaluate import evaluate, summarize_eval
-from navrl.run.rundir import CHECKPOINT_FORMAT, RunDir, next_free_dir
+from navrl.run.rundir import CHECKPOINT_FORMAT, RunDir, next_free_dir, world_diff
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, nearest_forward_action
 from navrl.world.config import World, world_to_dict
 
@@ -133,14 +133,26 @@ class Trainer:
         self.callback = callback
         self.should_stop = should_stop
         if resume:
-            stored = self.dir.stored_world(world.source)
-            if world_hash(stored) != world_hash(world):
-                raise RunDirError(f"{self.out}: the world or settings differ from the run "
-                                  "being resumed (config.yaml); resume with the same world "
-                                  "and --set values, or start a new run")
-            world = stored
+            self.dir.lock()
         else:
-            self.dir.prepare(force)
+            self.dir.prepare(force)  # locks too
+        try:
+            self._start(world, resume, init_weights)
+        except BaseException:
+            self.dir.abandon()
+            self.dir.unlock()
+            raise
+
+    def _start(self, world: World, resume: bool, init_weights: Path | None) -> None:
+        if resume:
+            stored = self.dir.stored_world(world.source)
+            differ = world_diff(stored, world)
+            if differ:
+                shown = ", ".join(differ[:3]) + (" ..." if len(differ) > 3 else "")
+                raise RunDirError(f"{self.out}: {shown} differ from the run being resumed "
+                                  "(config.yaml); resume with `navrl train --out "
+                                  f"{self.out} --resume` alone, or start a new run")
+            world = stored
         self.world = world
         t = world.train
         self.seed = t.seed
@@ -198,20 +210,47 @@ class Trainer:
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> TrainResult:
-        env, learner, t = self.env, self.learner, self.world.train
+        """Train to the budget (or until ``should_stop``); the folder's lock is released
+        whatever happens, and a forced run that fails before its first checkpoint puts the
+        previous run back."""
+        try:
+            return self._loop()
+        except BaseException:
+            self.dir.abandon()
+            raise
+        finally:
+            self.dir.unlock()
+
+    def _marks(self) -> dict[str, int | None]:
+        """The next checkpoint (by episodes or env steps) and validation due, from now."""
+        t = self.world.train
+
+        def after(done: int, every: int | None) -> int | None:
+            return (done // every + 1) * every if every else None
+        self._every = {"episodes": None if self.step_budget else t.checkpoint_every,
+                       "steps": t.checkpoint_every_steps or (
+                           max(1, self.step_budget // 10) if self.step_budget else None),
+                       "validate": t.validate_every}
+        return {"episodes": after(len(self.rows), self._every["episodes"]),
+                "steps": after(self.env_steps, self._every["steps"]),
+                "validate": after(self.env_steps, self._every["validate"])}
+
+    def _due(self, marks: dict, name: str, done: int) -> bool:
+        """Whether mark ``name`` is reached at ``done``; moves it past ``done`` if so."""
+        if marks[name] is None or done < marks[name]:
+            return False
+        while marks[name] <= done:
+            marks[name] += self._every[name]
+        return True
+
+    def _loop(self) -> TrainResult:
+        env, learner = self.env, self.learner
         learn_safe = self.world.agent.learn_safe_state
         t0 = time.perf_counter()
         steps_at_t0 = self.env_steps
-        interrupted = False
-        ck_episodes = None if self.step_budget else t.checkpoint_every
-        ck_steps = t.checkpoint_every_steps or (max(1, self.step_budget // 10)
-                                                if self.step_budget else None)
-        next_ck_episode = (len(self.rows) // ck_episodes + 1) * ck_episodes if ck_episodes \
-            else None
-        next_ck_step = (self.env_steps // ck_steps + 1) * ck_steps if ck_steps else None
-        next_val = ((self.env_steps // t.validate_every + 1) * t.validate_every
-                    if t.validate_every else None)
+        marks = self._marks()
         pending: list[dict] = []  # rows finished since the last checkpoint
+        interrupted = False
         try:
             while not self._done():
                 if self.should_stop():
@@ -237,23 +276,18 @@ class Trainer:
                     self.updates += learn
                 self.obs = res.obs
                 self._set_lr()
-                # log
+                # log, validate, checkpoint
                 if res.episodes is not None:
                     pending += self._log(res.episodes)
                     self._report(t0, steps_at_t0)
-                if next_val is not None and self.env_steps >= next_val:
+                if self._due(marks, "validate", self.env_steps):
                     self._validate()
-                    next_val += t.validate_every
                     self._report(t0, steps_at_t0)
-                if not self._done() and (
-                        (next_ck_episode is not None and len(self.rows) >= next_ck_episode)
-                        or (next_ck_step is not None and self.env_steps >= next_ck_step)):
+                ck_episodes = self._due(marks, "episodes", len(self.rows))
+                ck_steps = self._due(marks, "steps", self.env_steps)
+                if (ck_episodes or ck_steps) and not self._done():
                     self.save_checkpoint(time.perf_counter() - t0, pending)
                     pending = []
-                    while next_ck_episode is not None and len(self.rows) >= next_ck_episode:
-                        next_ck_episode += ck_episodes
-                    while next_ck_step is not None and self.env_steps >= next_ck_step:
-                        next_ck_step += ck_steps
             elapsed = time.perf_counter() - t0
             self.save_checkpoint(elapsed, pending)
         except TrainingDiverged as e:
@@ -355,7 +389,8 @@ class Trainer:
         self.csv_bytes = self.dir.append_rows(pending, CSV_FIELDS, self.csv_bytes)
         meta = {
             "format": CHECKPOINT_FORMAT, "navrl_version": __version__,
-            "world_hash": world_hash(self.world), "batched_steps": self.batched_steps,
+            "world_hash": world_hash(self.world), "world_source": self.world.source,
+            "batched_steps": self.batched_steps,
             "explore_rng": self.explore_rng.bit_generator.state,
             "next_episode": self.env.next_episode, "csv_bytes": self.csv_bytes,
             # the rows themselves are in episodes.csv: their order is enough
@@ -371,6 +406,7 @@ class Trainer:
         arrays["trainer.explore_at_start"] = self.explore_at_start
         arrays["trainer.obs"] = self.obs
         self.dir.save_checkpoint(arrays, meta)
+        self.dir.commit()  # a forced run's previous files go once this one can be resumed
         self.dir.write_timing(self.elapsed_before + elapsed, self.env_steps)
 
     def _load_checkpoint(self) -> None:
@@ -395,6 +431,8 @@ class Trainer:
             self.csv_bytes = int(meta["csv_bytes"])
             self.validation = [tuple(v) for v in meta["validation"]]
             self.best = tuple(meta["best"])
+            # the file it was trained from, whatever --resume was given (weights say it)
+            self.world = replace(self.world, source=str(meta["world_source"]))
             episodes = list(meta["episodes"])
             validation_csv = str(meta["validation_csv"])
         except (KeyError, ValueError, TypeError) as e:
