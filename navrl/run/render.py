@@ -183,27 +183,33 @@ def _header(env: VecEnv, step: int, cap: int, last: _Last) -> list[str]:
     return [line1 + (f"  ({terms})" if terms else ""), line2]
 
 
-def replay(world: World, policy, seed: int, case: int, steps: int | None = None,
-           every: int = 1, mission: str | None = None, width: int = 60, height: int = 30
-           ) -> Iterator[Frame]:
-    """Frames of evaluation case ``case`` (same seed and mission as ``evaluate``): the start,
-    every ``every``-th step, and a final frame saying how the episode ended (or that it was
-    stopped after ``steps`` steps)."""
+@dataclass
+class Moment:
+    """One step of a replayed episode: ``env`` as that step left it (the live env, changed
+    by the next step), the robot's earlier positions and what the step did."""
+
+    step: int
+    env: VecEnv
+    cap: int  # the mission's step cap
+    trail: list[tuple[float, float]]  # robot positions (x, y) [m] before this step
+    last: _Last
+    outcome: str | None = None  # how the episode ended, on its final moment
+    final: bool = False
+    note: str | None = None  # the final moment's line: how it ended, or that it was stopped
+
+
+def walk(world: World, policy, seed: int, case: int, steps: int | None = None,
+         mission: str | None = None) -> Iterator[Moment]:
+    """Every step of evaluation case ``case`` (same seed and mission as ``evaluate``), from
+    the start (step 0) to the episode's end or ``steps`` steps, whichever comes first; the
+    last moment is ``final``. Text frames and pictures are drawn from these."""
     check_mission(world, mission)
     env = VecEnv(world, 1, seed, mission=mission, autoreset=False)
     env.reset(np.array([case]))
     cap = int(env.step_cap[env.mission[0]])
     limit = cap if steps is None else min(int(steps), cap)
     trail: list[tuple[float, float]] = []
-    last = _Last()
-
-    def frame(step: int, outcome: str | None = None, final: bool = False,
-              note: str | None = None) -> Frame:
-        head = _header(env, step, cap, last) + ([note] if note else [])
-        rows = frame_rows(env, 0, width, height, trail)
-        return Frame(head, rows, step, outcome, final)
-
-    yield frame(0)
+    yield Moment(0, env, cap, trail, _Last())
     for t in range(1, limit + 1):
         trail.append((float(env.sim.pose[0, 0]), float(env.sim.pose[0, 1])))
         action = int(policy(env)[0])
@@ -218,12 +224,36 @@ def replay(world: World, policy, seed: int, case: int, steps: int | None = None,
             note = (f"episode ended: {outcome.upper()} ({how}) after {int(ep.steps[0])} steps, "
                     f"{int(ep.waypoints_reached[0])} of {int(env.n_waypoints[ep.mission[0]])} "
                     f"waypoints, total reward {float(ep.total_reward[0]):+.2f}")
-            yield frame(t, outcome, True, note)
+            yield Moment(t, env, cap, trail, last, outcome, True, note)
             return
-        if t % every == 0 and t < limit:
-            yield frame(t)
-    yield frame(limit, None, True, f"stopped after {limit} steps (episode still running)")
+        stopped = f"stopped after {limit} steps (episode still running)" if t == limit else None
+        yield Moment(t, env, cap, trail, last, None, t == limit, stopped)
 
 
-__all__ = ["Frame", "render_frame", "frame_rows", "replay", "header_line", "STYLES",
-           "waypoint_char"]
+def shown(moment: Moment, every: int) -> bool:
+    """Whether a replay showing every ``every``-th step shows ``moment`` (the start and the
+    end always)."""
+    return moment.final or moment.step % every == 0
+
+
+def text_frame(moment: Moment, width: int = 60, height: int = 30) -> Frame:
+    """The text frame of ``moment``: its header lines and the map."""
+    head = _header(moment.env, moment.step, moment.cap, moment.last) + \
+        ([moment.note] if moment.note else [])
+    rows = frame_rows(moment.env, 0, width, height, moment.trail)
+    return Frame(head, rows, moment.step, moment.outcome, moment.final)
+
+
+def replay(world: World, policy, seed: int, case: int, steps: int | None = None,
+           every: int = 1, mission: str | None = None, width: int = 60, height: int = 30
+           ) -> Iterator[Frame]:
+    """Frames of evaluation case ``case`` (same seed and mission as ``evaluate``): the start,
+    every ``every``-th step, and a final frame saying how the episode ended (or that it was
+    stopped after ``steps`` steps)."""
+    for moment in walk(world, policy, seed, case, steps, mission):
+        if shown(moment, every):
+            yield text_frame(moment, width, height)
+
+
+__all__ = ["Frame", "Moment", "render_frame", "frame_rows", "replay", "walk", "shown",
+           "text_frame", "header_line", "STYLES", "waypoint_char"]
