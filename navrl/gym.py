@@ -2,7 +2,7 @@
 
 Installed with the extra ``navrl[gym]``; no other navrl module imports gymnasium. Importing
 this module registers ``navrl/A-v0``, ``navrl/B-v0``, ``navrl/Tiny-v0`` ... (the bundled
-``worlds/*.yaml``) and ``navrl/World-v0`` (any world file: ``world=PATH``)::
+``worlds/*.yaml``) and ``navrl/World-v0`` (any world file or bundled name: ``world=PATH``)::
 
     import gymnasium as gym
     import navrl.gym  # registers the ids
@@ -54,29 +54,19 @@ from navrl.errors import NavrlError
 from navrl.run.evaluate import check_mission
 from navrl.run.render import render_frame
 from navrl.spaces import CLASS_NAMES, NUM_ACTIONS, OUTCOME_NAMES, action_name
+from navrl.world import bundled
 from navrl.world.config import World, apply_overrides, load_world
 
-
-def bundled_worlds(package: Path) -> Path:
-    """The bundled worlds' folder for the ``navrl`` package at ``package``: ``navrl/bundled``
-    when installed from a wheel, else the checkout's ``worlds/`` beside the package."""
-    installed = package / "bundled"
-    return installed if installed.is_dir() else package.parent / "worlds"
-
+#: ``bundled_worlds(package folder)``: navrl/bundled in a wheel, else the checkout's worlds/.
+bundled_worlds = bundled.bundled_root
 
 #: The bundled world files (``worlds/*.yaml`` of the repository).
-BUNDLED_WORLDS = bundled_worlds(Path(__file__).resolve().parent)
+BUNDLED_WORLDS = bundled.ROOT
 
-#: Registered ids of the bundled worlds -> file name in ``BUNDLED_WORLDS``.
-WORLD_IDS: dict[str, str] = {
-    "navrl/A-v0": "a.yaml",
-    "navrl/Anchor-v0": "anchor.yaml",
-    "navrl/B-v0": "b.yaml",
-    "navrl/Corridor-v0": "corridor.yaml",
-    "navrl/Crowded-v0": "crowded.yaml",
-    "navrl/Empty-v0": "empty.yaml",
-    "navrl/Tiny-v0": "tiny.yaml",
-}
+#: Registered ids of the bundled worlds -> file name in ``BUNDLED_WORLDS``: ``navrl/A-v0`` for
+#: ``a.yaml``, ``navrl/Tiny-v0`` for ``tiny.yaml`` ...
+WORLD_IDS: dict[str, str] = {f"navrl/{name.capitalize()}-v0": f"{name}.yaml"
+                             for name in bundled.world_names()}
 #: The id that takes any world file: ``gymnasium.make("navrl/World-v0", world=PATH)``.
 ANY_WORLD_ID = "navrl/World-v0"
 
@@ -86,9 +76,11 @@ _CLASS = np.array(CLASS_NAMES)
 
 
 def resolve_world(world: str | Path | World, overrides: Sequence[str] = ()) -> World:
-    """A World from a path (or a World), with ``--set``-style ``overrides`` ("a.b=v")."""
+    """A World from a path, a bundled world's name (``"a"``, as the command line takes it:
+    ``navrl.world.bundled.world_path``) or a World, with ``--set``-style ``overrides``
+    ("a.b=v")."""
     if not isinstance(world, World):
-        path = Path(world)
+        path = bundled.world_path(world)
         if not path.exists() and path.parent == BUNDLED_WORLDS:
             raise NavrlError(f"{path}: the bundled worlds are missing from this install of "
                              "navrl; pass world=PATH to a world file instead, e.g. "

@@ -1,0 +1,102 @@
+"""What a world file and a weights file hold, as plain data: `navrl check` and `navrl worlds`.
+
+``world_summary`` is a valid world's arena, walls, obstacles and missions with their optimal
+tour lengths; ``weights_summary`` is what a weights file's metadata says (the preset it was
+trained with, state encoding, hidden size, seed, the world it was trained on); ``catalog`` is
+both for everything bundled (``navrl.world.bundled``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from navrl.agent.weights import load_weights
+from navrl.errors import NavrlError
+from navrl.world import bundled, tour
+from navrl.world.config import World, load_world
+from navrl.world.profiles import PRESETS
+
+
+def world_summary(world: World) -> dict[str, Any]:
+    """What `check` reports about a valid world."""
+    obstacles = world.obstacles
+    rnd = world.dynamic.random
+    missions = []
+    for m in world.missions:
+        length = tour.tour_length(world, m.name)
+        cap = tour.step_cap(world, m.name)
+        missions.append({"name": m.name, "waypoints": len(m.waypoints),
+                         "optimal_length_m": round(length, 6), "step_cap": cap})
+    boundary = 4 if world.arena.boundary_walls else 0
+    return {
+        "file": world.source,
+        "valid": True,
+        "arena_m": [world.arena.width, world.arena.height],
+        "walls": len(world.walls) + boundary,
+        "boundary_walls": boundary,
+        "static_obstacles": {"cylinders": sum(o.shape == "cylinder" for o in obstacles),
+                             "boxes": sum(o.shape == "box" for o in obstacles)},
+        "dynamic_obstacles": {"listed": len(world.dynamic.obstacles), "random": rnd.count},
+        "missions": missions,
+    }
+
+
+def _at(config: dict, dotted: str) -> Any:
+    node: Any = config
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return KeyError
+        node = node[part]
+    return node
+
+
+def matching_preset(config: dict) -> str | None:
+    """The preset (``--profile``) whose every override ``config`` (a resolved world as a dict)
+    holds, the one with the most overrides when several do; None when none does. Weights files
+    record the resolved settings, not the preset's name."""
+    best, best_n = None, -1
+    for name, (_, overrides) in PRESETS.items():
+        pairs = [o.split("=", 1) for o in overrides]
+        if all(_at(config, key) == yaml.safe_load(value) for key, value in pairs) \
+                and len(pairs) > best_n:
+            best, best_n = name, len(pairs)
+    return best
+
+
+def weights_summary(path: str | Path, name: str | None = None) -> dict[str, Any]:
+    """What the metadata of the weights file at ``path`` says; a file that cannot be read gets
+    ``error`` instead."""
+    entry: dict[str, Any] = {"name": name or Path(path).stem, "file": str(path)}
+    try:
+        _, meta = load_weights(path)
+    except NavrlError as exc:
+        return {**entry, "error": str(exc)}
+    config = meta.get("config") or {}
+    source = meta.get("world_source")
+    sizes = meta.get("layer_sizes") or [None, None, None]
+    return {**entry,
+            "profile": matching_preset(config) if config else None,
+            "learner": meta.get("profile"),
+            "encoding": meta.get("encoding"),
+            "hidden": sizes[1],
+            "layer_sizes": sizes,
+            "activation": meta.get("activation"),
+            "dtype": meta.get("dtype"),
+            "seed": meta.get("seed"),
+            "trained_on": Path(source).stem if source else None,
+            "navrl_version": meta.get("navrl_version")}
+
+
+def catalog(root: Path = bundled.ROOT) -> dict[str, Any]:
+    """Every bundled world's summary (with its ``name``) and every bundled weights file's."""
+    worlds = [{"name": n, **world_summary(load_world(bundled.world_path(n, root)))}
+              for n in bundled.world_names(root)]
+    weights = [weights_summary(bundled.weights_path(n, root), n)
+               for n in bundled.weights_names(root)]
+    return {"folder": str(root), "worlds": worlds, "weights": weights}
+
+
+__all__ = ["world_summary", "weights_summary", "matching_preset", "catalog"]
