@@ -19,13 +19,17 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import json  # noqa: E402
+import platform  # noqa: E402
 import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import click  # noqa: E402
+import numpy as np  # noqa: E402
 
+from navrl import __version__  # noqa: E402
 from navrl.errors import NavrlError  # noqa: E402
-from navrl.world import tour  # noqa: E402
+from navrl.world import bundled  # noqa: E402
 from navrl.world.config import World, load_world  # noqa: E402
 
 signal.signal(signal.SIGINT, signal.default_int_handler)
@@ -38,10 +42,23 @@ def example(*lines: str) -> str:
     return "\b\nExample:\n" + "\n".join(f"  {line}" for line in lines)
 
 
-@click.group(context_settings=CONTEXT, epilog=example("navrl check worlds/a.yaml"))
-@click.version_option(package_name="navrl")
+VERSION = (f"%(prog)s %(version)s (NumPy {np.__version__}, Python {platform.python_version()}"
+           f" {platform.python_implementation()})")
+
+
+@click.group(context_settings=CONTEXT, epilog=example(
+    "navrl worlds",
+    "navrl check a",
+    "navrl train tiny --episodes 50 --out runs/tiny",
+    "navrl eval a --weights a-shaped --profile shaped --episodes 100"))
+@click.version_option(__version__, "--version", "-V", message=VERSION)
 def cli() -> None:
-    """Neural-network Q-learning for a mobile robot among moving obstacles."""
+    """Neural-network Q-learning for a mobile robot among moving obstacles.
+
+    WORLD is a world file or the name of a bundled world (a, b, tiny ...; `navrl worlds`
+    lists them); --weights likewise takes a file or a bundled weights name (a-shaped ...).
+    A path that exists always wins over a name.
+    """
 
 
 def fail(message: str) -> None:
@@ -50,30 +67,6 @@ def fail(message: str) -> None:
 
 
 # --------------------------------------------------------------------------- check
-def world_summary(world: World) -> dict[str, Any]:
-    """What `check` reports about a valid world, as plain data."""
-    obstacles = world.obstacles
-    rnd = world.dynamic.random
-    missions = []
-    for m in world.missions:
-        length = tour.tour_length(world, m.name)
-        cap = tour.step_cap(world, m.name)
-        missions.append({"name": m.name, "waypoints": len(m.waypoints),
-                         "optimal_length_m": round(length, 6), "step_cap": cap})
-    boundary = 4 if world.arena.boundary_walls else 0
-    return {
-        "file": world.source,
-        "valid": True,
-        "arena_m": [world.arena.width, world.arena.height],
-        "walls": len(world.walls) + boundary,
-        "boundary_walls": boundary,
-        "static_obstacles": {"cylinders": sum(o.shape == "cylinder" for o in obstacles),
-                             "boxes": sum(o.shape == "box" for o in obstacles)},
-        "dynamic_obstacles": {"listed": len(world.dynamic.obstacles), "random": rnd.count},
-        "missions": missions,
-    }
-
-
 def format_summary(s: dict[str, Any]) -> str:
     w, h = s["arena_m"]
     st, dyn = s["static_obstacles"], s["dynamic_obstacles"]
@@ -92,7 +85,7 @@ def format_summary(s: dict[str, Any]) -> str:
 
 
 @cli.command(context_settings=CONTEXT,
-             epilog=example("navrl check worlds/*.yaml", "navrl check --json worlds/a.yaml"))
+             epilog=example("navrl check a b tiny", "navrl check --json a"))
 @click.argument("worlds", nargs=-1, required=True, type=click.Path())
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per file on stdout.")
 @click.pass_context
@@ -101,10 +94,12 @@ def check(ctx: click.Context, worlds: tuple[str, ...], as_json: bool) -> None:
 
     Exits 0 when every file is valid, 2 otherwise (one error line per bad file).
     """
+    from navrl.run.catalog import world_summary
+
     bad = 0
     for path in worlds:
         try:
-            summary = world_summary(load_world(path))
+            summary = world_summary(load_world(bundled.world_path(path)))
         except NavrlError as exc:
             bad += 1
             fail(str(exc))
@@ -116,15 +111,62 @@ def check(ctx: click.Context, worlds: tuple[str, ...], as_json: bool) -> None:
         ctx.exit(2)
 
 
+# --------------------------------------------------------------------------- worlds
+def format_catalog(c: dict[str, Any]) -> str:
+    """`navrl worlds` as text: a line per bundled world and per bundled weights file."""
+    lines = [f"bundled worlds ({c['folder']}):"]
+    width = max([len(w["name"]) for w in c["worlds"]] + [len(w["name"]) for w in c["weights"]]
+                + [4])
+    for w in c["worlds"]:
+        st, dyn = w["static_obstacles"], w["dynamic_obstacles"]
+        tours = ", ".join(f"{m['name']} ({m['waypoints']} waypoint"
+                          f"{'s' if m['waypoints'] != 1 else ''}, {m['optimal_length_m']:.1f} m)"
+                          for m in w["missions"])
+        aw, ah = w["arena_m"]
+        lines.append(f"  {w['name']:<{width}}  {aw:g} x {ah:g} m, {w['walls']} walls, "
+                     f"{st['cylinders'] + st['boxes']} static + "
+                     f"{dyn['listed'] + dyn['random']} moving obstacles; missions: {tours}")
+    lines.append(f"bundled weights ({Path(c['folder']) / 'weights'}):")
+    if not c["weights"]:
+        lines.append("  none")
+    for w in c["weights"]:
+        if "error" in w:
+            lines.append(f"  {w['name']:<{width}}  unreadable: {w['error']}")
+            continue
+        profile = f", --profile {w['profile']}" if w["profile"] else ""
+        lines.append(f"  {w['name']:<{width}}  trained on {w['trained_on']} (seed {w['seed']}"
+                     f"{profile}): encoding {w['encoding']}, hidden {w['hidden']} "
+                     f"{w['activation']}")
+    example_weights = next((w for w in c["weights"] if "error" not in w), None)
+    if example_weights:
+        profile = f" --profile {example_weights['profile']}" if example_weights["profile"] else ""
+        lines.append(f"use a name for WORLD or --weights, e.g. navrl eval "
+                     f"{example_weights['trained_on']} --weights {example_weights['name']}"
+                     f"{profile}")
+    return "\n".join(lines)
+
+
+@cli.command(context_settings=CONTEXT, epilog=example("navrl worlds", "navrl worlds --json"))
+@click.option("--json", "as_json", is_flag=True, help="One JSON object: folder, worlds, weights.")
+def worlds(as_json: bool) -> None:
+    """List the bundled worlds (size, obstacles, missions and optimal tour lengths) and the
+    bundled weights (what their metadata says: the preset and world they were trained with,
+    state encoding, hidden size). Their names work wherever WORLD or --weights is asked for."""
+    from navrl.run.catalog import catalog
+
+    c = catalog()
+    click.echo(json.dumps(c, allow_nan=False) if as_json else format_catalog(c))
+
+
 # --------------------------------------------------------------------------- train
 def resolve_world(path: str, sets: tuple[str, ...] = (), profile: str | None = None,
                   **train: Any) -> World:
-    """World file < preset (--profile, only when given) < --set < explicit train flags, all
-    validated alike."""
+    """World file (or bundled name) < preset (--profile, only when given) < --set < explicit
+    train flags, all validated alike."""
     from navrl.world.config import apply_overrides
     from navrl.world.profiles import apply_preset
 
-    world = load_world(path)
+    world = load_world(bundled.world_path(path))
     extra = list(sets) + [f"train.{k}={v}" for k, v in train.items() if v is not None]
     return apply_overrides(world, extra) if profile is None else \
         apply_preset(world, profile, extra)
@@ -253,11 +295,13 @@ class _TrainDisplay:
 
 
 @cli.command(context_settings=CONTEXT, epilog=example(
-    "navrl train worlds/a.yaml",
-    "navrl train worlds/tiny.yaml --episodes 200 --seed 3 --out runs/tiny",
-    "navrl train worlds/a.yaml --profile shaped",
-    "navrl train worlds/a.yaml --profile dqn --worlds 64 --steps 2000000 --set agent.hidden=64",
-    "navrl train worlds/a.yaml --out runs/a --resume"))
+    "navrl train a --out runs/a",
+    "navrl train tiny --episodes 200 --seed 3 --out runs/tiny",
+    "navrl train a --profile shaped --out runs/a-shaped",
+    "navrl train a --profile dqn --worlds 64 --steps 2000000 --set agent.hidden=64 "
+    "--out runs/a-dqn",
+    "navrl train a --out runs/a --resume",
+    "navrl train b --init a-paper --out runs/b"))
 @click.argument("world_file", metavar="WORLD", type=click.Path())
 @click.option("--episodes", type=int, help="Training episodes (default: the world's train.episodes).")
 @click.option("--steps", type=int, help="Training budget in env steps (one world stepped once is "
@@ -269,7 +313,8 @@ class _TrainDisplay:
 @click.option("--worlds", type=int, help="Worlds stepped at once, all feeding one network.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its checkpoint.")
 @click.option("--force", is_flag=True, help="Overwrite an existing run folder.")
-@click.option("--init", "init_weights", type=click.Path(), help="Start from these weights.")
+@click.option("--init", "init_weights", metavar="WEIGHTS",
+              help="Start from these weights (a file or a bundled name).")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override any config field, e.g. --set agent.hidden=64 (repeatable).")
 @click.option("--checkpoint-every", type=int, help="Episodes between checkpoints.")
@@ -284,10 +329,8 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
     config.yaml (the resolved settings), summary.json and checkpoint.npz; with
     train.validate_every also validation.csv and best.npz. Ctrl-C or SIGTERM saves a
     checkpoint; --resume continues it to the same result as an uninterrupted run. On
-    worlds/a.yaml the defaults are the paper's protocol: 400 episodes, mission A then B.
+    the bundled world a the defaults are the paper's protocol: 400 episodes, mission A then B.
     """
-    from pathlib import Path
-
     from navrl.memory import tune_malloc
     from navrl.run.train import Trainer, next_free_dir
 
@@ -303,7 +346,7 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
     stop.install()
     display = _TrainDisplay(quiet)
     trainer = Trainer(world, out, resume=resume, force=force,
-                      init_weights=Path(init_weights) if init_weights else None,
+                      init_weights=bundled.weights_path(init_weights) if init_weights else None,
                       callback=display, should_stop=stop)
     with display:
         result = trainer.run()
@@ -403,10 +446,13 @@ def _eval_table(summaries: list[dict], title: str):
 
 
 @cli.command("eval", context_settings=CONTEXT, epilog=example(
-    "navrl eval worlds/a.yaml --weights runs/a/weights.npz --policy learned "
-    "--policy potential-field --episodes 200 --csv eval.csv"))
+    "navrl eval a --weights a-shaped --profile shaped --policy learned "
+    "--policy potential-field --episodes 200 --csv eval.csv",
+    "navrl eval a --weights a-paper --episodes 200 --json",
+    "navrl eval a --episodes 100 --mission B"))
 @click.argument("world_file", metavar="WORLD", type=click.Path())
-@click.option("--weights", type=click.Path(), help="Weights file for the learned policy.")
+@click.option("--weights", metavar="WEIGHTS", help="Weights for the learned policy: a file "
+              "(runs/a/weights.npz) or a bundled name (a-shaped).")
 @click.option("--policy", "policies", multiple=True, metavar="NAME",
               help="learned, random, goal or potential-field (repeatable: one table row each, "
                    "same cases). Default: learned with --weights, else the three baselines.")
@@ -434,6 +480,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
 
     world = resolve_world(world_file, sets, profile)
     check_mission(world, mission)
+    weights = str(bundled.weights_path(weights)) if weights else None
     names = list(policies) or (["learned"] if weights else list(BASELINES))
     chosen = [make_policy(name, world, weights) for name in names]  # every check first
     results, summaries = [], []
@@ -486,10 +533,19 @@ def _styled(frame):
     return text
 
 
+PICTURE_SUFFIXES = (".png", ".gif")
+
+
 @cli.command("render", context_settings=CONTEXT, epilog=example(
-    "navrl render worlds/a.yaml --policy potential-field --case 17 --every 10 --live"))
+    "navrl render a --weights a-shaped --profile shaped --seed 2026 --mission A --case 3 "
+    "--every 50",
+    "navrl render a --policy potential-field --case 17 --every 10 --live",
+    "navrl render a --weights a-shaped --profile shaped --case 3 --out case3.png",
+    "navrl render a --policy potential-field --case 3 --every 20 --out case3.gif",
+    "navrl render tiny --policy goal --out frames.txt"))
 @click.argument("world_file", metavar="WORLD", type=click.Path())
-@click.option("--weights", type=click.Path(), help="Weights file (policy learned).")
+@click.option("--weights", metavar="WEIGHTS", help="Weights (policy learned): a file or a "
+              "bundled name.")
 @click.option("--policy", metavar="NAME", help="learned, random, goal or potential-field "
               "(default: learned with --weights).")
 @click.option("--seed", type=click.IntRange(0), default=0, show_default=True)
@@ -498,7 +554,8 @@ def _styled(frame):
 @click.option("--mission", help="Mission (default: the world's train.schedule).")
 @click.option("--steps", type=click.IntRange(1), help="Stop after this many steps.")
 @click.option("--every", type=click.IntRange(1), default=1, show_default=True,
-              help="Show every K-th step (the start and the end are always shown).")
+              help="Show every K-th step (the start and the end are always shown); a GIF gets "
+                   "one frame per shown step.")
 @click.option("--width", type=click.IntRange(8, 1000), default=60, show_default=True)
 @click.option("--height", type=click.IntRange(4, 1000), default=30, show_default=True)
 @click.option("--plain", is_flag=True, help="Plain ASCII, no colour (also when piped).")
@@ -506,17 +563,23 @@ def _styled(frame):
               "(piped: frames one after another).")
 @click.option("--delay", type=click.FloatRange(0), default=0.05, show_default=True,
               help="--live: seconds between frames.")
-@click.option("--out", "out_path", type=click.Path(), help="Write the plain frames to FILE.")
+@click.option("--out", "out_path", type=click.Path(), help="Write to FILE: FILE.png the "
+              "episode as one picture, FILE.gif an animation of the shown steps (both need "
+              "navrl[plot]), any other name the plain text frames.")
+@click.option("--fps", type=click.FloatRange(0.1, 100), default=10.0, show_default=True,
+              help="--out FILE.gif: frames per second.")
 @_profile_option("The preset the weights were trained with.")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override any config field (repeatable), as for train.")
 def render_command(world_file: str, weights: str | None, policy: str | None, seed: int,
                    case: int, mission: str | None, steps: int | None, every: int, width: int,
-                   height: int, plain: bool, live: bool, delay: float,
-                   out_path: str | None, profile: str | None, sets: tuple[str, ...]) -> None:
+                   height: int, plain: bool, live: bool, delay: float, out_path: str | None,
+                   fps: float, profile: str | None, sets: tuple[str, ...]) -> None:
     """Draw an episode of WORLD as text frames: walls, boxes (X), cylinders (O), the robot (@)
     and its heading, the seven sensor readings (.), waypoints (1-9, a-z; current *) and the
-    trail (,). The last frame says how the episode ended."""
+    trail (,). The last frame says how the episode ended. With --out FILE.png or FILE.gif, a
+    picture instead: obstacles with their tracks, the robot's path coloured by state class,
+    numbered waypoints and the collision marked."""
     import time
 
     from navrl.agent.policies import make_policy
@@ -530,8 +593,20 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
         policy = "learned"
     world = resolve_world(world_file, sets, profile)
     check_mission(world, mission)
-    frames = replay(world, make_policy(policy, world, weights), seed, case, steps, every,
-                    mission, width, height)
+    weights = str(bundled.weights_path(weights)) if weights else None
+    chosen = make_policy(policy, world, weights)
+    if out_path and Path(out_path).suffix.lower() in PICTURE_SUFFIXES:
+        from navrl.run import picture
+        from navrl.run.plot import matplotlib_figure
+
+        matplotlib_figure()  # a missing extra says so before the episode runs
+        title = f"navrl render {world_file}: {policy}, seed {seed}, case {case}"
+        episode = picture.record(world, chosen, seed, case, steps, every, mission, title)
+        n = picture.save(episode, out_path, fps)
+        click.echo(f"wrote {out_path} ({n} frame{'s' if n != 1 else ''}, {episode.steps} "
+                   f"steps)", err=True)
+        return
+    frames = replay(world, chosen, seed, case, steps, every, mission, width, height)
     if out_path:
         texts = [f.text() for f in frames]
         atomic_write_text(out_path, "\n\n".join(texts) + "\n")
@@ -557,6 +632,31 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
             click.echo(f.text())
         if not f.final:
             click.echo("")
+
+
+# --------------------------------------------------------------------------- plot
+@cli.command(context_settings=CONTEXT, epilog=example(
+    "navrl plot runs/tiny --out tiny.png",
+    "navrl plot runs/a runs/a-shaped --out a.png",
+    "navrl plot runs/a --reward-only --out fig5.png"))
+@click.argument("runs", metavar="RUN...", nargs=-1, required=True, type=click.Path())
+@click.option("--out", "out_path", required=True, type=click.Path(),
+              help="Picture file: .png (or .svg, .pdf by its suffix).")
+@click.option("--window", type=click.IntRange(1), default=50, show_default=True,
+              help="Episodes behind each point of the rolling success and collision rates.")
+@click.option("--reward-only", is_flag=True,
+              help="Only total reward per episode with its trend line (the paper's Fig. 5).")
+def plot(runs: tuple[str, ...], out_path: str, window: int, reward_only: bool) -> None:
+    """Draw the learning curves of run folders (navrl train's --out) as one picture: total
+    reward per episode with its least-squares trend line, rolling success and collision rates,
+    loss and exploration, and the greedy validation curve of runs that validated. Several runs
+    are overlaid, the legend naming each one's seed and preset. Needs navrl[plot]."""
+    from navrl.run import plot as plots
+
+    plots.matplotlib_figure()  # a missing extra says so before anything is read
+    read = [plots.read_run(r) for r in runs]
+    plots.save(read, out_path, window, reward_only=reward_only)
+    click.echo(f"wrote {out_path} ({len(read)} run{'s' if len(read) != 1 else ''})", err=True)
 
 
 # --------------------------------------------------------------------------- entry point
