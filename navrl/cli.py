@@ -61,6 +61,20 @@ def cli() -> None:
     """
 
 
+def _complete_names(names):
+    """Shell completion: the bundled names that start with what was typed, then files."""
+    from click.shell_completion import CompletionItem
+
+    def complete(ctx, param, incomplete: str):
+        return [CompletionItem(n) for n in names() if n.startswith(incomplete)] + \
+            [CompletionItem(incomplete, type="file")]
+    return complete
+
+
+WORLD_NAMES = _complete_names(bundled.world_names)
+WEIGHTS_NAMES = _complete_names(bundled.weights_names)
+
+
 def fail(message: str) -> None:
     """Print one error line to stderr (the format main() uses too)."""
     click.echo(f"error: {message}", err=True)
@@ -86,7 +100,8 @@ def format_summary(s: dict[str, Any]) -> str:
 
 @cli.command(context_settings=CONTEXT,
              epilog=example("navrl check a b tiny", "navrl check --json a"))
-@click.argument("worlds", nargs=-1, required=True, type=click.Path())
+@click.argument("worlds", nargs=-1, required=True, type=click.Path(),
+                shell_complete=WORLD_NAMES)
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per file on stdout.")
 @click.pass_context
 def check(ctx: click.Context, worlds: tuple[str, ...], as_json: bool) -> None:
@@ -302,7 +317,8 @@ class _TrainDisplay:
     "--out runs/a-dqn",
     "navrl train a --out runs/a --resume",
     "navrl train b --init a-paper --out runs/b"))
-@click.argument("world_file", metavar="WORLD", type=click.Path())
+@click.argument("world_file", metavar="WORLD", type=click.Path(),
+                shell_complete=WORLD_NAMES)
 @click.option("--episodes", type=int, help="Training episodes (default: the world's train.episodes).")
 @click.option("--steps", type=int, help="Training budget in env steps (one world stepped once is "
               "one step), instead of episodes.")
@@ -314,6 +330,7 @@ class _TrainDisplay:
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its checkpoint.")
 @click.option("--force", is_flag=True, help="Overwrite an existing run folder.")
 @click.option("--init", "init_weights", metavar="WEIGHTS",
+              shell_complete=WEIGHTS_NAMES,
               help="Start from these weights (a file or a bundled name).")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override any config field, e.g. --set agent.hidden=64 (repeatable).")
@@ -450,8 +467,10 @@ def _eval_table(summaries: list[dict], title: str):
     "--policy potential-field --episodes 200 --csv eval.csv",
     "navrl eval a --weights a-paper --episodes 200 --json",
     "navrl eval a --episodes 100 --mission B"))
-@click.argument("world_file", metavar="WORLD", type=click.Path())
-@click.option("--weights", metavar="WEIGHTS", help="Weights for the learned policy: a file "
+@click.argument("world_file", metavar="WORLD", type=click.Path(),
+                shell_complete=WORLD_NAMES)
+@click.option("--weights", metavar="WEIGHTS", shell_complete=WEIGHTS_NAMES,
+              help="Weights for the learned policy: a file "
               "(runs/a/weights.npz) or a bundled name (a-shaped).")
 @click.option("--policy", "policies", multiple=True, metavar="NAME",
               help="learned, random, goal or potential-field (repeatable: one table row each, "
@@ -543,8 +562,10 @@ PICTURE_SUFFIXES = (".png", ".gif")
     "navrl render a --weights a-shaped --profile shaped --case 3 --out case3.png",
     "navrl render a --policy potential-field --case 3 --every 20 --out case3.gif",
     "navrl render tiny --policy goal --out frames.txt"))
-@click.argument("world_file", metavar="WORLD", type=click.Path())
-@click.option("--weights", metavar="WEIGHTS", help="Weights (policy learned): a file or a "
+@click.argument("world_file", metavar="WORLD", type=click.Path(),
+                shell_complete=WORLD_NAMES)
+@click.option("--weights", metavar="WEIGHTS", shell_complete=WEIGHTS_NAMES,
+              help="Weights (policy learned): a file or a "
               "bundled name.")
 @click.option("--policy", metavar="NAME", help="learned, random, goal or potential-field "
               "(default: learned with --weights).")

@@ -5,8 +5,9 @@ show, and keeps the world coordinates of every step; ``figure`` draws one step o
 arena and its walls, static obstacles (grey) and moving ones (coloured) at that step with the
 tracks of their centres (the last ``TRACK_SECONDS``, fading with age), the robot's path
 coloured by the state class each step reached, the numbered waypoints (the current one ringed),
-the robot with its heading and, on a collision, a cross where it happened. Drawing order follows the text frame's layers: tracks and
-path under the obstacles, walls, waypoints and the robot on top.
+the robot with its heading and, on a collision, a cross where it happened. Drawing order
+follows the text frame's layers: tracks and path under the obstacles, walls, waypoints and
+the robot on top.
 
 matplotlib is imported inside the functions that draw, so this module (and every other navrl
 module) imports without it; a missing extra is one NavrlError naming what to install.

@@ -34,7 +34,10 @@ def matplotlib_figure(**kwargs):
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
-    except ImportError:
+    except ImportError as exc:
+        if exc.name and exc.name.split(".")[0] == "PIL":
+            raise NavrlError("matplotlib needs pillow, which is not installed: "
+                             "pip install pillow") from None
         raise NavrlError(f"pictures need matplotlib, which is not installed: {INSTALL}") \
             from None
     fig = Figure(**kwargs)
