@@ -53,13 +53,18 @@ def _at(config: dict, dotted: str) -> Any:
     return node
 
 
+#: Preset keys that say how fast a run goes, not what it learns: not compared.
+NOT_COMPARED = ("train.worlds",)
+
+
 def matching_preset(config: dict) -> str | None:
     """The preset (``--profile``) whose every override ``config`` (a resolved world as a dict)
     holds, the one with the most overrides when several do; None when none does. Weights files
-    record the resolved settings, not the preset's name."""
+    and run folders record the resolved settings, not the preset's name."""
     best, best_n = None, -1
     for name, (_, overrides) in PRESETS.items():
         pairs = [o.split("=", 1) for o in overrides]
+        pairs = [(k, v) for k, v in pairs if k not in NOT_COMPARED]
         if all(_at(config, key) == yaml.safe_load(value) for key, value in pairs) \
                 and len(pairs) > best_n:
             best, best_n = name, len(pairs)

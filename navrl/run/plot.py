@@ -162,7 +162,7 @@ def figure(runs: list[Run], window: int = 50):
         ax_explore.plot(run.episode, run.explore, ":", lw=1.5, color=colour,
                         label=f"{run.label}: exploration")
         for k, (mission, (steps, success)) in enumerate(run.validation.items()):
-            ax_val.plot(steps, success, "o-", ms=3, color=colour,
+            ax_val.plot(steps, success, marker="o", ms=3, color=colour,
                         ls=["-", "--", "-.", ":"][k % 4],
                         label=f"{run.label}: mission {mission}" if mission else run.label)
     ax_reward.set(title="total reward per episode, least-squares trend (Fig. 5)",

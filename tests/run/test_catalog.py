@@ -23,6 +23,11 @@ def test_a_world_with_a_preset_applied_is_recognised_as_that_preset(preset):
     assert matching_preset(world_to_dict(world)) == preset
 
 
+def test_the_number_of_worlds_does_not_change_the_preset():
+    world = apply_preset(load_world(WORLDS / "a.yaml"), "shaped", ["train.worlds=1"])
+    assert matching_preset(world_to_dict(world)) == "shaped"
+
+
 def test_settings_no_preset_holds_match_none():
     world = apply_preset(make_world(), "paper", ["train.profile=dqn"])  # dqn without Adam
     assert matching_preset(world_to_dict(world)) is None
