@@ -49,7 +49,7 @@ VERSION = (f"%(prog)s %(version)s (NumPy {np.__version__}, Python {platform.pyth
 @click.group(context_settings=CONTEXT, epilog=example(
     "navrl worlds",
     "navrl check a",
-    "navrl train tiny --episodes 50 --out runs/tiny",
+    "navrl train tiny --episodes 50",
     "navrl eval a --weights a-shaped --profile shaped --episodes 100"))
 @click.version_option(__version__, "--version", "-V", message=VERSION)
 def cli() -> None:
