@@ -54,6 +54,7 @@ class Run:
     episode: np.ndarray  # (E,) episode numbers, 1-based
     total_reward: np.ndarray  # (E,)
     outcome: list[str]  # (E,) success / collision / timeout
+    mission: list[str]  # (E,) the mission each episode ran
     mean_loss: np.ndarray  # (E,) nan where the episode made no update
     explore: np.ndarray  # (E,)
     validation: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
@@ -113,7 +114,8 @@ def read_run(folder: str | Path) -> Run:
         raise NavrlError(f"{episodes}: no column {', '.join(missing)}")
     rows.sort(key=lambda r: int(r["episode"]))
     run = Run(folder, run_label(folder), _floats(rows, "episode"), _floats(rows, "total_reward"),
-              [r["outcome"] for r in rows], _floats(rows, "mean_loss"), _floats(rows, "explore"))
+              [r["outcome"] for r in rows], [r.get("mission", "") for r in rows],
+              _floats(rows, "mean_loss"), _floats(rows, "explore"))
     val = folder / "validation.csv"
     if val.is_file():
         try:
@@ -133,6 +135,19 @@ def rolling_rate(hits: np.ndarray, window: int) -> np.ndarray:
     i = np.arange(1, hits.size + 1)
     lo = np.maximum(0, i - window)
     return (c[i] - c[lo]) / (i - lo)
+
+
+def mission_starts(run: Run) -> list[tuple[float, str]]:
+    """(episode, mission) where the run's mission changes (the protocol's A -> B)."""
+    return [(float(run.episode[i]), m) for i, m in enumerate(run.mission)
+            if i and m != run.mission[i - 1]]
+
+
+def _mark_missions(ax, runs: list[Run]) -> None:
+    for episode, mission in sorted({s for r in runs for s in mission_starts(r)}):
+        ax.axvline(episode - 0.5, color="0.5", lw=1, ls=":")
+        ax.annotate(f"mission {mission}", (episode - 0.5, 1), xycoords=("data", "axes fraction"),
+                    xytext=(3, -12), textcoords="offset points", fontsize=7, color="0.4")
 
 
 def figure(runs: list[Run], window: int = 50):
@@ -167,6 +182,7 @@ def figure(runs: list[Run], window: int = 50):
                         label=f"{run.label}: mission {mission}" if mission else run.label)
     ax_reward.set(title="total reward per episode, least-squares trend (Fig. 5)",
                   xlabel="episode", ylabel="total reward")
+    _mark_missions(ax_reward, runs)
     ax_rate.set(title=f"success (solid) and collision (dashed), last {window} episodes",
                 xlabel="episode", ylabel="rate", ylim=(-0.02, 1.02))
     ax_loss.set(title="mean loss (solid) and exploration (dotted) per episode",
@@ -204,6 +220,7 @@ def reward_figure(runs: list[Run]):
                 label=f"{run.label} (trend {slope:+.4f}/episode)")
     ax.set(title="total reward per episode with its least-squares trend line",
            xlabel="episode", ylabel="total reward")
+    _mark_missions(ax, runs)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

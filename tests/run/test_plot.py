@@ -191,3 +191,12 @@ def test_a_gif_without_pillow_says_so_in_one_line():
                            "'goal', '--out', 'x.gif'])")
     assert proc.returncode == 2
     assert len(proc.stderr.splitlines()) == 1 and "pip install pillow" in proc.stderr
+
+
+def test_the_mission_switch_is_where_the_csv_changes_mission():
+    from navrl.run.plot import Run, mission_starts
+
+    missions = ["A"] * 3 + ["B"] * 2 + ["A"]
+    run = Run(ROOT, "x", np.arange(1.0, 7.0), np.zeros(6), ["timeout"] * 6, missions,
+              np.zeros(6), np.zeros(6))
+    assert mission_starts(run) == [(4.0, "B"), (6.0, "A")]
