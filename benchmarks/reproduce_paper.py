@@ -11,7 +11,9 @@ variant, seed and baseline), beside the random, go-to-goal and potential-field b
     python benchmarks/reproduce_paper.py --jobs 2           # two training runs at a time
 
 Every number in the document it writes is one this script printed; the evaluation cases are
-fixed by --eval-seed (default 2026), which no training run uses.
+fixed by --eval-seed (default 2026), which no training run uses. With matplotlib (the extra
+navrl[plot]) it also draws Fig. 5 of the first variant's seed 0 into docs/img/fig5.png (what
+`navrl plot RUN --reward-only` draws) and the document links it; without, the text chart only.
 """
 
 from __future__ import annotations
@@ -132,6 +134,8 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2, help="processes at a time")
     ap.add_argument("--out", default=str(ROOT / "runs" / "reproduce"))
     ap.add_argument("--doc", default=str(ROOT / "docs" / "results.md"))
+    ap.add_argument("--img", default=str(ROOT / "docs" / "img"),
+                    help="folder of the figures (with matplotlib)")
     ap.add_argument("--no-doc", action="store_true", help="print only")
     ap.add_argument("--ship", metavar="DIR", help="copy seed 0's weights of paper and shaped "
                     "to DIR/a-paper.npz and DIR/a-shaped.npz")
@@ -170,7 +174,8 @@ def main() -> None:
                 shutil.copyfile(Path(src["run"]) / "weights.npz", dst)
                 shipped[v] = dst
                 print(f"shipped {dst}", flush=True)
-    doc = render(args, names, runs, evals, total, shipped)
+    figure = None if args.no_doc else fig5(args, names, runs)
+    doc = render(args, names, runs, evals, total, shipped, figure)
     print(doc)
     if not args.no_doc:
         from navrl.atomic import atomic_write_text
@@ -179,7 +184,29 @@ def main() -> None:
         print(f"wrote {args.doc}")
 
 
-def render(args, names, runs, evals, total, shipped=None) -> str:
+def first_run(names, runs) -> dict:
+    """The run Fig. 5 shows: the first variant's seed 0."""
+    return next((r for r in runs if r["variant"] == names[0] and r["seed"] == 0), runs[0])
+
+
+def fig5(args, names, runs) -> Path | None:
+    """docs/img/fig5.png from the first run's folder, or None without matplotlib."""
+    from navrl.errors import NavrlError
+    from navrl.run import plot
+
+    try:
+        plot.matplotlib_figure()
+    except NavrlError as exc:
+        print(f"no figure: {exc}", flush=True)
+        return None
+    path = Path(args.img) / "fig5.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    plot.save([plot.read_run(first_run(names, runs)["run"])], path, reward_only=True)
+    print(f"wrote {path}", flush=True)
+    return path
+
+
+def render(args, names, runs, evals, total, shipped=None, figure: Path | None = None) -> str:
     from navrl.engine.reward import TERMS
     from navrl.run.chart import reward_chart
 
@@ -204,9 +231,14 @@ def render(args, names, runs, evals, total, shipped=None) -> str:
         "",
         "```",
     ]
-    first = next((r for r in runs if r["variant"] == names[0] and r["seed"] == 0), runs[0])
+    first = first_run(names, runs)
     lines += [reward_chart(first["rewards"], title=f"total reward ({first['variant']})"), "```",
-              "", "## Trend slopes (total reward per episode), mean ± sd over seeds", "",
+              ""]
+    if figure is not None:
+        rel = os.path.relpath(figure, Path(args.doc).resolve().parent)
+        lines += [f"![Fig. 5: total reward per episode of {first['variant']} seed 0, with its "
+                  f"least-squares trend line]({Path(rel).as_posix()})", ""]
+    lines += ["## Trend slopes (total reward per episode), mean ± sd over seeds", "",
               f"| variant | what it tests | 1-{args.episodes} | 1-{args.episodes // 2} (A) | "
               f"{args.episodes // 2 + 1}-{args.episodes} (B) | wall time per run [s] | "
               "env steps per run |",
