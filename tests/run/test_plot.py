@@ -200,3 +200,22 @@ def test_the_mission_switch_is_where_the_csv_changes_mission():
     run = Run(ROOT, "x", np.arange(1.0, 7.0), np.zeros(6), ["timeout"] * 6, missions,
               np.zeros(6), np.zeros(6))
     assert mission_starts(run) == [(4.0, "B"), (6.0, "A")]
+
+
+def test_matplotlib_is_imported_only_inside_the_picture_modules_functions():
+    import ast
+
+    found = []
+    for path in (ROOT / "navrl").rglob("*.py"):
+        tree = ast.parse(path.read_text())
+        inside = {id(n) for f in ast.walk(tree) if isinstance(f, (ast.FunctionDef,
+                                                                  ast.AsyncFunctionDef))
+                  for n in ast.walk(f)}
+        for node in ast.walk(tree):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            for name in names:
+                if name.split(".")[0] in ("matplotlib", "PIL"):
+                    found.append((path.relative_to(ROOT).as_posix(), id(node) in inside))
+    assert found and {p for p, _ in found} <= {"navrl/run/plot.py", "navrl/run/picture.py"}
+    assert all(in_function for _, in_function in found)
