@@ -222,7 +222,8 @@ def reward_figure(runs: list[Run]):
            xlabel="episode", ylabel="total reward")
     _mark_missions(ax, runs)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
 
