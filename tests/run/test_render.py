@@ -196,3 +196,15 @@ def test_cli_render_needs_a_policy_and_help_ends_with_an_example(tmp_path, capsy
     assert code == 2 and "--weights PATH or --policy NAME" in err
     code, out, _ = run_navrl(["render", "--help"], capsys)
     assert code == 0 and out.strip().splitlines()[-1].strip().startswith("navrl render ")
+
+
+@pytest.mark.parametrize("name", ["frames.txt", "frames"])
+def test_render_out_of_a_non_picture_name_writes_the_text_frames(room, tmp_path, capsys, name):
+    path = tmp_path / name
+    code, _, err = run_navrl(["render", room_file(tmp_path), "--policy", "goal", "--seed", "4",
+                              "--case", "2", "--every", "5", "--steps", "12", "--width", "30",
+                              "--height", "15", "--out", str(path)], capsys)
+    assert code == 0 and "frames)" in err
+    frames = replay(room, make_policy("goal", room), seed=4, case=2, steps=12, every=5,
+                    width=30, height=15)
+    assert path.read_text() == "\n\n".join(f.text() for f in frames) + "\n"
