@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import functools
 import sys
 from pathlib import Path
 
@@ -84,14 +85,15 @@ def upward_imports(module: str, imported: set[str]) -> list[str]:
             if rank(layer_of(m)) > own]
 
 
-def modules() -> dict[str, tuple[str, set[str]]]:
+@functools.lru_cache(maxsize=1)
+def modules() -> dict[str, tuple[str, frozenset[str]]]:
     """Every module of the package: name -> (first docstring line, navrl imports)."""
     out = {}
     for path in sorted(PACKAGE.rglob("*.py")):
         name = module_name(path)
         source = path.read_text()
         doc = (ast.get_docstring(ast.parse(source)) or "").strip().splitlines()
-        out[name] = (doc[0] if doc else "", imports_of(source, name))
+        out[name] = (doc[0] if doc else "", frozenset(imports_of(source, name)))
     return out
 
 

@@ -31,6 +31,7 @@ def test_the_shaped_weights_bring_the_shaped_robot_to_the_plain_world():
     assert world.reward == load_world(A).reward and world.train.worlds == 1
 
 
+@pytest.mark.slow
 def test_carried_settings_act_exactly_as_the_preset_they_came_from():
     meta = meta_of("a-shaped.npz")
     carried = apply_weights_settings(load_world(A), meta, "f")
@@ -77,6 +78,7 @@ def test_a_file_without_config_carries_nothing():
     assert settings_of({"encoding": "scaled"}) == {}
 
 
+@pytest.mark.slow
 def test_cli_eval_needs_no_profile_and_refuses_a_contradicting_one(capsys):
     code, out, err = run_navrl(["eval", str(A), "--weights", str(WEIGHTS / "a-shaped.npz"),
                                 "--episodes", "2", "--json"], capsys)

@@ -68,6 +68,7 @@ def test_folders_picked_for_runs_without_out_are_claimed_one_each(tmp_path):
     assert all(p.is_dir() for p in picked)
 
 
+@pytest.mark.slow
 def test_force_keeps_the_previous_run_until_the_new_one_has_a_checkpoint(tmp_path,
                                                                        monkeypatch):
     out = tmp_path / "run"
@@ -98,6 +99,7 @@ def test_a_checkpoint_from_another_run_is_refused(tmp_path):
         Trainer(tiny(), a, resume=True)
 
 
+@pytest.mark.slow
 def test_resume_takes_the_settings_from_the_folder_and_names_a_differing_one(tmp_path,
                                                                          capsys):
     out = tmp_path / "run"

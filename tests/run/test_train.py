@@ -123,6 +123,7 @@ def test_other_seed_other_run(tmp_path):
         (tmp_path / "b" / "episodes.csv").read_text()
 
 
+@pytest.mark.slow
 def test_csv_has_one_row_per_episode_with_every_term(tmp_path):
     Trainer(small(), tmp_path / "r").run()
     with open(tmp_path / "r" / "episodes.csv") as fh:
@@ -153,6 +154,7 @@ def test_resume_refuses_a_changed_world(tmp_path):
         Trainer(small(**{"agent.lr": 0.5}), tmp_path / "r", resume=True)
 
 
+@pytest.mark.slow
 def test_init_weights_start_from_a_previous_run(tmp_path):
     Trainer(small(), tmp_path / "a").run()
     params, _ = load_weights(tmp_path / "a" / "weights.npz")
@@ -191,6 +193,7 @@ def test_learning_in_the_safe_state_trains_more_transitions(tmp_path):
     assert sum(r["updates"] for r in both.rows) == sum(r["steps"] for r in both.rows)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("per_row", [True, False], ids=["paper-like", "dqn-like"])
 def test_mean_loss_is_the_mean_loss_of_the_updates_whatever_the_number_of_worlds(tmp_path,
                                                                                per_row):
@@ -209,6 +212,7 @@ def test_mean_loss_is_the_mean_loss_of_the_updates_whatever_the_number_of_worlds
     assert logged and all(v == 0.5 for v in logged)
 
 
+@pytest.mark.slow
 def test_cli_reports_the_least_squares_trend_of_each_mission(tmp_path):
     # the Fig. 5 trend line printed by `navrl train`: slopes over all episodes and per mission,
     # against numpy's own least-squares fit of episodes.csv
@@ -245,6 +249,7 @@ DQN_STEPS = {"train.profile": "dqn", "train.worlds": 3, "train.steps": 600,
              "agent.updates_per_step": 2, "agent.explore_decay_steps": 400}
 
 
+@pytest.mark.slow
 def test_a_step_budget_runs_that_many_env_steps_and_logs_only_finished_episodes(tmp_path):
     world = small(**DQN_STEPS)
     res = Trainer(world, tmp_path / "r").run()
@@ -255,6 +260,7 @@ def test_a_step_budget_runs_that_many_env_steps_and_logs_only_finished_episodes(
     assert [int(r["episode"]) for r in rows] == sorted(int(r["episode"]) for r in rows)
 
 
+@pytest.mark.slow
 def test_a_step_budget_not_divisible_by_the_worlds_rounds_up_to_whole_steps(tmp_path):
     world = small(**{**DQN_STEPS, "train.steps": 601})
     assert Trainer(world, tmp_path / "r").run().env_steps == 603
@@ -283,6 +289,7 @@ def test_exploration_by_env_steps_falls_linearly_to_its_floor(tmp_path):
         assert t.explore_value() == pytest.approx(want)
 
 
+@pytest.mark.slow
 def test_the_step_size_follows_its_schedule(tmp_path):
     world = small(**{**DQN_STEPS, "agent.lr": 0.01, "agent.lr_min": 0.001,
                      "agent.lr_decay_steps": 300})
@@ -292,6 +299,7 @@ def test_the_step_size_follows_its_schedule(tmp_path):
     assert t.learner.lr == pytest.approx(0.001)  # 600 env steps is past the decay
 
 
+@pytest.mark.slow
 def test_validation_writes_its_curve_and_the_best_network_and_leaves_training_alone(tmp_path):
     plain = small(**DQN_STEPS)
     validated = small(**{**DQN_STEPS, "train.validate_every": 300, "train.validate_cases": 4})
@@ -306,6 +314,7 @@ def test_validation_writes_its_curve_and_the_best_network_and_leaves_training_al
     assert meta["validation"]["env_steps"] in (300, 600)
 
 
+@pytest.mark.slow
 def test_progress_reports_the_step_budget_and_recent_rates(tmp_path):
     seen = []
     Trainer(small(**DQN_STEPS), tmp_path / "r", callback=seen.append).run()
