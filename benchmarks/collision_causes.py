@@ -23,7 +23,7 @@ def main() -> None:
     from navrl.agent.policies import make_policy
     from navrl.engine.env import VecEnv
     from navrl.spaces import ACTION_NAMES, CLASS_NAMES, COLLISION, GOAL, GOAL_NAME
-    from navrl.world.config import load_world
+    from navrl.world import load_world
     from navrl.world.profiles import PRESETS, apply_preset
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

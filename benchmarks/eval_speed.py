@@ -16,7 +16,7 @@ from pathlib import Path
 
 from navrl.agent.policies import BASELINES, make_policy
 from navrl.run.evaluate import evaluate, summarize_eval
-from navrl.world.config import load_world
+from navrl.world import load_world
 
 ROOT = Path(__file__).resolve().parent.parent
 

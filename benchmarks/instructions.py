@@ -29,7 +29,7 @@ def loop(world: str, worlds: int, steps: int, engine: str) -> None:
     import numpy as np
 
     from navrl.engine.env import VecEnv
-    from navrl.world.config import load_world
+    from navrl.world import load_world
 
     env = VecEnv(load_world(world), worlds, seed=0, engine=engine)
     env.reset()

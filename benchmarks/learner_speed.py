@@ -32,7 +32,7 @@ import numpy as np
 
 from navrl.agent import mlp
 from navrl.agent.qlearning import DQNLearner, PaperLearner
-from navrl.world.config import Agent
+from navrl.world.schema import Agent
 
 N_INPUTS = 16
 N_ACTIONS = 6
@@ -217,7 +217,7 @@ def measure_train_step(worlds: tuple[int, ...] = (1, 8), episodes: int = 6) -> l
     from pathlib import Path
 
     from navrl.run.train import Trainer
-    from navrl.world.config import apply_overrides, load_world
+    from navrl.world import apply_overrides, load_world
 
     world_file = Path(__file__).resolve().parent.parent / "worlds" / "a.yaml"
     rows = []

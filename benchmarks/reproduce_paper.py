@@ -49,7 +49,7 @@ VARIANTS: dict[str, tuple[str, list[str], str]] = {
 
 
 def variant_world(name: str, extra: list[str]):
-    from navrl.world.config import load_world
+    from navrl.world import load_world
     from navrl.world.profiles import apply_preset
 
     preset, overrides, _ = VARIANTS[name]
@@ -91,7 +91,7 @@ def eval_one(job: tuple[str, int, str | None, str, int, int]) -> dict:
     from navrl.agent.policies import make_policy
     from navrl.memory import tune_malloc
     from navrl.run.evaluate import evaluate, summarize_eval
-    from navrl.world.config import load_world
+    from navrl.world import load_world
 
     tune_malloc()
     world = variant_world(name, []) if weights else load_world(WORLD)

@@ -25,7 +25,7 @@ def main() -> None:
     from navrl.agent.policies import PotentialFieldPolicy
     from navrl.run.evaluate import evaluate, summarize_eval
     from navrl.spaces import GOAL, SS
-    from navrl.world.config import apply_overrides, load_world
+    from navrl.world import apply_overrides, load_world
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=200)

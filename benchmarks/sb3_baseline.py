@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from navrl.agent.policies import make_policy
     from navrl.gym import NavrlEnv
-    from navrl.world.config import load_world
+    from navrl.world import load_world
 
     torch.set_num_threads(1)
     world = load_world(args.world)

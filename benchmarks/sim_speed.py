@@ -45,7 +45,7 @@ def one(path: str, worlds: int, obstacles: int, steps: int, repeats: int, tune: 
 
     from navrl.engine.env import VecEnv
     from navrl.memory import tune_malloc
-    from navrl.world.config import apply_overrides, load_world
+    from navrl.world import apply_overrides, load_world
 
     if tune:
         tune_malloc()

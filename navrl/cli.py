@@ -26,7 +26,8 @@ import click  # noqa: E402
 
 from navrl.errors import NavrlError  # noqa: E402
 from navrl.world import tour  # noqa: E402
-from navrl.world.config import World, load_world  # noqa: E402
+from navrl.world.loader import load_world  # noqa: E402
+from navrl.world.schema import World  # noqa: E402
 
 signal.signal(signal.SIGINT, signal.default_int_handler)
 
@@ -121,7 +122,7 @@ def resolve_world(path: str, sets: tuple[str, ...] = (), profile: str | None = N
                   **train: Any) -> World:
     """World file < preset (--profile, only when given) < --set < explicit train flags, all
     validated alike."""
-    from navrl.world.config import apply_overrides
+    from navrl.world.loader import apply_overrides
     from navrl.world.profiles import apply_preset
 
     world = load_world(path)

@@ -54,7 +54,8 @@ from navrl.errors import NavrlError
 from navrl.run.evaluate import check_mission
 from navrl.run.render import render_frame
 from navrl.spaces import CLASS_NAMES, NUM_ACTIONS, OUTCOME_NAMES, action_name
-from navrl.world.config import World, apply_overrides, load_world
+from navrl.world.loader import apply_overrides, load_world
+from navrl.world.schema import World
 
 
 def bundled_worlds(package: Path) -> Path:

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from navrl.world.config import parse_world
+from navrl.world.loader import parse_world
 
 ROOT = Path(__file__).resolve().parent.parent
 WORLDS = ROOT / "worlds"

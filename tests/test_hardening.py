@@ -23,7 +23,7 @@ from navrl import cli
 from navrl.agent.weights import load_weights
 from navrl.errors import OutputError, TrainingDiverged, WeightsError
 from navrl.run.train import Trainer
-from navrl.world.config import apply_overrides, load_world
+from navrl.world.loader import apply_overrides, load_world
 
 TINY = str(ROOT / "worlds" / "tiny.yaml")
 RUN_FILES = ("weights.npz", "episodes.csv", "summary.json", "config.yaml")

@@ -21,7 +21,7 @@ from navrl.engine.perception import observation_size
 from navrl.errors import NavrlError, WeightsError
 from navrl.kernels import rng as crng
 from navrl.spaces import ACTION_NAMES, GOAL, NUM_ACTIONS, nearest_forward_action
-from navrl.world.config import World
+from navrl.world.schema import World
 
 POLICY_NAMES: tuple[str, ...] = ("learned", "random", "goal", "potential-field")
 BASELINES: tuple[str, ...] = ("random", "goal", "potential-field")

@@ -29,7 +29,7 @@ from navrl.kernels import rng as crng
 from navrl.kernels.folds import min_last
 from navrl.spaces import COLLISION, FS, SUCCESS, TIMEOUT, WS
 from navrl.world import tour
-from navrl.world.config import World
+from navrl.world.schema import World
 
 
 @dataclass

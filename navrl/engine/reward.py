@@ -13,7 +13,7 @@ import functools
 import numpy as np
 
 from navrl.spaces import CS, DS, FS, SS, WS
-from navrl.world.config import Reward, Thresholds
+from navrl.world.schema import Reward, Thresholds
 
 TERMS: tuple[str, ...] = ("failure", "winning", "ds_to_cs", "cs_to_ds", "ds_to_ss",
                           "approach", "evade", "step_cost", "progress")

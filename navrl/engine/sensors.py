@@ -16,7 +16,7 @@ import numpy as np
 from navrl.kernels import geometry as geo
 from navrl.kernels import rng as crng
 from navrl.kernels.folds import min_groups, min_last
-from navrl.world.config import Sensors
+from navrl.world.schema import Sensors
 
 
 @dataclass

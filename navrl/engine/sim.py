@@ -18,7 +18,7 @@ from navrl.kernels import geometry as geo
 from navrl.kernels import rng as crng
 from navrl.kernels.folds import min_last
 from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG, GOAL
-from navrl.world.config import World
+from navrl.world.schema import World
 
 STATIC, BOUNCE, WANDER, PATROL = 0, 1, 2, 3
 _MOTION_IDS = {"static": STATIC, "bounce": BOUNCE, "wander": WANDER, "patrol": PATROL}

@@ -20,7 +20,7 @@ from navrl.engine.env import Episodes, VecEnv
 from navrl.engine.reward import TERMS
 from navrl.errors import WorldError
 from navrl.spaces import COLLISION, OUTCOME_NAMES, SUCCESS, TIMEOUT
-from navrl.world.config import World
+from navrl.world.schema import World
 
 Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
 

@@ -27,7 +27,7 @@ from navrl.engine.env import VecEnv
 from navrl.kernels import geometry as geo
 from navrl.run.evaluate import check_mission
 from navrl.spaces import CLASS_NAMES, OUTCOME_NAMES, SUCCESS, TIMEOUT, action_name
-from navrl.world.config import World
+from navrl.world.schema import World
 
 TRAIL, SENSOR, CYLINDER, BOX, WALL, CURRENT, ROBOT = ",", ".", "O", "X", "#", "*", "@"
 HEADING_CHARS = ">/^\\</v\\"  # octants counter-clockwise from +x

@@ -35,7 +35,8 @@ from navrl.errors import RunDirError, TrainingDiverged, WeightsError
 from navrl.kernels import rng as crng
 from navrl.run.chart import trend
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, nearest_forward_action
-from navrl.world.config import World, parse_world, world_to_dict
+from navrl.world.loader import parse_world, world_to_dict
+from navrl.world.schema import World
 
 _INT_FIELDS = {"episode", "seed", "world", "steps", "waypoints_reached", "waypoints_total",
                "near_miss_steps", "updates"}

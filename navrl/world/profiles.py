@@ -8,7 +8,8 @@ the Safe-State move the network was trained with.
 
 from __future__ import annotations
 
-from navrl.world.config import World, apply_overrides
+from navrl.world.loader import apply_overrides
+from navrl.world.schema import World
 
 # The shaped world: Table 1 plus the reward options, V one-hot, and a Safe-State move no
 # sharper than L60/R60 (docs/paper.md argues each); eight worlds feed one network.

@@ -16,7 +16,7 @@ import numpy as np
 
 from navrl.errors import WorldError
 from navrl.kernels import geometry
-from navrl.world.config import Arena, Obstacle, Point, Wall, World
+from navrl.world.schema import Arena, Obstacle, Point, Wall, World
 
 SIDES = 32  # a multiple of 4, so polygon edges lie parallel to wall and box sides
 NUDGE = 1e-6  # vertices pushed outward so tangent edges clear their own shape

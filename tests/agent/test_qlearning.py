@@ -20,7 +20,7 @@ from navrl.agent.qlearning import (
 )
 from navrl.errors import TrainingDiverged
 from navrl.spaces import CS, DS, GOAL, NUM_ACTIONS, SS
-from navrl.world.config import Agent
+from navrl.world.schema import Agent
 
 CHI2_5DOF_P001 = 20.52  # chi-square critical value, 5 degrees of freedom, p = 0.001
 

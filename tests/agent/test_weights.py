@@ -318,7 +318,7 @@ def test_learner_checkpoint_through_a_file_resumes_bit_identically(tmp_path):
     # the checkpoint path the trainer uses: state_dict -> atomic_save_npz -> read_npz ->
     # load_state_dict; must continue exactly like the run that never stopped
     from navrl.agent.qlearning import DQNLearner
-    from navrl.world.config import Agent
+    from navrl.world.schema import Agent
 
     cfg = Agent(optimizer="adam", replay_size=64, batch_size=8, learning_starts=10,
                 target_update=5)

@@ -10,7 +10,7 @@ from support import WORLDS, make_world
 
 from navrl.engine.env import VecEnv
 from navrl.spaces import FS, GOAL, SUCCESS, TIMEOUT
-from navrl.world.config import apply_overrides
+from navrl.world.loader import apply_overrides
 
 EMPTY = {"arena": {"width": 10, "height": 10}, "robot": {"start": {"x": 2, "y": 5}},
          "missions": {"A": [[8, 5]]}}
@@ -371,7 +371,7 @@ def test_skipped_obstacle_tests_change_nothing(name, overrides):
     # runs (the dense computation); skipping the ones that cannot come true must give the
     # same bits
 
-    from navrl.world.config import load_world
+    from navrl.world.loader import load_world
 
     world = apply_overrides(load_world(WORLDS / name),
                             overrides)

@@ -8,7 +8,7 @@ import pytest
 from navrl.engine.perception import distance_levels
 from navrl.engine.reward import TERMS, reward_terms
 from navrl.spaces import CS, DS, FS, SS, WS
-from navrl.world.config import Reward, Thresholds
+from navrl.world.schema import Reward, Thresholds
 
 # d_cozy raised to 1.4 m so that DS -> DS transitions outside the warning zone can close in by
 # two or three levels (with the default 1.0 m, DS outside d_warn spans levels 3..4 only).

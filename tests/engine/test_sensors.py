@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from navrl.engine.sensors import Scanner, ray_offsets
-from navrl.world.config import Sensors
+from navrl.world.schema import Sensors
 
 
 def ray_circle(ox, oy, dx, dy, cx, cy, r):

@@ -14,7 +14,7 @@ from navrl.engine.env import VecEnv
 from navrl.engine.single import trig_agrees
 from navrl.kernels import rng as crng
 from navrl.spaces import GOAL
-from navrl.world.config import apply_overrides, load_world
+from navrl.world.loader import apply_overrides, load_world
 
 RESULT_FIELDS = ("obs", "final_obs", "reward", "terminated", "truncated", "state_class", "zone",
                  "final_zone")

@@ -8,7 +8,7 @@ from support import WEIGHTS, WORLDS
 from navrl.agent.policies import make_policy
 from navrl.errors import WeightsError
 from navrl.run.evaluate import evaluate, summarize_eval
-from navrl.world.config import load_world
+from navrl.world.loader import load_world
 from navrl.world.profiles import apply_preset
 
 A = WORLDS / "a.yaml"

@@ -13,14 +13,14 @@ from hypothesis import strategies as st
 from support import WORLDS
 
 from navrl.errors import NavrlError, WorldError
-from navrl.world.config import (
+from navrl.world.loader import (
     MAX_FILE_BYTES,
-    World,
     apply_overrides,
     load_world,
     parse_world,
     world_to_dict,
 )
+from navrl.world.schema import World
 
 WORLD_FILES = sorted(WORLDS.glob("*.yaml"))
 BASE = "missions: {A: [[5, 5], [8, 5]]}\n"

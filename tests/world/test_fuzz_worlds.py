@@ -28,7 +28,8 @@ from support import ROOT
 
 from navrl.engine.env import VecEnv
 from navrl.errors import WorldError, one_line
-from navrl.world.config import MAX_FILE_BYTES, World, load_world
+from navrl.world.loader import MAX_FILE_BYTES, load_world
+from navrl.world.schema import World
 
 WORLD_FILES = sorted((ROOT / "worlds").glob("*.yaml"))
 TEXTS = {p.name: p.read_text() for p in WORLD_FILES}
@@ -327,7 +328,7 @@ def test_deep_nesting_is_refused_not_a_recursion_error(tmp_path, opener, closer)
 
 
 def test_deep_nesting_in_a_set_override_is_one_line(tmp_path):
-    from navrl.world.config import apply_overrides
+    from navrl.world.loader import apply_overrides
 
     world = load_text(tmp_path, BASE)
     with time_limit(10), pytest.raises(WorldError, match="nested deeper") as info:

@@ -9,7 +9,7 @@ from click.testing import CliRunner
 from support import WORLDS
 
 from navrl.cli import cli
-from navrl.world.config import load_world
+from navrl.world.loader import load_world
 from navrl.world.profiles import PRESETS, apply_preset
 
 

@@ -12,7 +12,8 @@ from support import WORLDS
 
 from navrl.errors import WorldError
 from navrl.world import tour
-from navrl.world.config import World, load_world, parse_world
+from navrl.world.loader import load_world, parse_world
+from navrl.world.schema import World
 
 R = 0.2  # default robot radius
 # The polygon of a round end of radius rho has its vertices at rho' = rho / cos(pi/32) + 1e-6,

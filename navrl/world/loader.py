@@ -1,0 +1,381 @@
+"""The strict world-file loader: YAML (or ``--set key=value``) into the schema's dataclasses.
+
+It walks the schema's fields generically, with their type hints and metadata, so a new field
+needs no loader code; relations between fields are left to ``navrl.world.checks``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import os
+import re
+import types
+import typing
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from navrl.errors import WorldError
+from navrl.world.checks import check_world
+from navrl.world.quote import show
+from navrl.world.schema import REQUIRED, Mission, Point, World
+
+# Pure-Python YAML parses ~30 KB/s and keeps ~400 bytes per input byte: 128 KiB is ~4 s and
+# ~55 MB at worst, and sixty times the largest bundled world.
+MAX_FILE_BYTES = 128 * 1024
+MAX_DEPTH = 32  # YAML nesting; a world needs 5, and deep nesting would exhaust the stack
+OVERRIDE_FILE = "--set"
+
+# A list of dataclasses written in YAML as a mapping: {name: value} -> Cls(name, value).
+_MAPPED = {Mission: ("name", "waypoints")}
+
+
+class _Refused(yaml.MarkedYAMLError):
+    """Valid YAML that navrl refuses (duplicate keys, aliases)."""
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """SafeLoader that refuses aliases (no alias bombs), duplicate keys and deep nesting."""
+
+    _depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise _Refused(
+                None, None, "aliases (*name) are not supported; write the value out",
+                event.start_mark)
+        if self._depth >= MAX_DEPTH:
+            raise _Refused(None, None, f"nested deeper than {MAX_DEPTH} levels",
+                           self.peek_event().start_mark)
+        self._depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def fetch_flow_collection_start(self, TokenClass: Any) -> None:
+        # the scanner looks ahead over a run of '[' or '{' (each could start a key): refuse
+        # deep flow nesting here, before that look-ahead turns quadratic
+        if self.flow_level >= MAX_DEPTH:
+            raise _Refused(None, None, f"nested deeper than {MAX_DEPTH} levels",
+                           self.get_mark())
+        super().fetch_flow_collection_start(TokenClass)
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                hash(key)
+            except TypeError:
+                continue  # the base class reports unhashable keys
+            line = key_node.start_mark.line + 1
+            if key in seen:
+                raise _Refused(
+                    None, None, f"duplicate key {key!r} (first at line {seen[key]})",
+                    key_node.start_mark)
+            seen[key] = line
+        return super().construct_mapping(node, deep=deep)
+
+
+# YAML 1.1 reads 1e-3 as a string; accept the exponent form people actually write.
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
+
+
+def _yaml_message(exc: yaml.YAMLError) -> str:
+    """One line: where in the text, and what went wrong."""
+    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc)
+    problem = " ".join(str(problem).split())
+    what = "refused YAML" if isinstance(exc, _Refused) else "YAML syntax error"
+    if mark is None:
+        return f"{what}: {problem}"
+    return f"{what} at line {mark.line + 1}, column {mark.column + 1}: {problem}"
+
+
+def _parse_yaml(text: str, file: str, key: str = "") -> Any:
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        raise WorldError(file, key, _yaml_message(exc)) from None
+
+
+def load_world(path: str | os.PathLike[str]) -> World:
+    """Read, parse and validate a world file; errors name the file and the dotted key."""
+    file = str(path)
+    p = Path(path)
+    if not p.exists():
+        raise WorldError(file, "", "no such file")
+    if p.is_dir():
+        raise WorldError(file, "", "is a directory, not a world file")
+    try:
+        size = p.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise WorldError(file, "", f"file is {size} bytes; world files are limited to "
+                                       f"{MAX_FILE_BYTES} bytes")
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise WorldError(file, "", f"cannot read: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise WorldError(file, "", f"not UTF-8 text (bad byte at offset {exc.start})") from None
+    data = _parse_yaml(text, file)
+    if data is None:
+        raise WorldError(file, "", "empty file (a world needs at least 'missions')")
+    return parse_world(data, file)
+
+
+def parse_world(data: Any, source: str) -> World:
+    """Validate already-parsed YAML data (a mapping) into a World whose source is ``source``."""
+    world = _to_world(data, source)
+    return dataclasses.replace(world, source=source)
+
+
+def _to_world(data: Any, file: str) -> World:
+    if not isinstance(data, dict):
+        raise WorldError(file, "", f"the top level must be a mapping of sections "
+                                   f"(got {_kind(data)})")
+    world = _convert_dataclass(World, data, "", file)
+    check_world(world, file)
+    return world
+
+
+def apply_overrides(world: World, assignments: list[str]) -> World:
+    """Apply ``dotted.key=value`` assignments (value in YAML syntax), validated like the file.
+
+    Keys may index lists (``obstacles[0].radius=0.5``); missions are keyed by name
+    (``missions.A=[[1, 1], [5, 5]]``). Errors are reported against the file ``--set``.
+    """
+    if not assignments:
+        return world
+    data = world_to_dict(world)
+    for assignment in assignments:
+        key, sep, text = assignment.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise WorldError(OVERRIDE_FILE, assignment, "expected dotted.key=value")
+        _set_path(data, key, _parse_yaml(text, OVERRIDE_FILE, key))
+    new = _to_world(data, OVERRIDE_FILE)
+    return dataclasses.replace(new, source=world.source)
+
+
+_PART = re.compile(r"([^.\[\]]+)((?:\[\d+\])*)")
+
+
+def _set_path(data: dict[str, Any], key: str, value: Any) -> None:
+    steps: list[str | int] = []
+    for part in key.split("."):
+        m = _PART.fullmatch(part)
+        if m is None:
+            raise WorldError(OVERRIDE_FILE, key, "malformed key (expected a.b[0].c=value)")
+        steps.append(m.group(1))
+        steps.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
+    node: Any = data
+    where = ""
+    for step, nxt in zip(steps, steps[1:] + [None]):
+        last = nxt is None
+        if isinstance(step, int):
+            where += f"[{step}]"
+            if not isinstance(node, list):
+                raise WorldError(OVERRIDE_FILE, where, "is not a list")
+            if step >= len(node):
+                raise WorldError(OVERRIDE_FILE, where,
+                                 f"index out of range (the list has {len(node)} entries)")
+        else:
+            where += f".{step}" if where else step
+            if not isinstance(node, dict):
+                raise WorldError(OVERRIDE_FILE, where.rpartition(".")[0] or where,
+                                 "is not a section")
+            if not last and step not in node:
+                node[step] = [] if isinstance(nxt, int) else {}
+        if last:
+            node[step] = value
+        else:
+            node = node[step]
+
+
+def world_to_dict(world: World) -> dict[str, Any]:
+    """Plain YAML/JSON-serialisable data that parse_world turns back into an equal World."""
+    return _unconvert(world)
+
+
+def _unconvert(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        out: dict[str, Any] = {}
+        for fl in dataclasses.fields(value):
+            if fl.metadata.get("internal"):
+                continue
+            item = getattr(value, fl.name)
+            if isinstance(item, tuple) and item and type(item[0]) in _MAPPED:
+                name_field, value_field = _MAPPED[type(item[0])]
+                out[fl.name] = {getattr(x, name_field): _unconvert(getattr(x, value_field))
+                                for x in item}
+            else:
+                out[fl.name] = _unconvert(item)
+        return out
+    if isinstance(value, tuple):
+        return [_unconvert(x) for x in value]
+    return value
+
+
+# --------------------------------------------------------------------------- conversion
+def _kind(value: Any) -> str:
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, list):
+        return "a list"
+    return show(value)
+
+
+def _join(key: str, name: str) -> str:
+    return f"{key}.{name}" if key else name
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _convert_dataclass(cls: type, data: Any, key: str, file: str) -> Any:
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise WorldError(file, key, f"must be a mapping of keys to values (got {_kind(data)})")
+    hints = typing.get_type_hints(cls)
+    fields = {fl.name: fl for fl in dataclasses.fields(cls) if not fl.metadata.get("internal")}
+    for name in data:
+        if name not in fields:
+            allowed = list(fields)
+            close = difflib.get_close_matches(str(name), allowed, n=1)
+            hint = (f"did you mean {close[0]!r}?" if close
+                    else "allowed: " + ", ".join(allowed))
+            raise WorldError(file, _join(key, str(name)), f"unknown key ({hint})")
+    kwargs = {}
+    for name, fl in fields.items():
+        sub = _join(key, name)
+        if name in data:
+            kwargs[name] = _convert(data[name], hints[name], fl.metadata, sub, file)
+        elif fl.default is REQUIRED:
+            raise WorldError(file, sub, "missing required key")
+    return cls(**kwargs)
+
+
+def _convert(value: Any, tp: Any, meta: Any, key: str, file: str) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        (inner,) = [a for a in args if a is not type(None)]
+        return _convert(value, inner, meta, key, file)
+    if dataclasses.is_dataclass(tp):
+        return _convert_dataclass(tp, value, key, file)
+    if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
+        return _convert_sequence(value, args[0], meta, key, file)
+    if tp == Point:
+        return _convert_point(value, key, file)
+    if tp is float or tp is int:
+        number = _check_bounds(_convert_number(value, tp, key, file), meta, key, file)
+        return float(number) if tp is float else number
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise WorldError(file, key, f"must be true or false (got {show(value)})")
+        return value
+    if tp is str:
+        return _convert_str(value, meta, key, file)
+    raise TypeError(f"config type {tp!r} at {key} has no loader")  # a programming error
+
+
+def _convert_number(value: Any, tp: type, key: str, file: str) -> float | int:
+    what = "an integer" if tp is int else "a number"
+    if not _is_number(value):
+        raise WorldError(file, key, f"must be {what} (got {show(value)})")
+    if not math.isfinite(value):
+        raise WorldError(file, key, f"must be a finite number (got {show(value)})")
+    if tp is int:
+        if isinstance(value, float):
+            if not value.is_integer():
+                raise WorldError(file, key, f"must be an integer (got {show(value)})")
+            value = int(value)
+    return value  # as written (an int stays an int), so messages show the user's spelling
+
+
+def _check_bounds(value: float | int, meta: Any, key: str, file: str) -> float | int:
+    for name, op, ok in (("gt", ">", lambda v, b: v > b), ("ge", ">=", lambda v, b: v >= b),
+                         ("lt", "<", lambda v, b: v < b), ("le", "<=", lambda v, b: v <= b)):
+        if name in meta and not ok(value, meta[name]):
+            raise WorldError(file, key, f"must be {op} {meta[name]} (got {show(value)})")
+    return value
+
+
+def _convert_str(value: Any, meta: Any, key: str, file: str) -> str:
+    choices = meta.get("choices")
+    if not isinstance(value, str):
+        if choices:
+            raise WorldError(file, key, f"must be one of {', '.join(choices)} "
+                                        f"(got {show(value)})")
+        raise WorldError(file, key, f"must be a string (got {show(value)})")
+    if choices and value not in choices:
+        raise WorldError(file, key, f"must be one of {', '.join(choices)} (got {value!r})")
+    return value
+
+
+def _convert_point(value: Any, key: str, file: str) -> Point:
+    if (not isinstance(value, (list, tuple)) or len(value) != 2
+            or not all(_is_number(v) for v in value)):
+        raise WorldError(file, key, f"must be a list of 2 numbers [x, y] (got {show(value)})")
+    if not all(math.isfinite(v) for v in value):
+        raise WorldError(file, key, f"must be a list of 2 finite numbers (got {show(value)})")
+    return (float(value[0]), float(value[1]))
+
+
+def _convert_sequence(value: Any, elem: Any, meta: Any, key: str, file: str) -> tuple:
+    if value is None:
+        value = []
+    if elem in _MAPPED:
+        value = _unmap(elem, value, key, file)
+        keys = [_join(key, str(v[_MAPPED[elem][0]])) for v in value]
+    else:
+        if not isinstance(value, (list, tuple)):
+            raise WorldError(file, key, f"must be a list (got {_kind(value)})")
+        keys = [f"{key}[{i}]" for i in range(len(value))]
+    if "min_len" in meta and len(value) < meta["min_len"]:
+        raise WorldError(file, key, f"must have at least {meta['min_len']} "
+                                    f"entr{'y' if meta['min_len'] == 1 else 'ies'} "
+                                    f"(got {len(value)})")
+    if "max_len" in meta and len(value) > meta["max_len"]:
+        raise WorldError(file, key, f"must have at most {meta['max_len']} entries "
+                                    f"(got {len(value)})")
+    elem_meta = {"choices": meta["choices"]} if "choices" in meta else {}
+    if elem in _MAPPED:
+        # errors inside a mapped entry are reported at missions.A, missions.A[3]
+        name_field, value_field = _MAPPED[elem]
+        hints = typing.get_type_hints(elem)
+        fields = {fl.name: fl for fl in dataclasses.fields(elem)}
+        return tuple(elem(**{name_field: v[name_field],
+                             value_field: _convert(v[value_field], hints[value_field],
+                                                   fields[value_field].metadata, k, file)})
+                     for v, k in zip(value, keys))
+    return tuple(_convert(v, elem, elem_meta, k, file) for v, k in zip(value, keys))
+
+
+def _unmap(elem: type, value: Any, key: str, file: str) -> list[dict[str, Any]]:
+    name_field, value_field = _MAPPED[elem]
+    if not isinstance(value, dict):
+        raise WorldError(file, key, f"must be a mapping of {name_field} to {value_field}, "
+                                    f"e.g. {{A: [[2, 2], [18, 2]]}} (got {_kind(value)})")
+    out = []
+    for name, item in value.items():
+        if not isinstance(name, str) or not name:
+            raise WorldError(file, _join(key, str(name)),
+                             f"{name_field} must be a non-empty string (got {show(name)}); "
+                             f"quote it")
+        out.append({name_field: name, value_field: item})
+    return out

@@ -1,0 +1,252 @@
+"""The world file's schema: one frozen dataclass per YAML section, each field documented.
+
+Every field carries its documentation and unit in ``metadata["doc"]`` and its constraint in
+``metadata`` (``gt``, ``ge``, ``lt``, ``le``, ``choices``, ``min_len``, ``max_len``). The loader
+(``navrl.world.loader``) walks these dataclasses generically, so one spelling per key, a
+did-you-mean for unknown keys at every level, and ``--set a.b=value`` validated exactly like
+the YAML; relations between fields are checked in ``navrl.world.checks``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+Point = tuple[float, float]
+
+
+def f(default: Any = None, doc: str = "", *, factory: Any = None, **check: Any) -> Any:
+    """A documented, constrained dataclass field."""
+    meta = {"doc": doc, **check}
+    if factory is not None:
+        return field(default_factory=factory, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+REQUIRED = object()  # marker for fields that have no default (the loader insists on them)
+
+
+# --------------------------------------------------------------------------- geometry sections
+@dataclass(frozen=True)
+class Arena:
+    width: float = f(20.0, "Arena extent along x [m]; the arena spans [0, width].", gt=0, le=1000)
+    height: float = f(20.0, "Arena extent along y [m]; the arena spans [0, height].", gt=0, le=1000)
+    boundary_walls: bool = f(True, "Put four walls on the arena boundary.")
+
+
+@dataclass(frozen=True)
+class Wall:
+    start: Point = f(REQUIRED, "First end of the wall segment (x, y) [m].")
+    end: Point = f(REQUIRED, "Second end of the wall segment (x, y) [m].")
+
+
+@dataclass(frozen=True)
+class Motion:
+    kind: str = f("static", "How the obstacle moves.",
+                  choices=("static", "bounce", "wander", "patrol"))
+    speed: float = f(0.0, "Speed along its path [m/s].", ge=0, le=50)
+    heading_deg: float | None = f(None, "bounce: initial direction of travel [deg]; "
+                                        "null = drawn at random each episode.")
+    points: tuple[Point, ...] = f((), "patrol: the points visited in a loop (x, y) [m].",
+                                  max_len=1000)
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    shape: str = f(REQUIRED, "cylinder or box.", choices=("cylinder", "box"))
+    center: Point = f(REQUIRED, "Centre (x, y) [m] at the start of an episode.")
+    radius: float = f(0.3, "cylinder: radius [m].", gt=0, le=100)
+    size: Point = f((0.6, 0.4), "box: (length along its heading, width) [m].")
+    heading_deg: float = f(0.0, "box: orientation of its length axis [deg].")
+    motion: Motion = f(factory=Motion, doc="Motion model; static when omitted.")
+
+
+@dataclass(frozen=True)
+class RandomObstacles:
+    count: int = f(0, "How many obstacles to draw anew each episode.", ge=0, le=500)
+    shapes: tuple[str, ...] = f(("cylinder", "box"), "Shapes, assigned to obstacle i as "
+                                "shapes[i % len(shapes)].", choices=("cylinder", "box"),
+                                min_len=1)
+    radius: Point = f((0.2, 0.5), "cylinder radius range (low, high) [m].")
+    length: Point = f((0.4, 1.0), "box length range (low, high) [m].")
+    width: Point = f((0.3, 0.6), "box width range (low, high) [m].")
+    speed: Point = f((0.1, 0.4), "speed range (low, high) [m/s].")
+    motion: str = f("wander", "Motion model of every drawn obstacle.",
+                    choices=("static", "bounce", "wander"))
+    clearance: float = f(0.5, "Minimum free gap to other obstacles, walls, the robot's start "
+                              "and every waypoint when placed [m].", ge=0)
+
+
+@dataclass(frozen=True)
+class Dynamic:
+    obstacles: tuple[Obstacle, ...] = f((), "Moving obstacles listed one by one.", max_len=500)
+    random: RandomObstacles = f(factory=RandomObstacles, doc="Obstacles drawn each episode.")
+
+
+# --------------------------------------------------------------------------- robot and sensing
+@dataclass(frozen=True)
+class Pose:
+    x: float = f(REQUIRED, "x [m].")
+    y: float = f(REQUIRED, "y [m].")
+    heading_deg: float = f(0.0, "Heading [deg], 0 = +x, counter-clockwise positive.")
+
+
+@dataclass(frozen=True)
+class Robot:
+    radius: float = f(0.2, "Robot disc radius [m].", gt=0, le=10)
+    wheel_base: float = f(0.3, "Distance between the two wheels [m]; sets each action's wheel "
+                               "speeds (geometry.wheel_speeds), not the arc itself.", gt=0, le=10)
+    step_length: float = f(0.2, "Step length L: distance travelled per action [m].", gt=0, le=10)
+    goal_turn_max_deg: float | None = f(
+        None, "The Safe-State move (GOAL): the largest turn toward the waypoint in one step "
+              "[deg]. null = face it at once, then step (SPEC.md's reading); 60 = no sharper "
+              "than L60/R60, an arc like the other actions.", gt=0, le=180)
+    start: Pose = f(factory=lambda: Pose(1.0, 1.0, 0.0), doc="Start pose of every episode.")
+
+
+@dataclass(frozen=True)
+class Sensors:
+    sectors: int = f(7, "Number of sensor sectors (the paper's state has 7).", ge=7, le=7)
+    sector_width_deg: float = f(30.0, "Angular width of each sector [deg]; sectors are "
+                                      "centred at -90, -60, ..., 90 deg.", gt=0, le=60)
+    rays_per_sector: int = f(3, "Rays cast per sector, spread evenly across it.", ge=1, le=64)
+    range: float = f(2.0, "Sensor range d_bou [m]: the boundary of the Safe State.", gt=0,
+                     le=100)
+    noise_std: float = f(0.0, "Standard deviation of Gaussian range noise [m].", ge=0, le=100)
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    d_col: float = f(0.25, "Collision distance d_col from the robot's centre [m].", gt=0)
+    d_warn: float = f(0.6, "Warning distance d_warn [m].", gt=0)
+    d_cozy: float = f(1.0, "Cozy distance d_cozy [m].", gt=0)
+    d_win: float = f(0.3, "Winning radius d_win around a waypoint [m].", gt=0)
+    level_width: float = f(0.2, "Distance-level width q [m]: l(d) = min(floor(d/q), N), "
+                                "N = round(d_bou / q).", gt=0)
+
+
+@dataclass(frozen=True)
+class Perception:
+    target_regions: str = f("front7", "front7: regions 1-7 = the seven sectors, 8 rear-left, "
+                                      "9 rear-right; uniform9: nine 40 deg sectors.",
+                            choices=("front7", "uniform9"))
+    target_detection: str = f("line_of_sight", "I = 1 when the waypoint is within d_bou and "
+                                               "visible (line_of_sight) or just within range.",
+                              choices=("line_of_sight", "range"))
+    encoding: str = f("scaled", "scaled: the paper's 16 values in [0, 1]; onehot: V one-hot "
+                                "(24 values).", choices=("scaled", "onehot"))
+
+
+@dataclass(frozen=True)
+class Mission:
+    name: str = f(REQUIRED, "Mission name (used by --mission and schedules).")
+    waypoints: tuple[Point, ...] = f(REQUIRED, "Waypoints visited in order (x, y) [m].",
+                                     min_len=1, max_len=10000)
+
+
+@dataclass(frozen=True)
+class Episode:
+    dt: float = f(0.5, "Time step [s]: one action lasts dt.", gt=0, le=60)
+    step_cap_factor: float = f(3.0, "Step cap = ceil(factor x optimal tour length / L).", gt=0,
+                               le=1000)
+    step_cap: int | None = f(None, "Explicit step cap [steps]; overrides step_cap_factor.", ge=1,
+                             le=10_000_000)
+
+
+@dataclass(frozen=True)
+class Reward:
+    r1: float = f(-1.0, "Reward for reaching the Failure State (R1, a collision). Table 1: -1.",
+                  ge=-100, le=0)
+    r7: float = f(0.6, "Reward for Dangerous -> Safe (R7), a transition Table 1 does not list; "
+                       "read like R5 (DS -> CS).", ge=-10, le=10)
+    r6: float = f(0.0, "Reward for Cozy -> Dangerous (R6). The paper prints 0; -0.6 is the "
+                       "lost-sign reading.", ge=-10, le=10)
+    step_cost: float = f(0.0, "Cost subtracted each step spent in a non-safe state.", ge=0, le=10)
+    progress: float = f(0.0, "Weight of the progress term: metres gained toward the waypoint.",
+                        ge=0, le=100)
+
+
+# --------------------------------------------------------------------------- learning sections
+@dataclass(frozen=True)
+class ScheduleEntry:
+    mission: str = f(REQUIRED, "Mission name.")
+    from_episode: int = f(1, "First episode (1-based) that runs this mission.", ge=1)
+
+
+@dataclass(frozen=True)
+class Agent:
+    hidden: int = f(32, "Hidden units of the three-layer network.", ge=1, le=4096)
+    activation: str = f("tanh", "Hidden activation.", choices=("tanh", "relu", "sigmoid"))
+    dtype: str = f("float64", "Network float type.", choices=("float32", "float64"))
+    alpha: float = f(0.5, "Eq. 4 learning rate alpha.", gt=0, le=1)
+    gamma: float = f(0.9, "Discount factor gamma.", ge=0, lt=1)
+    lr: float = f(0.01, "SGD step size eta.", gt=0, le=10)
+    optimizer: str = f("sgd", "Optimiser.", choices=("sgd", "momentum", "adam"))
+    momentum: float = f(0.9, "Momentum coefficient (optimizer: momentum).", ge=0, lt=1)
+    grad_clip: float | None = f(None, "Clip the gradient's global norm to this value.", gt=0)
+    loss: str = f("squared", "Loss on the taken action's output.", choices=("squared", "huber"))
+    exploration: str = f("boltzmann", "Exploration rule.", choices=("boltzmann", "epsilon"))
+    explore_start: float = f(1.0, "Temperature (boltzmann) or epsilon at episode 1.", ge=0)
+    explore_decay: float = f(0.99, "Multiplied into the exploration value each episode.",
+                             gt=0, le=1)
+    explore_min: float = f(0.05, "Floor of the exploration value.", ge=0)
+    hybrid: bool = f(True, "Safe State: head straight for the waypoint (the paper's rule); "
+                           "false lets the network act everywhere.")
+    learn_safe_state: bool = f(False, "Also learn from Safe-State steps, each labelled with the "
+                                      "network action whose turn is nearest the move made; "
+                                      "false: only the network's own choices train (SPEC).")
+    # dqn profile
+    replay_size: int = f(50000, "dqn: replay buffer capacity [transitions].", ge=1,
+                         le=10_000_000)
+    batch_size: int = f(64, "dqn: minibatch size.", ge=1, le=65536)
+    learning_starts: int = f(1000, "dqn: transitions stored before learning starts.", ge=0)
+    train_every: int = f(1, "dqn: environment steps between updates.", ge=1)
+    target_update: int = f(500, "dqn: updates between target-network copies.", ge=1)
+    double_q: bool = f(True, "dqn: double Q-learning target.")
+
+
+@dataclass(frozen=True)
+class Train:
+    profile: str = f("paper", "paper: online single-sample SGD on Eq. 4; dqn: replay, target "
+                              "network, minibatches.", choices=("paper", "dqn"))
+    episodes: int = f(400, "Training episodes.", ge=1, le=10_000_000)
+    worlds: int = f(1, "Worlds stepped at once (B), all feeding one network.", ge=1, le=65536)
+    seed: int = f(0, "Run seed.", ge=0)
+    schedule: tuple[ScheduleEntry, ...] = f((), "Which mission runs from which episode; "
+                                                "empty = the first mission throughout.")
+    checkpoint_every: int = f(50, "Episodes between checkpoints.", ge=1)
+
+
+# --------------------------------------------------------------------------- the whole world
+@dataclass(frozen=True)
+class World:
+    arena: Arena = f(factory=Arena, doc="The arena.")
+    walls: tuple[Wall, ...] = f((), "Static wall segments.", max_len=10000)
+    obstacles: tuple[Obstacle, ...] = f((), "Static cylinders and boxes (motion must be "
+                                            "static).", max_len=10000)
+    dynamic: Dynamic = f(factory=Dynamic, doc="Moving obstacles.")
+    robot: Robot = f(factory=Robot, doc="The robot.")
+    sensors: Sensors = f(factory=Sensors, doc="The seven range sensors.")
+    thresholds: Thresholds = f(factory=Thresholds, doc="Distance thresholds of the state classes.")
+    perception: Perception = f(factory=Perception, doc="State encoding choices.")
+    missions: tuple[Mission, ...] = f(REQUIRED, "Named missions (ordered waypoint tours).",
+                                      min_len=1, max_len=1000)
+    episode: Episode = f(factory=Episode, doc="Episode timing and cap.")
+    reward: Reward = f(factory=Reward, doc="Reward options beyond Table 1.")
+    agent: Agent = f(factory=Agent, doc="Network and Q-learning settings.")
+    train: Train = f(factory=Train, doc="Training run settings.")
+    source: str = field(default="<memory>", compare=False, metadata={"doc": "", "internal": True})
+
+    def mission(self, name: str | None = None) -> Mission:
+        """The named mission, or the first one when ``name`` is None."""
+        if name is None:
+            return self.missions[0]
+        for m in self.missions:
+            if m.name == name:
+                return m
+        raise KeyError(name)
+
+    @property
+    def levels(self) -> int:
+        """N, the number of distance levels: round(d_bou / q)."""
+        return max(1, round(self.sensors.range / self.thresholds.level_width))
