@@ -1,9 +1,9 @@
 """Cross-field checks of a World: the relations between fields that no field's metadata states.
 
 Each check is named for what it guards (threshold order, walls and obstacles inside the arena,
-random obstacles that fit, no tunnelling, a clear start and waypoints, the schedule) and they
-run in the order of the world file's sections, so the first error reported is the first one a
-reader of the file meets.
+random obstacles that fit, no tunnelling, a clear start and waypoints, the schedule). They run
+in a fixed order and stop at the first broken relation, so a file with several errors always
+gets the same one-line message.
 """
 
 from __future__ import annotations
@@ -19,6 +19,28 @@ from navrl.errors import WorldError
 from navrl.kernels import geometry
 from navrl.world.quote import fmt, show
 from navrl.world.schema import Obstacle, Point, World
+
+# Slack in "inside the arena" and "a whole number of levels": far below any length a world file
+# means, far above the rounding of the numbers it writes.
+TOL = 1e-9
+# The densest packing of equal discs in the plane (hexagonal) covers this share of it.
+DISC_PACKING = math.pi / math.sqrt(12)
+
+
+@dataclass(frozen=True)
+class _Arena:
+    """The arena [0, width] x [0, height] as the checks test points against it and name it."""
+
+    width: float
+    height: float
+
+    def holds(self, p: Point, margin: float = 0.0) -> bool:
+        """``p`` lies inside, at least ``margin`` from the edge (TOL of slack)."""
+        return (margin - TOL <= p[0] <= self.width - margin + TOL
+                and margin - TOL <= p[1] <= self.height - margin + TOL)
+
+    def __str__(self) -> str:
+        return f"[0, {fmt(self.width)}] x [0, {fmt(self.height)}]"
 
 
 @dataclass(frozen=True)
@@ -92,117 +114,137 @@ def _clearances(geo: StaticGeometry, point: Point) -> list[tuple[float, str]]:
 
 
 def check_world(world: World, file: str) -> None:
-    """Relations between fields that no single field's metadata can express."""
-    tol = 1e-9
-    W, H = world.arena.width, world.arena.height
+    """Relations between fields that no single field's metadata can express; the first one
+    broken raises a WorldError naming ``file`` and its dotted key."""
+    arena = _Arena(world.arena.width, world.arena.height)
+    check_thresholds(world, file)
+    check_walls(world, file, arena)
+    check_obstacles(world, file, arena)
+    check_random_obstacles(world, file)
+    check_no_tunnelling(world, file)
+    geo = static_geometry(world)
+    check_start(world, file, arena, geo)
+    check_missions(world, file, arena, geo)
+    check_schedule(world, file)
+
+
+def check_thresholds(world: World, file: str) -> None:
+    """d_col < d_warn < d_cozy < d_bou, the robot disc fits in d_col, and the sensor range is a
+    whole number of distance levels."""
     th, robot = world.thresholds, world.robot
-
-    def fail(key: str, message: str) -> None:
-        raise WorldError(file, key, message)
-
-    def in_arena(p: Point, margin: float = 0.0) -> bool:
-        return (margin - tol <= p[0] <= W - margin + tol
-                and margin - tol <= p[1] <= H - margin + tol)
-
-    arena_text = f"[0, {fmt(W)}] x [0, {fmt(H)}]"
-
-    # distance thresholds: d_col < d_warn < d_cozy < d_bou, and the robot disc fits in d_col
     chain = [("thresholds.d_col", th.d_col), ("thresholds.d_warn", th.d_warn),
              ("thresholds.d_cozy", th.d_cozy), ("sensors.range", world.sensors.range)]
     for (ka, va), (kb, vb) in zip(chain, chain[1:]):
         if not va < vb:
-            fail(ka, f"must be < {kb} = {fmt(vb)} (got {fmt(va)})")
+            raise WorldError(file, ka, f"must be < {kb} = {fmt(vb)} (got {fmt(va)})")
     if th.d_col < robot.radius:
-        fail("thresholds.d_col", f"must be >= robot.radius = {fmt(robot.radius)} "
-                                 f"(got {fmt(th.d_col)})")
+        raise WorldError(file, "thresholds.d_col", f"must be >= robot.radius = "
+                                                   f"{fmt(robot.radius)} (got {fmt(th.d_col)})")
     ratio = world.sensors.range / th.level_width
-    if abs(ratio - round(ratio)) > tol * max(1.0, ratio) or round(ratio) < 1:
-        fail("thresholds.level_width", f"sensors.range / thresholds.level_width must be a "
-                                       f"whole number of levels (got {fmt(world.sensors.range)}"
-                                       f" / {fmt(th.level_width)} = {fmt(ratio)})")
+    if abs(ratio - round(ratio)) > TOL * max(1.0, ratio) or round(ratio) < 1:
+        raise WorldError(file, "thresholds.level_width",
+                         f"sensors.range / thresholds.level_width must be a whole number of "
+                         f"levels (got {fmt(world.sensors.range)} / {fmt(th.level_width)} = "
+                         f"{fmt(ratio)})")
 
-    # walls
+
+def check_walls(world: World, file: str, arena: _Arena) -> None:
+    """Every wall has a length and both ends inside the arena."""
     for i, wall in enumerate(world.walls):
-        if math.dist(wall.start, wall.end) <= tol:
-            fail(f"walls[{i}]", f"has zero length (start = end = {show(wall.start)})")
+        if math.dist(wall.start, wall.end) <= TOL:
+            raise WorldError(file, f"walls[{i}]",
+                             f"has zero length (start = end = {show(wall.start)})")
         for end in ("start", "end"):
             p = getattr(wall, end)
-            if not in_arena(p):
-                fail(f"walls[{i}].{end}", f"must lie inside the arena {arena_text} "
-                                          f"(got {show(p)})")
+            if not arena.holds(p):
+                raise WorldError(file, f"walls[{i}].{end}",
+                                 f"must lie inside the arena {arena} (got {show(p)})")
 
-    # obstacles
-    def check_obstacle(o: Obstacle, key: str) -> None:
-        if not in_arena(o.center):
-            fail(f"{key}.center", f"must lie inside the arena {arena_text} "
-                                  f"(got {show(o.center)})")
-        if o.shape == "box" and not (o.size[0] > 0 and o.size[1] > 0):
-            fail(f"{key}.size", f"both entries must be > 0 (got {show(o.size)})")
 
+def check_obstacles(world: World, file: str, arena: _Arena) -> None:
+    """Listed obstacles: inside the arena with a real size; the static ones static, the dynamic
+    ones moving at a speed, a patrol along at least two points inside the arena."""
     for i, o in enumerate(world.obstacles):
         key = f"obstacles[{i}]"
-        check_obstacle(o, key)
+        _check_placed(o, key, file, arena)
         if o.motion.kind != "static":
-            fail(f"{key}.motion.kind", f"must be static here; list moving obstacles under "
-                                       f"dynamic.obstacles (got {o.motion.kind!r})")
+            raise WorldError(file, f"{key}.motion.kind",
+                             f"must be static here; list moving obstacles under "
+                             f"dynamic.obstacles (got {o.motion.kind!r})")
     for i, o in enumerate(world.dynamic.obstacles):
         key = f"dynamic.obstacles[{i}]"
-        check_obstacle(o, key)
+        _check_placed(o, key, file, arena)
         m = o.motion
         if m.kind == "static":
-            fail(f"{key}.motion.kind", "must be bounce, wander or patrol for a dynamic "
-                                       "obstacle; list static ones under obstacles "
-                                       "(got 'static')")
+            raise WorldError(file, f"{key}.motion.kind",
+                             "must be bounce, wander or patrol for a dynamic obstacle; list "
+                             "static ones under obstacles (got 'static')")
         if m.speed <= 0:
-            fail(f"{key}.motion.speed", f"must be > 0 for a {m.kind} obstacle "
-                                        f"(got {fmt(m.speed)})")
+            raise WorldError(file, f"{key}.motion.speed",
+                             f"must be > 0 for a {m.kind} obstacle (got {fmt(m.speed)})")
         if m.kind == "patrol":
             if len(m.points) < 2:
-                fail(f"{key}.motion.points", f"patrol needs at least 2 points "
-                                             f"(got {len(m.points)})")
+                raise WorldError(file, f"{key}.motion.points",
+                                 f"patrol needs at least 2 points (got {len(m.points)})")
             for j, p in enumerate(m.points):
-                if not in_arena(p):
-                    fail(f"{key}.motion.points[{j}]", f"must lie inside the arena "
-                                                      f"{arena_text} (got {show(p)})")
+                if not arena.holds(p):
+                    raise WorldError(file, f"{key}.motion.points[{j}]",
+                                     f"must lie inside the arena {arena} (got {show(p)})")
 
-    # random obstacles: ranges, and room to place the largest one
+
+def _check_placed(o: Obstacle, key: str, file: str, arena: _Arena) -> None:
+    if not arena.holds(o.center):
+        raise WorldError(file, f"{key}.center",
+                         f"must lie inside the arena {arena} (got {show(o.center)})")
+    if o.shape == "box" and not (o.size[0] > 0 and o.size[1] > 0):
+        raise WorldError(file, f"{key}.size", f"both entries must be > 0 (got {show(o.size)})")
+
+
+def check_random_obstacles(world: World, file: str) -> None:
+    """The drawn obstacles' ranges are (low, high) with positive sizes, the largest one fits in
+    the arena with its clearance, and all of them fit at the smallest size."""
     rnd = world.dynamic.random
+    W, H = world.arena.width, world.arena.height
     for name in ("radius", "length", "width", "speed"):
         low, high = getattr(rnd, name)
         key = f"dynamic.random.{name}"
         if name == "speed":
             if low < 0:
-                fail(key, f"low must be >= 0 (got {show((low, high))})")
+                raise WorldError(file, key, f"low must be >= 0 (got {show((low, high))})")
         elif low <= 0:
-            fail(key, f"low must be > 0 (got {show((low, high))})")
+            raise WorldError(file, key, f"low must be > 0 (got {show((low, high))})")
         if low > high:
-            fail(key, f"must be (low, high) with low <= high (got {show((low, high))})")
-    if rnd.count > 0:
-        if rnd.motion != "static" and rnd.speed[0] <= 0:
-            fail("dynamic.random.speed", f"low must be > 0 for {rnd.motion} obstacles "
-                                         f"(got {show(rnd.speed)})")
-        bound = max(rnd.radius[1] if "cylinder" in rnd.shapes else 0.0,
-                    math.hypot(rnd.length[1], rnd.width[1]) / 2 if "box" in rnd.shapes
-                    else 0.0)
-        if 2 * (bound + rnd.clearance) >= min(W, H):
-            fail("dynamic.random", f"the largest obstacle (bounding radius {fmt(bound)} m) "
-                                   f"plus clearance {fmt(rnd.clearance)} m does not fit in "
-                                   f"the {fmt(W)} x {fmt(H)} m arena")
-        # even the smallest drawn obstacles, each keeping clearance / 2 all round, must fit
-        # packed as densely as discs can be (hexagonal, pi / sqrt(12) of the area)
-        low = min(rnd.radius[0] if "cylinder" in rnd.shapes else math.inf,
-                  math.hypot(rnd.length[0], rnd.width[0]) / 2 if "box" in rnd.shapes
-                  else math.inf)
-        need = rnd.count * math.pi * (low + rnd.clearance / 2) ** 2
-        room = math.pi / math.sqrt(12) * W * H
-        if need > room:
-            fail("dynamic.random.count", f"{rnd.count} obstacles of bounding radius >= "
-                                         f"{fmt(low)} m with clearance {fmt(rnd.clearance)} m "
-                                         f"need {fmt(need)} m^2, more than the "
-                                         f"{fmt(room)} m^2 that fit in the {fmt(W)} x "
-                                         f"{fmt(H)} m arena")
+            raise WorldError(file, key, f"must be (low, high) with low <= high "
+                                        f"(got {show((low, high))})")
+    if rnd.count == 0:
+        return
+    if rnd.motion != "static" and rnd.speed[0] <= 0:
+        raise WorldError(file, "dynamic.random.speed", f"low must be > 0 for {rnd.motion} "
+                                                       f"obstacles (got {show(rnd.speed)})")
+    bound = max(rnd.radius[1] if "cylinder" in rnd.shapes else 0.0,
+                math.hypot(rnd.length[1], rnd.width[1]) / 2 if "box" in rnd.shapes else 0.0)
+    if 2 * (bound + rnd.clearance) >= min(W, H):
+        raise WorldError(file, "dynamic.random",
+                         f"the largest obstacle (bounding radius {fmt(bound)} m) plus "
+                         f"clearance {fmt(rnd.clearance)} m does not fit in the {fmt(W)} x "
+                         f"{fmt(H)} m arena")
+    # even the smallest drawn obstacles, each keeping clearance / 2 all round, must fit
+    # packed as densely as discs can be
+    low = min(rnd.radius[0] if "cylinder" in rnd.shapes else math.inf,
+              math.hypot(rnd.length[0], rnd.width[0]) / 2 if "box" in rnd.shapes else math.inf)
+    need = rnd.count * math.pi * (low + rnd.clearance / 2) ** 2
+    room = DISC_PACKING * W * H
+    if need > room:
+        raise WorldError(file, "dynamic.random.count",
+                         f"{rnd.count} obstacles of bounding radius >= {fmt(low)} m with "
+                         f"clearance {fmt(rnd.clearance)} m need {fmt(need)} m^2, more than "
+                         f"the {fmt(room)} m^2 that fit in the {fmt(W)} x {fmt(H)} m arena")
 
-    # no tunnelling: one step of the robot plus one of the fastest obstacle stays under 2 d_col
+
+def check_no_tunnelling(world: World, file: str) -> None:
+    """One step of the robot plus one of the fastest obstacle stays under 2 d_col, so contact,
+    tested once a step, cannot miss a wall or an obstacle passed through in between."""
+    robot, rnd, th = world.robot, world.dynamic.random, world.thresholds
     speeds = [(o.motion.speed, f"dynamic.obstacles[{i}].motion.speed")
               for i, o in enumerate(world.dynamic.obstacles)]
     if rnd.count > 0 and rnd.motion != "static":
@@ -212,47 +254,63 @@ def check_world(world: World, file: str) -> None:
     reach = robot.step_length + vmax * dt
     if reach >= 2 * th.d_col:
         key = "robot.step_length" if robot.step_length >= 2 * th.d_col or not vkey else vkey
-        fail(key, f"robot.step_length + max obstacle speed x episode.dt = "
-                  f"{fmt(robot.step_length)} + {fmt(vmax)} x {fmt(dt)} = {fmt(reach)} m "
-                  f"must be < 2 x thresholds.d_col = {fmt(2 * th.d_col)} m, else the robot "
-                  f"or an obstacle could pass through a wall between two steps")
+        raise WorldError(file, key,
+                         f"robot.step_length + max obstacle speed x episode.dt = "
+                         f"{fmt(robot.step_length)} + {fmt(vmax)} x {fmt(dt)} = {fmt(reach)} m "
+                         f"must be < 2 x thresholds.d_col = {fmt(2 * th.d_col)} m, else the "
+                         f"robot or an obstacle could pass through a wall between two steps")
 
-    # robot start and waypoints against the static geometry
-    geo = static_geometry(world)
-    start = (robot.start.x, robot.start.y)
-    if not in_arena(start):
-        fail("robot.start", f"must lie inside the arena {arena_text} (got {show(start)})")
+
+def check_start(world: World, file: str, arena: _Arena, geo: StaticGeometry) -> None:
+    """The robot starts inside the arena, more than d_col from every static shape."""
+    start = (world.robot.start.x, world.robot.start.y)
+    d_col = world.thresholds.d_col
+    if not arena.holds(start):
+        raise WorldError(file, "robot.start",
+                         f"must lie inside the arena {arena} (got {show(start)})")
     for dist, what in _clearances(geo, start):
-        if dist <= th.d_col:
+        if dist <= d_col:
             where = "inside" if dist < 0 else f"{fmt(dist)} m from"
-            fail("robot.start", f"{show(start)} is {where} {what}; the clearance must be > "
-                                f"thresholds.d_col = {fmt(th.d_col)} m")
-    names: list[str] = []
+            raise WorldError(file, "robot.start",
+                             f"{show(start)} is {where} {what}; the clearance must be > "
+                             f"thresholds.d_col = {fmt(d_col)} m")
+
+
+def check_missions(world: World, file: str, arena: _Arena, geo: StaticGeometry) -> None:
+    """Mission names are unique; every waypoint lies robot.radius inside the arena and outside
+    every static obstacle (one too near a wall is left to the tour, which reports it)."""
+    radius = world.robot.radius
+    names: set[str] = set()
     for mission in world.missions:
         mkey = f"missions.{mission.name}"
         if mission.name in names:
-            fail(mkey, "duplicate mission name")
-        names.append(mission.name)
+            raise WorldError(file, mkey, "duplicate mission name")
+        names.add(mission.name)
         for j, p in enumerate(mission.waypoints):
-            if not in_arena(p, robot.radius):
-                fail(f"{mkey}[{j}]", f"must lie inside the arena at least robot.radius = "
-                                     f"{fmt(robot.radius)} m from its edge (got {show(p)})")
+            if not arena.holds(p, radius):
+                raise WorldError(file, f"{mkey}[{j}]",
+                                 f"must lie inside the arena at least robot.radius = "
+                                 f"{fmt(radius)} m from its edge (got {show(p)})")
             for dist, what in _clearances(geo, p):
                 if dist < 0 and not what.startswith(("walls", "arena")):
-                    fail(f"{mkey}[{j}]", f"{show(p)} is inside {what}")
+                    raise WorldError(file, f"{mkey}[{j}]", f"{show(p)} is inside {what}")
 
-    # the training schedule
+
+def check_schedule(world: World, file: str) -> None:
+    """Schedule entries name missions, the first starts at episode 1, and they go forward."""
+    names = [m.name for m in world.missions]
     previous = 0
     for i, entry in enumerate(world.train.schedule):
         key = f"train.schedule[{i}]"
         if entry.mission not in names:
             close = difflib.get_close_matches(entry.mission, names, n=1)
             hint = f"did you mean {close[0]!r}?" if close else "missions: " + ", ".join(names)
-            fail(f"{key}.mission", f"unknown mission {entry.mission!r} ({hint})")
+            raise WorldError(file, f"{key}.mission", f"unknown mission {entry.mission!r} ({hint})")
         if i == 0 and entry.from_episode != 1:
-            fail(f"{key}.from_episode", f"the first entry must start at episode 1 "
-                                        f"(got {entry.from_episode})")
+            raise WorldError(file, f"{key}.from_episode", f"the first entry must start at "
+                                                          f"episode 1 (got {entry.from_episode})")
         if entry.from_episode <= previous:
-            fail(f"{key}.from_episode", f"must be > the previous entry's from_episode "
-                                        f"{previous} (got {entry.from_episode})")
+            raise WorldError(file, f"{key}.from_episode",
+                             f"must be > the previous entry's from_episode {previous} "
+                             f"(got {entry.from_episode})")
         previous = entry.from_episode
