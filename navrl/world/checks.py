@@ -11,12 +11,12 @@ from __future__ import annotations
 import difflib
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from navrl.errors import WorldError
 from navrl.kernels import geometry
+from navrl.world.layout import StaticLayout, static_layout
 from navrl.world.quote import fmt, show
 from navrl.world.schema import Obstacle, Point, World
 
@@ -43,73 +43,22 @@ class _Arena:
         return f"[0, {fmt(self.width)}] x [0, {fmt(self.height)}]"
 
 
-@dataclass(frozen=True)
-class StaticGeometry:
-    """The world's static shapes as arrays: walls (boundary first, when on), cylinders, boxes.
-
-    ``wall_a, wall_b (S, 2)``; ``circle_centers (M, 2), circle_radii (M,)``;
-    ``box_centers (N, 2), box_half (N, 2)`` (half-length along heading, half-width),
-    ``box_headings (N,)`` [rad]. ``*_keys`` name each shape's dotted key.
-    """
-
-    wall_a: Any
-    wall_b: Any
-    wall_keys: tuple[str, ...]
-    circle_centers: Any
-    circle_radii: Any
-    circle_keys: tuple[str, ...]
-    box_centers: Any
-    box_half: Any
-    box_headings: Any
-    box_keys: tuple[str, ...]
-
-
-def static_geometry(world: World) -> StaticGeometry:
-    """Arrays of the static walls (with the arena boundary when on) and static obstacles."""
-    w, h = world.arena.width, world.arena.height
-    a: list[Point] = []
-    b: list[Point] = []
-    wkeys: list[str] = []
-    if world.arena.boundary_walls:
-        corners = [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)]
-        for i in range(4):
-            a.append(corners[i])
-            b.append(corners[(i + 1) % 4])
-            wkeys.append("arena.boundary_walls")
-    for i, wall in enumerate(world.walls):
-        a.append(wall.start)
-        b.append(wall.end)
-        wkeys.append(f"walls[{i}]")
-    cyl = [(i, o) for i, o in enumerate(world.obstacles) if o.shape == "cylinder"]
-    box = [(i, o) for i, o in enumerate(world.obstacles) if o.shape == "box"]
-    return StaticGeometry(
-        wall_a=np.array(a, dtype=float).reshape(-1, 2),
-        wall_b=np.array(b, dtype=float).reshape(-1, 2),
-        wall_keys=tuple(wkeys),
-        circle_centers=np.array([o.center for _, o in cyl], dtype=float).reshape(-1, 2),
-        circle_radii=np.array([o.radius for _, o in cyl], dtype=float),
-        circle_keys=tuple(f"obstacles[{i}]" for i, _ in cyl),
-        box_centers=np.array([o.center for _, o in box], dtype=float).reshape(-1, 2),
-        box_half=np.array([o.size for _, o in box], dtype=float).reshape(-1, 2) / 2,
-        box_headings=np.radians(np.array([o.heading_deg for _, o in box], dtype=float)),
-        box_keys=tuple(f"obstacles[{i}]" for i, _ in box),
-    )
-
-
-def _clearances(geo: StaticGeometry, point: Point) -> list[tuple[float, str]]:
-    """Distance from ``point`` to each static shape's surface (negative inside), with its key."""
+def _clearances(layout: StaticLayout, point: Point) -> list[tuple[float, str]]:
+    """Distance from ``point`` to each static shape's surface (negative inside), with its key,
+    in the order messages report them: the arena's walls, the file's walls, cylinders, boxes."""
     p = np.array([point], dtype=float)
     out: list[tuple[float, str]] = []
-    if len(geo.wall_keys):
-        d = geometry.point_segments(p, geo.wall_a[None], geo.wall_b[None])[0]
-        out += list(zip(d.tolist(), geo.wall_keys))
-    if len(geo.circle_keys):
-        d = geometry.point_circles(p, geo.circle_centers[None], geo.circle_radii[None])[0]
-        out += list(zip(d.tolist(), geo.circle_keys))
-    if len(geo.box_keys):
-        d = geometry.point_boxes(p, geo.box_centers[None], geo.box_half[None],
-                                 geo.box_headings[None])[0]
-        out += list(zip(d.tolist(), geo.box_keys))
+    if len(layout.wall_keys):
+        d = geometry.point_segments(p, layout.wall_a[None], layout.wall_b[None])[0]
+        walls = list(zip(d.tolist(), layout.wall_keys))
+        out += walls[layout.boundary] + walls[layout.interior]
+    if len(layout.circle_keys):
+        d = geometry.point_circles(p, layout.circle_centers[None], layout.circle_radii[None])[0]
+        out += list(zip(d.tolist(), layout.circle_keys))
+    if len(layout.box_keys):
+        d = geometry.point_boxes(p, layout.box_centers[None], layout.box_half[None],
+                                 layout.box_headings[None])[0]
+        out += list(zip(d.tolist(), layout.box_keys))
     return out
 
 
@@ -122,9 +71,9 @@ def check_world(world: World, file: str) -> None:
     check_obstacles(world, file, arena)
     check_random_obstacles(world, file)
     check_no_tunnelling(world, file)
-    geo = static_geometry(world)
-    check_start(world, file, arena, geo)
-    check_missions(world, file, arena, geo)
+    layout = static_layout(world)
+    check_start(world, file, arena, layout)
+    check_missions(world, file, arena, layout)
     check_schedule(world, file)
 
 
@@ -261,14 +210,14 @@ def check_no_tunnelling(world: World, file: str) -> None:
                          f"robot or an obstacle could pass through a wall between two steps")
 
 
-def check_start(world: World, file: str, arena: _Arena, geo: StaticGeometry) -> None:
+def check_start(world: World, file: str, arena: _Arena, layout: StaticLayout) -> None:
     """The robot starts inside the arena, more than d_col from every static shape."""
     start = (world.robot.start.x, world.robot.start.y)
     d_col = world.thresholds.d_col
     if not arena.holds(start):
         raise WorldError(file, "robot.start",
                          f"must lie inside the arena {arena} (got {show(start)})")
-    for dist, what in _clearances(geo, start):
+    for dist, what in _clearances(layout, start):
         if dist <= d_col:
             where = "inside" if dist < 0 else f"{fmt(dist)} m from"
             raise WorldError(file, "robot.start",
@@ -276,10 +225,11 @@ def check_start(world: World, file: str, arena: _Arena, geo: StaticGeometry) -> 
                              f"thresholds.d_col = {fmt(d_col)} m")
 
 
-def check_missions(world: World, file: str, arena: _Arena, geo: StaticGeometry) -> None:
+def check_missions(world: World, file: str, arena: _Arena, layout: StaticLayout) -> None:
     """Mission names are unique; every waypoint lies robot.radius inside the arena and outside
     every static obstacle (one too near a wall is left to the tour, which reports it)."""
     radius = world.robot.radius
+    obstacle_keys = set(layout.circle_keys + layout.box_keys)
     names: set[str] = set()
     for mission in world.missions:
         mkey = f"missions.{mission.name}"
@@ -291,8 +241,8 @@ def check_missions(world: World, file: str, arena: _Arena, geo: StaticGeometry) 
                 raise WorldError(file, f"{mkey}[{j}]",
                                  f"must lie inside the arena at least robot.radius = "
                                  f"{fmt(radius)} m from its edge (got {show(p)})")
-            for dist, what in _clearances(geo, p):
-                if dist < 0 and not what.startswith(("walls", "arena")):
+            for dist, what in _clearances(layout, p):
+                if dist < 0 and what in obstacle_keys:
                     raise WorldError(file, f"{mkey}[{j}]", f"{show(p)} is inside {what}")
 
 

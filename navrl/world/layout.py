@@ -1,0 +1,97 @@
+"""The world's static geometry, flattened once: walls, static cylinders and boxes as arrays.
+
+The checks (is the start clear?), the tour graph (how long is the optimal tour?) and the
+simulator (contact, sensing, obstacle motion) all read the same ``StaticLayout``, so the three
+cannot disagree about where a wall or a box is.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from navrl.world.schema import Arena, Obstacle, Wall, World
+
+BOUNDARY_KEY = "arena.boundary_walls"  # the dotted key that puts the four boundary walls in
+_CACHED_LAYOUTS = 16  # distinct static geometries kept; a run uses one, a test suite a few
+
+
+@dataclass(frozen=True, eq=False)
+class StaticLayout:
+    """What never moves, as read-only arrays: S walls, C static cylinders, N static boxes.
+
+    The walls are in the simulator's order, which its bits depend on (of equally near walls
+    the first one wins): the world file's walls in file order (``interior``), then the four
+    arena walls counter-clockwise from the origin (``boundary``; empty when
+    ``arena.boundary_walls`` is false). The obstacles keep file order within each shape.
+    ``*_keys`` name each shape's dotted key in the world file, for messages.
+    """
+
+    width: float  # arena extent along x [m]
+    height: float  # arena extent along y [m]
+    wall_a: np.ndarray  # (S, 2) segment starts [m]
+    wall_b: np.ndarray  # (S, 2) segment ends [m]
+    wall_keys: tuple[str, ...]  # (S,)
+    interior: slice  # the world file's walls: wall_a[interior] is a view
+    boundary: slice  # the arena's walls
+    circle_centers: np.ndarray  # (C, 2) [m]
+    circle_radii: np.ndarray  # (C,) [m]
+    circle_keys: tuple[str, ...]  # (C,)
+    box_centers: np.ndarray  # (N, 2) [m]
+    box_half: np.ndarray  # (N, 2) half-length along the heading, half-width [m]
+    box_headings: np.ndarray  # (N,) direction of the length axis [rad]
+    box_corners: np.ndarray  # (N, 4, 2) counter-clockwise from (+length, +width) [m]
+    box_keys: tuple[str, ...]  # (N,)
+
+
+def static_layout(world: World) -> StaticLayout:
+    """The static layout of ``world``: built once for each distinct arena, walls and obstacles."""
+    return _build(world.arena, world.walls, world.obstacles)
+
+
+@functools.lru_cache(maxsize=_CACHED_LAYOUTS)
+def _build(arena: Arena, walls: tuple[Wall, ...], obstacles: tuple[Obstacle, ...]
+           ) -> StaticLayout:
+    w, h = arena.width, arena.height
+    segments = [(wall.start, wall.end) for wall in walls]
+    keys = [f"walls[{i}]" for i in range(len(walls))]
+    if arena.boundary_walls:
+        corners = [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)]
+        segments += [(corners[i], corners[(i + 1) % 4]) for i in range(4)]
+        keys += [BOUNDARY_KEY] * 4
+    cylinders = [(i, o) for i, o in enumerate(obstacles) if o.shape == "cylinder"]
+    boxes = [(i, o) for i, o in enumerate(obstacles) if o.shape == "box"]
+    box_half = np.array([o.size for _, o in boxes], dtype=float).reshape(-1, 2) / 2
+    layout = StaticLayout(
+        width=w, height=h,
+        wall_a=np.array([a for a, _ in segments], dtype=float).reshape(-1, 2),
+        wall_b=np.array([b for _, b in segments], dtype=float).reshape(-1, 2),
+        wall_keys=tuple(keys),
+        interior=slice(0, len(walls)),
+        boundary=slice(len(walls), len(segments)),
+        circle_centers=np.array([o.center for _, o in cylinders], dtype=float).reshape(-1, 2),
+        circle_radii=np.array([o.radius for _, o in cylinders], dtype=float),
+        circle_keys=tuple(f"obstacles[{i}]" for i, _ in cylinders),
+        box_centers=np.array([o.center for _, o in boxes], dtype=float).reshape(-1, 2),
+        box_half=box_half,
+        box_headings=np.radians(np.array([o.heading_deg for _, o in boxes], dtype=float)),
+        box_corners=np.array([_corners(o.center, half, o.heading_deg)
+                              for (_, o), half in zip(boxes, box_half)]).reshape(-1, 4, 2),
+        box_keys=tuple(f"obstacles[{i}]" for i, _ in boxes),
+    )
+    for value in vars(layout).values():
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False  # shared by every user of this geometry
+    return layout
+
+
+def _corners(center: tuple[float, float], half: np.ndarray, heading_deg: float) -> np.ndarray:
+    """A box's four corners (4, 2), counter-clockwise from (+length, +width)."""
+    h = math.radians(heading_deg)
+    u = np.array([math.cos(h), math.sin(h)]) * half[0]
+    v = np.array([-math.sin(h), math.cos(h)]) * half[1]
+    c = np.array(center, dtype=float)
+    return np.array([c + u + v, c - u + v, c - u - v, c + u - v])
