@@ -16,60 +16,51 @@ import numpy as np
 
 from navrl.errors import WorldError
 from navrl.kernels import geometry
-from navrl.world.schema import Arena, Obstacle, Point, Wall, World
+from navrl.world.layout import StaticLayout, static_layout
+from navrl.world.schema import Point, World
 
 SIDES = 32  # a multiple of 4, so polygon edges lie parallel to wall and box sides
 NUDGE = 1e-6  # vertices pushed outward so tangent edges clear their own shape
 TOL = 1e-9  # slack in the clearance test
 
 
-class _Graph:
-    """Static shapes inflated by r, their polygon vertices and vertex-to-vertex distances."""
+class VisibilityGraph:
+    """A static layout's shapes inflated by r, their polygon vertices and the vertex-to-vertex
+    distances.
 
-    def __init__(self, arena: Arena, walls: tuple[Wall, ...],
-                 obstacles: tuple[Obstacle, ...], r: float):
+    The arena bounds the robot's centre as a box (``lo``, ``hi``); the world file's walls and
+    the static boxes' edges are the segments it may not cross or come within r of.
+    """
+
+    def __init__(self, layout: StaticLayout, r: float):
+        self.layout = layout
         self.r = r
         self.lo = np.array([r, r])
-        self.hi = np.array([arena.width - r, arena.height - r])
-        seg_a, seg_b, corners, corner_r, corner_angle = [], [], [], [], []
-        self.circles = np.array([o.center for o in obstacles if o.shape == "cylinder"],
-                                dtype=float).reshape(-1, 2)
-        self.circle_r = np.array([o.radius + r for o in obstacles if o.shape == "cylinder"])
-        for wall in walls:
-            angle = math.atan2(wall.end[1] - wall.start[1], wall.end[0] - wall.start[0])
-            seg_a.append(wall.start)
-            seg_b.append(wall.end)
-            corners += [wall.start, wall.end]
-            corner_r += [r, r]
-            corner_angle += [angle, angle]
-        boxes = [o for o in obstacles if o.shape == "box"]
-        for o in boxes:
-            h = math.radians(o.heading_deg)
-            u = np.array([math.cos(h), math.sin(h)]) * o.size[0] / 2
-            v = np.array([-math.sin(h), math.cos(h)]) * o.size[1] / 2
-            c = np.array(o.center)
-            pts = [c + u + v, c - u + v, c - u - v, c + u - v]
-            for i in range(4):
-                seg_a.append(tuple(pts[i]))
-                seg_b.append(tuple(pts[(i + 1) % 4]))
-            corners += [tuple(p) for p in pts]
-            corner_r += [r] * 4
-            corner_angle += [h] * 4
-        self.seg_a = np.array(seg_a, dtype=float).reshape(-1, 2)
-        self.seg_b = np.array(seg_b, dtype=float).reshape(-1, 2)
-        self.box_c = np.array([o.center for o in boxes], dtype=float).reshape(-1, 2)
-        self.box_half = np.array([o.size for o in boxes], dtype=float).reshape(-1, 2) / 2
-        self.box_h = np.radians(np.array([o.heading_deg for o in boxes], dtype=float))
-        corners += [tuple(c) for c in self.circles]
-        corner_r += list(self.circle_r)
-        corner_angle += [0.0] * len(self.circles)
+        self.hi = np.array([layout.width - r, layout.height - r])
+        wall_a, wall_b = layout.wall_a[layout.interior], layout.wall_b[layout.interior]
+        box_corners = layout.box_corners
+        self.seg_a = np.concatenate([wall_a, box_corners.reshape(-1, 2)])
+        self.seg_b = np.concatenate([wall_b, np.roll(box_corners, -1, axis=1).reshape(-1, 2)])
+        self.circles = layout.circle_centers
+        self.circle_r = layout.circle_radii + r
+        self.box_c, self.box_half = layout.box_centers, layout.box_half
+        self.box_h = layout.box_headings
+        # polygons go round every wall end, box corner and cylinder, each turned to its shape
+        wall_angle = [math.atan2(b[1] - a[1], b[0] - a[0])
+                      for a, b in zip(wall_a.tolist(), wall_b.tolist())]
+        n_walls, n_boxes = len(wall_angle), len(self.box_c)
+        corners = np.concatenate([np.stack([wall_a, wall_b], 1).reshape(-1, 2),
+                                  box_corners.reshape(-1, 2), self.circles])
+        corner_r = np.concatenate([np.full(2 * n_walls + 4 * n_boxes, r), self.circle_r])
+        corner_angle = np.concatenate([np.repeat(wall_angle, 2), np.repeat(self.box_h, 4),
+                                       np.zeros(len(self.circles))])
 
         # circumscribed polygons: edges tangent at angle + k 2pi/SIDES, vertices halfway
         k = np.arange(SIDES)
-        if corners:
-            c = np.array(corners, dtype=float)[:, None, :]
-            rad = (np.array(corner_r) / math.cos(math.pi / SIDES) + NUDGE)[:, None]
-            theta = np.array(corner_angle)[:, None] + (k + 0.5) * 2 * math.pi / SIDES
+        if len(corners):
+            c = corners[:, None, :]
+            rad = (corner_r / math.cos(math.pi / SIDES) + NUDGE)[:, None]
+            theta = corner_angle[:, None] + (k + 0.5) * 2 * math.pi / SIDES
             verts = (c + rad[..., None] * np.stack([np.cos(theta), np.sin(theta)], -1))
             verts = verts.reshape(-1, 2)
             verts = verts[self.free(verts)]
@@ -158,14 +149,14 @@ class _Graph:
         return float(dist[n + 1]), points[::-1]
 
 
+def visibility_graph(world: World) -> VisibilityGraph:
+    """The graph the robot's centre moves on among ``world``'s static shapes (built once)."""
+    return _graph(static_layout(world), world.robot.radius)
+
+
 @functools.lru_cache(maxsize=16)
-def _graph(arena: Arena, walls: tuple[Wall, ...], obstacles: tuple[Obstacle, ...],
-           r: float) -> _Graph:
-    return _Graph(arena, walls, obstacles, r)
-
-
-def _world_graph(world: World) -> _Graph:
-    return _graph(world.arena, world.walls, world.obstacles, world.robot.radius)
+def _graph(layout: StaticLayout, r: float) -> VisibilityGraph:
+    return VisibilityGraph(layout, r)
 
 
 def shortest_path(world: World, p: Point, q: Point) -> tuple[float, list[Point]]:
@@ -173,7 +164,7 @@ def shortest_path(world: World, p: Point, q: Point) -> tuple[float, list[Point]]
 
     Returns ``(math.inf, [])`` when q cannot be reached (or p or q is not a free position).
     """
-    return _world_graph(world).path(tuple(map(float, p)), tuple(map(float, q)))
+    return visibility_graph(world).path(tuple(map(float, p)), tuple(map(float, q)))
 
 
 @functools.lru_cache(maxsize=64)
@@ -184,7 +175,7 @@ def _tour(world: World, name: str | None) -> float:
         names = ", ".join(m.name for m in world.missions)
         raise WorldError(world.source, "missions",
                          f"no mission named {name!r} (missions: {names})") from None
-    graph = _world_graph(world)
+    graph = visibility_graph(world)
     here: Point = (world.robot.start.x, world.robot.start.y)
     total = 0.0
     for i, waypoint in enumerate(mission.waypoints):
