@@ -18,6 +18,7 @@ from navrl.kernels import geometry as geo
 from navrl.kernels import rng as crng
 from navrl.kernels.folds import min_last
 from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG, GOAL
+from navrl.world.layout import static_layout
 from navrl.world.schema import World
 
 STATIC, BOUNCE, WANDER, PATROL = 0, 1, 2, 3
@@ -37,7 +38,7 @@ _NEVER = 1 << 62  # the step a slot's test with itself is due
 class Layout:
     """What a world file fixes for every world and episode (no B axis)."""
 
-    wall_a: np.ndarray  # (S, 2) wall segment starts [m], the boundary included
+    wall_a: np.ndarray  # (S, 2) the static layout's wall starts [m]: file walls, then boundary
     wall_b: np.ndarray  # (S, 2) wall segment ends [m]
     inner_a: np.ndarray  # (S', 2) the walls of the world file (no boundary): obstacle motion
     inner_b: np.ndarray
@@ -67,16 +68,12 @@ class Layout:
 
 
 def build_layout(world: World) -> Layout:
-    """Flatten a World into the fixed arrays every batched step uses."""
+    """Flatten a World into the fixed arrays every batched step uses; the walls are the
+    world's static layout's (its order is this simulator's)."""
+    static = static_layout(world)
     w, h = world.arena.width, world.arena.height
-    segs = [(wl.start, wl.end) for wl in world.walls]
-    if world.arena.boundary_walls:
-        corners = [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)]
-        segs += [(corners[i], corners[(i + 1) % 4]) for i in range(4)]
-    wall_a = np.array([s[0] for s in segs], dtype=float).reshape(-1, 2)
-    wall_b = np.array([s[1] for s in segs], dtype=float).reshape(-1, 2)
-    n_inner = len(world.walls)
-    inner_a, inner_b = wall_a[:n_inner], wall_b[:n_inner]
+    wall_a, wall_b = static.wall_a, static.wall_b
+    inner_a, inner_b = wall_a[static.interior], wall_b[static.interior]
 
     listed = list(world.obstacles) + list(world.dynamic.obstacles)
     rnd = world.dynamic.random
@@ -120,8 +117,8 @@ def build_layout(world: World) -> Layout:
     s = world.robot.start
     start = np.array([s.x, s.y, math.radians(s.heading_deg)])
     keep = [start[:2]] + [np.asarray(p, float) for ms in world.missions for p in ms.waypoints]
-    return Layout(wall_a, wall_b, inner_a, inner_b, (w, h), is_circle, motion, random, center0, radius0, half0,
-                  heading0, speed0, bounce0, patrol_points, patrol_count, start,
+    return Layout(wall_a, wall_b, inner_a, inner_b, (w, h), is_circle, motion, random, center0,
+                  radius0, half0, heading0, speed0, bounce0, patrol_points, patrol_count, start,
                   np.array(keep).reshape(-1, 2))
 
 
