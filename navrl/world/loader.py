@@ -203,7 +203,10 @@ def _set_path(data: dict[str, Any], key: str, value: Any) -> None:
 
 
 def world_to_dict(world: World) -> dict[str, Any]:
-    """Plain YAML/JSON-serialisable data that parse_world turns back into an equal World."""
+    """Plain YAML/JSON-serialisable data that parse_world turns back into an equal World.
+
+    Fields marked ``omit_default`` are left out while they equal their default.
+    """
     return _unconvert(world)
 
 
@@ -214,6 +217,8 @@ def _unconvert(value: Any) -> Any:
             if fl.metadata.get("internal"):
                 continue
             item = getattr(value, fl.name)
+            if fl.metadata.get("omit_default") and item == _default(fl):
+                continue
             if isinstance(item, tuple) and item and type(item[0]) in _MAPPED:
                 name_field, value_field = _MAPPED[type(item[0])]
                 out[fl.name] = {getattr(x, name_field): _unconvert(getattr(x, value_field))
@@ -224,6 +229,12 @@ def _unconvert(value: Any) -> Any:
     if isinstance(value, tuple):
         return [_unconvert(x) for x in value]
     return value
+
+
+def _default(fl: dataclasses.Field) -> Any:
+    if fl.default_factory is not dataclasses.MISSING:
+        return fl.default_factory()
+    return fl.default
 
 
 # --------------------------------------------------------------------------- conversion

@@ -15,15 +15,26 @@ from typing import Any
 Point = tuple[float, float]
 
 
-def f(default: Any = None, doc: str = "", *, factory: Any = None, **check: Any) -> Any:
-    """A documented, constrained dataclass field."""
+REQUIRED = object()  # marker for fields that have no default (the loader insists on them)
+
+
+def f(default: Any = None, doc: str = "", *, factory: Any = None, omit_default: bool = False,
+      **check: Any) -> Any:
+    """A documented, constrained dataclass field.
+
+    ``omit_default=True``: ``world_to_dict`` leaves the field out while it equals its default,
+    so adding the field changes neither the metadata that existing weights files embed nor
+    ``world_hash``. Every field added to the schema from now on is marked so; the fields
+    that weights files already carry are not.
+    """
+    if omit_default and default is REQUIRED:
+        raise TypeError("a required field has no default to leave out")
     meta = {"doc": doc, **check}
+    if omit_default:
+        meta["omit_default"] = True
     if factory is not None:
         return field(default_factory=factory, metadata=meta)
     return field(default=default, metadata=meta)
-
-
-REQUIRED = object()  # marker for fields that have no default (the loader insists on them)
 
 
 # --------------------------------------------------------------------------- geometry sections

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -13,6 +14,7 @@ from hypothesis import strategies as st
 from support import WORLDS
 
 from navrl.errors import NavrlError, WorldError
+from navrl.world import loader
 from navrl.world.loader import (
     MAX_FILE_BYTES,
     apply_overrides,
@@ -20,7 +22,7 @@ from navrl.world.loader import (
     parse_world,
     world_to_dict,
 )
-from navrl.world.schema import World
+from navrl.world.schema import REQUIRED, Robot, World, f
 
 WORLD_FILES = sorted(WORLDS.glob("*.yaml"))
 BASE = "missions: {A: [[5, 5], [8, 5]]}\n"
@@ -381,3 +383,54 @@ def test_world_to_dict_round_trips(hidden, gamma, r6, grad_clip, waypoints, head
     assert again == world
     assert again.agent.hidden == hidden and again.reward.r6 == r6
     assert world_to_dict(again) == data
+
+
+# --------------------------------------------------------------------------- settings added later
+# A schema as it will look once a setting is added: a field inside a section and a whole new
+# section, both marked omit_default (module level, so the loader can resolve their type hints).
+@dataclass(frozen=True)
+class LaterTrail:
+    length: int = f(10, "A later section's field.", ge=0)
+
+
+@dataclass(frozen=True)
+class LaterRobot(Robot):
+    wheel_radius: float = f(0.05, "A later setting [m].", gt=0, omit_default=True)
+
+
+@dataclass(frozen=True)
+class LaterWorld(World):
+    robot: LaterRobot = f(factory=LaterRobot, doc="The robot.")
+    trail: LaterTrail = f(factory=LaterTrail, doc="A later section.", omit_default=True)
+
+
+def later_world(**sections) -> World:
+    return parse_world({"missions": {"A": [[5, 5], [8, 5]]}, **sections}, "<later>")
+
+
+def test_a_setting_marked_omit_default_is_left_out_at_its_default(monkeypatch):
+    today = world_to_dict(later_world())
+    monkeypatch.setattr(loader, "World", LaterWorld)
+    world = later_world(robot={"wheel_radius": 0.05})  # written out, but the default
+    assert isinstance(world, LaterWorld) and world.robot.wheel_radius == 0.05
+    data = world_to_dict(world)
+    assert "wheel_radius" not in data["robot"] and "trail" not in data
+    # what weights files embed, and so world_hash, is the schema's without the new settings
+    assert json.dumps(data, sort_keys=True) == json.dumps(today, sort_keys=True)
+    assert parse_world(json.loads(json.dumps(data)), "<again>") == world
+
+
+def test_a_setting_marked_omit_default_is_written_when_set(monkeypatch):
+    monkeypatch.setattr(loader, "World", LaterWorld)
+    world = later_world(robot={"wheel_radius": 0.07}, trail={"length": 3})
+    data = world_to_dict(world)
+    assert data["robot"]["wheel_radius"] == 0.07 and data["trail"] == {"length": 3}
+    again = parse_world(json.loads(json.dumps(data)), "<again>")
+    assert again == world and again.robot.wheel_radius == 0.07 and again.trail.length == 3
+    # --set reaches a left-out setting like any other
+    assert apply_overrides(later_world(), ["trail.length=4"]).trail.length == 4
+
+
+def test_a_required_field_cannot_be_marked_omit_default():
+    with pytest.raises(TypeError, match="no default"):
+        f(REQUIRED, "A required setting.", omit_default=True)
