@@ -22,6 +22,10 @@ from navrl.world.schema import Point, World
 SIDES = 32  # a multiple of 4, so polygon edges lie parallel to wall and box sides
 NUDGE = 1e-6  # vertices pushed outward so tangent edges clear their own shape
 TOL = 1e-9  # slack in the clearance test
+# Point pairs x shapes tested at once by visible_lengths: each temporary stays near 16 MB (float64).
+CHUNK_TESTS = 2_000_000
+_CACHED_GRAPHS = 16  # distinct (layout, radius) graphs kept; a run needs one
+_CACHED_TOURS = 64  # (world, mission) tour lengths kept
 
 
 class VisibilityGraph:
@@ -94,7 +98,7 @@ class VisibilityGraph:
         no end point of either lies within r of the other.
         """
         out = np.empty((len(p), len(q)))
-        rows = max(1, 2_000_000 // max(1, len(q) * max(1, len(self.seg_a), len(self.circles))))
+        rows = max(1, CHUNK_TESTS // max(1, len(q) * max(1, len(self.seg_a), len(self.circles))))
         for s in range(0, len(p), rows):
             pp = p[s:s + rows, None, :]  # (n,1,2)
             qq = q[None, :, :]  # (1,M,2)
@@ -154,7 +158,7 @@ def visibility_graph(world: World) -> VisibilityGraph:
     return _graph(static_layout(world), world.robot.radius)
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=_CACHED_GRAPHS)
 def _graph(layout: StaticLayout, r: float) -> VisibilityGraph:
     return VisibilityGraph(layout, r)
 
@@ -167,7 +171,7 @@ def shortest_path(world: World, p: Point, q: Point) -> tuple[float, list[Point]]
     return visibility_graph(world).path(tuple(map(float, p)), tuple(map(float, q)))
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=_CACHED_TOURS)
 def _tour(world: World, name: str | None) -> float:
     try:
         mission = world.mission(name)
