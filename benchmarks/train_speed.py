@@ -71,7 +71,7 @@ def measure_one(learner: str, b: int, replay_size: int, seconds: float) -> dict:
     from navrl.engine.env import VecEnv
     from navrl.memory import tune_malloc
     from navrl.run.train import Trainer
-    from navrl.world.config import load_world
+    from navrl.world.loader import load_world
     from navrl.world.profiles import apply_preset
 
     tune_malloc()

@@ -30,7 +30,8 @@ import numpy as np  # noqa: E402
 from navrl import __version__  # noqa: E402
 from navrl.errors import NavrlError  # noqa: E402
 from navrl.world import bundled  # noqa: E402
-from navrl.world.config import World, load_world  # noqa: E402
+from navrl.world.loader import load_world  # noqa: E402
+from navrl.world.schema import World  # noqa: E402
 
 signal.signal(signal.SIGINT, signal.default_int_handler)
 
@@ -179,7 +180,7 @@ def resolve_world(path: str, sets: tuple[str, ...] = (), profile: str | None = N
                   **train: Any) -> World:
     """World file (or bundled name) < preset (--profile, only when given) < --set < explicit
     train flags, all validated alike."""
-    from navrl.world.config import apply_overrides
+    from navrl.world.loader import apply_overrides
     from navrl.world.profiles import apply_preset
 
     world = load_world(bundled.world_path(path))
@@ -193,7 +194,7 @@ def resumed_world(out, world_file: str | None, sets: tuple[str, ...], profile: s
     """The world of the run in ``out`` (its config.yaml), with whatever WORLD, --profile,
     --set and options were given applied over it: the trainer refuses any that differ."""
     from navrl.run.rundir import RunDir
-    from navrl.world.config import apply_overrides
+    from navrl.world.loader import apply_overrides
     from navrl.world.profiles import apply_preset
 
     stored = RunDir(out).stored_world()

@@ -55,7 +55,8 @@ from navrl.run.evaluate import check_mission
 from navrl.run.render import render_frame
 from navrl.spaces import CLASS_NAMES, NUM_ACTIONS, OUTCOME_NAMES, action_name
 from navrl.world import bundled
-from navrl.world.config import World, apply_overrides, load_world
+from navrl.world.loader import apply_overrides, load_world
+from navrl.world.schema import World
 
 #: ``bundled_worlds(package folder)``: navrl/bundled in a wheel, else the checkout's worlds/.
 bundled_worlds = bundled.bundled_root

@@ -16,14 +16,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support import ROOT
 from agent.test_weights import _breakers
+from support import ROOT
 
 from navrl import cli
 from navrl.agent.weights import load_weights
 from navrl.errors import OutputError, TrainingDiverged, WeightsError
 from navrl.run.train import Trainer
-from navrl.world.config import apply_overrides, load_world
+from navrl.world.loader import apply_overrides, load_world
 
 TINY = str(ROOT / "worlds" / "tiny.yaml")
 RUN_FILES = ("weights.npz", "episodes.csv", "summary.json", "config.yaml")

@@ -3,7 +3,6 @@ table is the code's, and no module, class or function outgrows one idea."""
 
 from __future__ import annotations
 
-import ast
 import sys
 
 import pytest

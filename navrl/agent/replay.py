@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+
 def transition_bytes(n_inputs: int, obs_dtype: str | np.dtype) -> int:
     """Bytes one stored transition takes: obs and next_obs, action (uint8), reward (float32
     beside float32 observations, else float64), terminated (bool) and horizon (uint8)."""

@@ -15,7 +15,8 @@ import json
 from typing import Any
 
 from navrl.errors import WeightsError, WorldError
-from navrl.world.config import World, apply_overrides, world_to_dict
+from navrl.world.loader import apply_overrides, world_to_dict
+from navrl.world.schema import World
 
 #: Dotted keys (a section means every key in it) that a network depends on.
 CARRIED: tuple[str, ...] = (

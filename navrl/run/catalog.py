@@ -16,8 +16,9 @@ import yaml
 from navrl.agent.weights import load_weights
 from navrl.errors import NavrlError
 from navrl.world import bundled, tour
-from navrl.world.config import World, load_world
+from navrl.world.loader import load_world
 from navrl.world.profiles import PRESETS
+from navrl.world.schema import World
 
 
 def world_summary(world: World) -> dict[str, Any]:

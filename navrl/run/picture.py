@@ -27,7 +27,7 @@ from navrl.errors import NavrlError
 from navrl.run.plot import matplotlib_figure
 from navrl.run.render import shown, walk
 from navrl.spaces import CLASS_NAMES, COLLISION, OUTCOME_NAMES
-from navrl.world.config import World
+from navrl.world.schema import World
 
 #: Face colours: static obstacles, moving cylinders, moving boxes (the test reads them back).
 STATIC_COLOUR, CYLINDER_COLOUR, BOX_COLOUR = "#8c8c8c", "#e8a33d", "#b04fc2"

@@ -33,7 +33,8 @@ import yaml
 from navrl.agent import weights as wfile
 from navrl.atomic import append_at, atomic_save_npz, atomic_write_text, create_exclusive
 from navrl.errors import RunDirError, WeightsError
-from navrl.world.config import World, parse_world, world_to_dict
+from navrl.world.loader import parse_world, world_to_dict
+from navrl.world.schema import World
 
 CHECKPOINT_FORMAT = 3  # 3: episodes.csv is appended; the checkpoint holds its valid length
 # the files a run writes, which --force clears before a new run starts

@@ -34,7 +34,8 @@ from navrl.run.chart import trend
 from navrl.run.evaluate import evaluate, summarize_eval
 from navrl.run.rundir import CHECKPOINT_FORMAT, RunDir, next_free_dir, world_diff
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, nearest_forward_action
-from navrl.world.config import World, world_to_dict
+from navrl.world.loader import world_to_dict
+from navrl.world.schema import World
 
 CSV_FIELDS = (["episode", "seed", "world", "mission", "outcome", "total_reward"]
               + [f"r_{t}" for t in TERMS]

@@ -8,7 +8,7 @@ import pytest
 
 from navrl.agent.qlearning import DQNLearner
 from navrl.agent.replay import NStepWindow, ReplayBuffer, transition_bytes
-from navrl.world.config import Agent
+from navrl.world.schema import Agent
 
 
 def batch(rng, n, d=4):

@@ -12,7 +12,7 @@ from navrl.agent.settings import apply_weights_settings, carried_settings, setti
 from navrl.agent.weights import load_weights
 from navrl.errors import WeightsError
 from navrl.run.evaluate import evaluate
-from navrl.world.config import load_world
+from navrl.world.loader import load_world
 from navrl.world.profiles import apply_preset
 
 A = WORLDS / "a.yaml"
@@ -52,7 +52,7 @@ def test_a_setting_given_explicitly_with_the_same_value_is_fine():
                                         ("robot.goal_turn_max_deg", 90),
                                         ("sensors.range", 3.0)])
 def test_a_contradicting_set_is_refused_naming_the_field(key, value):
-    from navrl.world.config import apply_overrides
+    from navrl.world.loader import apply_overrides
 
     world = apply_overrides(load_world(A), [f"{key}={value}"])
     with pytest.raises(WeightsError) as info:
@@ -61,7 +61,7 @@ def test_a_contradicting_set_is_refused_naming_the_field(key, value):
 
 
 def test_a_parent_section_set_counts_as_setting_its_keys():
-    from navrl.world.config import apply_overrides
+    from navrl.world.loader import apply_overrides
 
     world = apply_overrides(load_world(A), ["sensors={range: 3.0}"])
     with pytest.raises(WeightsError, match="sensors.range"):

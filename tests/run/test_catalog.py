@@ -13,7 +13,7 @@ from navrl.agent import mlp
 from navrl.agent.weights import save_weights
 from navrl.run.catalog import catalog, matching_preset, weights_summary
 from navrl.spaces import ACTION_NAMES
-from navrl.world.config import load_world, world_to_dict
+from navrl.world.loader import load_world, world_to_dict
 from navrl.world.profiles import PRESETS, apply_preset
 
 

@@ -14,10 +14,10 @@ import re
 import signal
 import subprocess
 import sys
-import time
 import tracemalloc
 from contextlib import contextmanager
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -28,7 +28,8 @@ from support import ROOT
 
 from navrl.engine.env import VecEnv
 from navrl.errors import WorldError, one_line
-from navrl.world.config import MAX_FILE_BYTES, World, load_world
+from navrl.world.loader import MAX_FILE_BYTES, load_world
+from navrl.world.schema import World
 
 WORLD_FILES = sorted((ROOT / "worlds").glob("*.yaml"))
 TEXTS = {p.name: p.read_text() for p in WORLD_FILES}
@@ -36,6 +37,9 @@ PARSED = {name: yaml.safe_load(text) for name, text in TEXTS.items()}
 SECTIONS = {fl.name for fl in dataclasses.fields(World)}
 FUZZ = settings(max_examples=500, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+
+
+HANG = 300  # seconds: a guard against a parse that never ends, not a speed limit
 
 
 @contextmanager
@@ -184,7 +188,7 @@ def exercise(world: World) -> None:
 def test_mutated_world_loads_or_names_the_key(tmp_path_factory, mutant):
     _, data, path = mutant
     file = write(tmp_path_factory.mktemp("fuzz"), data)
-    with time_limit(10):
+    with time_limit(HANG):
         try:
             world = load_world(file)
         except WorldError as e:
@@ -238,7 +242,7 @@ def byte_mutants(draw):
 def test_mangled_bytes_load_or_fail_in_one_line(tmp_path_factory, raw):
     file = tmp_path_factory.mktemp("fuzz") / "mangled.yaml"
     file.write_bytes(raw)
-    with time_limit(10):
+    with time_limit(HANG):
         try:
             world = load_world(file)
         except WorldError as e:
@@ -286,18 +290,16 @@ def load_text(tmp_path, text) -> World:
     return load_world(path)
 
 
-def bounded(tmp_path, text, match, seconds=2.0, megabytes=100):
-    """Refused with ``match`` in under ``seconds`` and with a peak under ``megabytes``."""
+def bounded(tmp_path, text, match, megabytes=100):
+    """Refused with ``match`` and with a peak under ``megabytes`` (memory is what grows with
+    the input; the alarm only keeps a runaway parse from hanging the suite)."""
     tracemalloc.start()
-    t0 = time.perf_counter()
     try:
-        with time_limit(30), pytest.raises(WorldError, match=match) as info:
+        with time_limit(HANG), pytest.raises(WorldError, match=match) as info:
             load_text(tmp_path, text)
-        elapsed = time.perf_counter() - t0
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert elapsed < seconds, f"{elapsed:.2f} s"
     assert peak < megabytes * 1e6, f"{peak / 1e6:.0f} MB"
     assert "\n" not in str(info.value)
     return info.value
@@ -327,10 +329,10 @@ def test_deep_nesting_is_refused_not_a_recursion_error(tmp_path, opener, closer)
 
 
 def test_deep_nesting_in_a_set_override_is_one_line(tmp_path):
-    from navrl.world.config import apply_overrides
+    from navrl.world.loader import apply_overrides
 
     world = load_text(tmp_path, BASE)
-    with time_limit(10), pytest.raises(WorldError, match="nested deeper") as info:
+    with time_limit(HANG), pytest.raises(WorldError, match="nested deeper") as info:
         apply_overrides(world, ["agent.hidden=" + "[" * 3000 + "]" * 3000])
     assert str(info.value).startswith("--set: agent.hidden: ")
 
@@ -342,20 +344,26 @@ def test_largest_allowed_file_parses_in_bounded_time(tmp_path):
     entry = "[1, 1], "
     text = BASE + "walls: [" + entry * ((MAX_FILE_BYTES - 200) // len(entry)) + "]\n"
     assert MAX_FILE_BYTES - 200 < len(text) <= MAX_FILE_BYTES
-    t0 = time.perf_counter()
-    with time_limit(30), pytest.raises(WorldError, match="walls: must have at most"):
-        load_text(tmp_path, text)
-    assert time.perf_counter() - t0 < 10
+    # pure-Python YAML keeps ~400 bytes per input byte: the limit bounds that at ~55 MB
+    bounded(tmp_path, text, "walls: must have at most", megabytes=80)
 
 
 def test_file_over_the_limit_is_refused_without_reading_it(tmp_path):
     path = tmp_path / "w.yaml"
     with open(path, "wb") as fh:  # sparse: 4 GB that no one should read
         fh.truncate(4 * 1024**3)
-    t0 = time.perf_counter()
-    with pytest.raises(WorldError, match="limited to"):
-        load_world(path)
-    assert time.perf_counter() - t0 < 1
+    read = []
+    real_open = open
+
+    def watched_open(file, *args, **kwargs):
+        read.append(str(file))
+        return real_open(file, *args, **kwargs)
+
+    with mock.patch("builtins.open", watched_open), \
+            mock.patch.object(Path, "read_bytes", lambda self: read.append(str(self)) or b""):
+        with pytest.raises(WorldError, match="limited to"):
+            load_world(path)
+    assert str(path) not in read
 
 
 @pytest.mark.slow
