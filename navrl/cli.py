@@ -722,6 +722,112 @@ def plot(runs: tuple[str, ...], out_path: str, window: int, reward_only: bool) -
     click.echo(f"wrote {out_path} ({len(read)} run{'s' if len(read) != 1 else ''})", err=True)
 
 
+# --------------------------------------------------------------------------- sweep
+def _mean_sd(g: dict, name: str, pct: bool = True) -> str:
+    """A summary group's mean ± sd of ``name``, in percent or with 3 decimals."""
+    mean, sd = g[f"{name}_mean"], g[f"{name}_sd"]
+    if mean is None:
+        return "-"
+    fmt, scale = (".1f", 100) if pct else (".3f", 1)
+    text = format(scale * mean, fmt) + ("" if sd is None else f" ± {format(scale * sd, fmt)}")
+    return text + ("%" if pct else "")
+
+
+def _sweep_table(groups: list[dict], title: str):
+    from rich.table import Table
+
+    table = Table(title=title, show_header=True)
+    for col in ("variant", "world", "mission", "seeds", "success", "pooled [95% CI]",
+                "collision", "timeout", "SPL", "worst seed", "train s"):
+        table.add_column(col, justify="left" if col in ("variant", "world", "mission")
+                         else "right")
+    for g in groups:
+        seeds = f"{g['ok']}/{g['trials']}" + (f" ({g['failed']} failed)" if g["failed"] else "")
+        pooled = "-" if g["success_pooled"] is None else (
+            f"{100 * g['success_pooled']:.1f}% [{100 * g['success_ci95_low']:.1f}, "
+            f"{100 * g['success_ci95_high']:.1f}]")
+        worst = "-" if g["worst_seed"] is None else \
+            f"s{g['worst_seed']}: {100 * g['worst_success_rate']:.1f}%"
+        train = "-" if g["train_s_mean"] is None else f"{g['train_s_mean']:.1f}"
+        table.add_row(g["variant"], g["world"], g["mission"], seeds,
+                      _mean_sd(g, "success_rate"), pooled, _mean_sd(g, "collision_rate"),
+                      _mean_sd(g, "timeout_rate"), _mean_sd(g, "spl", pct=False), worst, train)
+    return table
+
+
+def _trial_line(p) -> str:
+    rec, spec = p.record, p.spec
+    name = spec.variant + (f" s{spec.seed}" if spec.seed is not None else "")
+    if rec["status"] != "ok":
+        return f"[{p.done}/{p.total}] {name}: failed: {rec['error']}"
+    rates = "; ".join(f"{r['world']}/{r['mission']} success {100 * r['success_rate']:.1f}% "
+                      f"collision {100 * r['collision_rate']:.1f}%" for r in rec["rows"])
+    took = ", ".join(f"{k.removesuffix('_s')} {v:.1f} s" for k, v in rec["timing"].items())
+    return f"[{p.done}/{p.total}] {name}: {rates} ({took})"
+
+
+@cli.command("sweep", context_settings=CONTEXT, epilog=example(
+    "navrl sweep sweeps/smoke.yaml --out runs/smoke",
+    "navrl sweep sweeps/paper.yaml --out runs/paper --jobs 2",
+    "navrl sweep sweeps/paper.yaml --out runs/paper --ray local",
+    "navrl sweep sweeps/paper.yaml --out runs/paper --ray auto   # on a Ray cluster"))
+@click.argument("sweep_file", metavar="SWEEP", type=click.Path())
+@click.option("--out", "out_dir", type=click.Path(), help="Sweep folder (default: "
+              "runs/<sweep name>); run again over it to skip the finished trials.")
+@click.option("--jobs", type=click.IntRange(1, 4096), help="Trials at a time on this machine "
+              "(default: its cores; 1 runs them in this process); with --ray local, the "
+              "CPUs of the Ray runtime.")
+@click.option("--ray", "ray_address", metavar="local|ADDRESS", help="Run the trials on Ray: "
+              "'local' starts a Ray runtime here, an ADDRESS joins a running cluster ('auto': "
+              "the one this machine is part of). Needs pip install 'navrl[ray]'.")
+@click.option("--retry-failed", is_flag=True, help="Run the failed trials again (by default "
+              "a failed trial is finished, like one that succeeded).")
+@click.option("--quiet", "-q", is_flag=True, help="No line per finished trial.")
+def sweep_command(sweep_file: str, out_dir: str | None, jobs: int | None,
+                  ray_address: str | None, retry_failed: bool, quiet: bool) -> None:
+    """Train and evaluate every trial of a sweep file (each variant with each seed, then the
+    baselines) and summarise them per variant, eval world and mission.
+
+    --out gets sweep.csv (one row per trial and eval world and mission), summary.csv and
+    summary.json (mean ± sd over seeds, the worst seed, Wilson intervals over the pooled
+    cases) and trials/<variant>-s<seed>-<hash>/, each trial's run folder. A second run over
+    the same folder skips the finished trials; Ctrl-C keeps them. Exit code 1 when a trial
+    failed (its row says why), 130 when interrupted.
+    """
+    from pathlib import Path
+
+    from navrl.run.sweep import run_sweep
+    from navrl.run.sweepfile import load_sweep
+
+    sweep = load_sweep(sweep_file)
+    out = Path(out_dir) if out_dir else Path("runs") / Path(sweep_file).stem
+    stop = _StopFlag()
+    stop.install()
+    result = run_sweep(sweep, out, jobs=jobs, ray=ray_address, retry_failed=retry_failed,
+                       should_stop=stop,
+                       progress=None if quiet else lambda p: click.echo(_trial_line(p),
+                                                                          err=True))
+    wide = None if sys.stdout.isatty() else 160
+    from rich.console import Console
+
+    Console(highlight=False, width=wide).print(_sweep_table(
+        result.summary, f"navrl sweep {sweep_file}: {sweep.spec.eval.cases} cases per mission, "
+                        f"case seed {sweep.spec.eval.seed}"))
+    click.echo(f"{result.trials} trials: {result.ran} run now, {result.skipped} finished "
+               f"before, {result.failed} failed, {result.unfinished} unfinished; wrote {out}/"
+               "sweep.csv, summary.csv, summary.json", err=True)
+    if result.interrupted:
+        click.echo(f"interrupted by {stop.signal}: finished trials are kept; run the same "
+                   "command again to continue", err=True)
+        sys.exit(130)
+    if result.unfinished:
+        click.echo("some trials did not finish (their worker was lost); run the same command "
+                   "again to retry them", err=True)
+        sys.exit(1)
+    if result.failed:
+        sys.exit(1)
+
+
 # --------------------------------------------------------------------------- entry point
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: run the click group, turning NavrlError into one line and exit 2."""
