@@ -19,6 +19,7 @@ import hashlib
 import io
 import json
 import os
+import re
 import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -126,7 +127,7 @@ def plan(sweep: Sweep) -> list[TrialSpec]:
                         "world": data if error is None else
                         {"profile": v.profile, "set": sets, "unresolved": True}}
             key = trial_key(settings)
-            out.append(TrialSpec(key, f"{v.name}-s{seed}-{key[:8]}", v.name, "learned", seed,
+            out.append(TrialSpec(key, f"{_folder_name(v.name)}-s{seed}-{key[:8]}", v.name, "learned", seed,
                                  data, spec.world, tuple(evals), spec.eval.cases,
                                  spec.eval.seed, error))
     for name in spec.eval.baselines:
@@ -134,6 +135,11 @@ def plan(sweep: Sweep) -> list[TrialSpec]:
         out.append(TrialSpec(key, f"{name}-{key[:8]}", name, name, None, None, spec.world,
                              tuple(evals), spec.eval.cases, spec.eval.seed))
     return out
+
+
+def _folder_name(name: str) -> str:
+    """A variant's name as a folder name: characters a file system may refuse become _."""
+    return re.sub(r"[^A-Za-z0-9._+=,-]", "_", name)
 
 
 def _resolve(base: World, profile: str | None, sets: list[str], variant: str

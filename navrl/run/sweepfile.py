@@ -21,6 +21,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 from navrl.agent.policies import BASELINES
 from navrl.errors import WorldError
 
@@ -35,6 +37,7 @@ from navrl.world.schema import REQUIRED, f
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+=,-]{0,119}")
 #: A grid key is a dotted config key, as ``--set`` takes it.
 GRID_KEY = re.compile(r"[A-Za-z_]\w*(\[\d+\])*(\.[A-Za-z_]\w*(\[\d+\])*)+")
+PLAIN = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")  # strings a name may show unquoted
 MAX_TRIALS = 100_000
 
 
@@ -129,7 +132,7 @@ class Sweep:
         out = []
         for v in listed:
             for combo in itertools.product(*[values for _, values in self.grid]):
-                name = ",".join(([v.name] if v.name else []) + list(combo))
+                name = ",".join(([v.name] if v.name else []) + [grid_label(c) for c in combo])
                 out.append(TrialSettings(name, v.about, v.profile, v.sets + tuple(combo)))
         return out
 
@@ -200,6 +203,15 @@ def _parse_grid(value: Any, file: str) -> tuple[tuple[str, tuple[str, ...]], ...
             raise WorldError(file, where, "lists a value twice")
         out.append((key, tuple(f"{key}={t}" for t in texts)))
     return tuple(out)
+
+
+def grid_label(assignment: str) -> str:
+    """``key=value`` as a variant name shows it: a plain word without JSON's quotes."""
+    key, _, text = assignment.partition("=")
+    value = json.loads(text)
+    if isinstance(value, str) and PLAIN.fullmatch(value) and yaml.safe_load(value) == value:
+        return f"{key}={value}"
+    return assignment
 
 
 def _check(spec: SweepFile, grid: tuple, file: str) -> None:

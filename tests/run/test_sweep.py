@@ -1,0 +1,338 @@
+"""navrl sweep: the sweep file's validation, the trials it plans, and a sweep run end to end in
+this process: its tables against independent recomputation, resume, failures, Ctrl-C."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import statistics
+import tempfile
+
+import pytest
+import yaml
+from support import WORLDS, run_navrl
+
+from navrl.errors import WorldError
+from navrl.run import trial as trial_module
+from navrl.run.evaluate import wilson
+from navrl.run.sweep import CSV_FIELDS, TIMING_FIELDS, plan, run_sweep
+from navrl.run.sweepfile import load_sweep
+
+TINY = str(WORLDS / "tiny.yaml")
+# 2 variants x 2 seeds of 8 episodes, 12 cases, one baseline: a few seconds in all
+SMALL = {
+    "world": TINY,
+    "variants": [{"name": "paper", "about": "as printed"},
+                 {"name": "wide", "set": ["agent.hidden=48"]}],
+    "seeds": [0, 1],
+    "train": {"episodes": 8},
+    "eval": {"cases": 12, "seed": 7, "baselines": ["goal"]},
+}
+
+
+def sweep_file(tmp_path, data=None, name="sweep.yaml", **changes):
+    data = {**(SMALL if data is None else data), **changes}
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def read_csv(path):
+    return list(csv.DictReader(io.StringIO(path.read_text())))
+
+
+def untimed(rows):
+    return [{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in rows]
+
+
+class CountingTrainer(trial_module.Trainer):
+    """The trainer the trials use, counting the runs it starts."""
+
+    started: list = []
+
+    def run(self):
+        CountingTrainer.started.append(self.world.train.seed)
+        return super().run()
+
+
+@pytest.fixture
+def count_trainings(monkeypatch):
+    CountingTrainer.started = []
+    monkeypatch.setattr(trial_module, "Trainer", CountingTrainer)
+    return CountingTrainer.started
+
+
+# --------------------------------------------------------------------------- the sweep file
+BAD = [
+    ({"seed": [0]}, "seed: unknown key (did you mean 'seeds'?)"),
+    ({"gird": {"agent.hidden": [32]}}, "gird: unknown key (did you mean 'grid'?)"),
+    ({"eval": {"case": 10}}, "eval.case: unknown key (did you mean 'cases'?)"),
+    ({"variants": [{"name": "a", "sett": []}]},
+     "variants[0].sett: unknown key (did you mean 'set'?)"),
+    ({"eval": {"cases": 0}}, "eval.cases: must be >= 1 (got 0)"),
+    ({"profile": "shapd"}, "profile: must be one of paper, dqn, shaped, shaped-dqn"),
+    ({"eval": {"baselines": ["potential"]}}, "eval.baselines[0]: must be one of random, goal"),
+    ({"seeds": "0"}, "seeds: must be a list"),
+    ({"seeds": [0, 0]}, "seeds: lists a seed twice"),
+    ({"eval": {"seed": 1}}, "eval.seed: 1 is also a training seed"),
+    ({"train": {"episodes": 5, "steps": 100}}, "train: give episodes or steps, not both"),
+    ({"grid": {"agent.hidden": 32}}, "grid.agent.hidden: must be a non-empty list"),
+    ({"grid": {"hidden": [32]}}, "grid.hidden: must be a dotted config key"),
+    ({"variants": [{"name": "a"}, {"name": "a"}]},
+     "variants[1].name: duplicate variant name (first at variants[0])"),
+    ({"variants": [{"name": "a b"}]}, "variants[0].name: 'a b': use letters, digits"),
+    ({"variants": [{"name": "full"}, {"name": "-x", "base": "ful"}]},
+     "variants[1].name: '-x'"),
+    ({"variants": [{"name": "full"}, {"name": "no-x", "base": "ful"}]},
+     "variants[1].base: no variant 'ful' (did you mean 'full'?)"),
+]
+
+
+@pytest.mark.parametrize("change, message", BAD, ids=[m.split(":")[0] + "-" + str(i)
+                                                      for i, (_, m) in enumerate(BAD)])
+def test_a_bad_sweep_file_is_one_line_naming_the_key(tmp_path, change, message):
+    path = sweep_file(tmp_path, **change)
+    with pytest.raises(WorldError) as info:
+        load_sweep(path)
+    text = str(info.value)
+    assert text.startswith(f"{path}: ") and message in text and "\n" not in text
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"world": "missing.yaml"}, "world: no world file 'missing.yaml'"),
+    ({"eval": {"missions": ["hpo"]}}, "eval.missions[0]: tiny has no mission 'hpo' (it has hop)"),
+    ({"eval": {"worlds": [TINY, "nope.yaml"]}}, "eval.worlds[1]: no world file 'nope.yaml'"),
+], ids=["world", "mission", "eval-world"])
+def test_worlds_and_missions_the_sweep_names_are_checked_before_any_trial(tmp_path, change,
+                                                                         message):
+    with pytest.raises(WorldError, match="^" + str(tmp_path)) as info:
+        plan(load_sweep(sweep_file(tmp_path, **change)))
+    assert message in str(info.value)
+
+
+def test_cli_bad_sweep_file_exits_2_with_one_line(tmp_path, capsys):
+    path = sweep_file(tmp_path, eval={"case": 10})
+    code, out, err = run_navrl(["sweep", str(path), "--out", str(tmp_path / "out")], capsys)
+    assert code == 2 and out == ""
+    assert err.strip().splitlines() == [f"error: {path}: eval.case: unknown key "
+                                        "(did you mean 'cases'?)"]
+    assert not (tmp_path / "out").exists()
+
+
+def test_cli_ray_without_ray_installed_says_what_to_install(tmp_path, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # import ray raises ImportError
+    code, _, err = run_navrl(["sweep", str(sweep_file(tmp_path)), "--out", str(tmp_path / "o"),
+                              "--ray", "local"], capsys)
+    assert code == 2
+    assert err.strip() == "error: --ray needs Ray, an optional extra: pip install 'navrl[ray]'"
+
+
+# --------------------------------------------------------------------------- planning
+def test_plan_crosses_variants_with_seeds_then_adds_the_baselines(tmp_path):
+    specs = plan(load_sweep(sweep_file(tmp_path)))
+    assert [(s.variant, s.seed, s.policy) for s in specs] == [
+        ("paper", 0, "learned"), ("paper", 1, "learned"), ("wide", 0, "learned"),
+        ("wide", 1, "learned"), ("goal", None, "goal")]
+    wide = specs[2].world
+    assert (wide["agent"]["hidden"], wide["train"]["seed"], wide["train"]["episodes"]) == \
+        (48, 0, 8)
+    assert len({s.key for s in specs}) == 5
+    assert all(s.folder.endswith(s.key[:8]) for s in specs)
+
+
+def test_a_trial_key_is_its_resolved_settings_not_the_spelling(tmp_path):
+    a = plan(load_sweep(sweep_file(tmp_path, name="a.yaml")))
+    # the same settings spelled otherwise: a float for an int, the default written out
+    b = plan(load_sweep(sweep_file(tmp_path, name="b.yaml", variants=[
+        {"name": "paper", "set": ["agent.hidden=32"]},
+        {"name": "wide", "set": ["agent.hidden=48.0"]}])))
+    c = plan(load_sweep(sweep_file(tmp_path, name="c.yaml", eval={**SMALL["eval"],
+                                                                   "cases": 13})))
+    assert [s.key for s in a] == [s.key for s in b]
+    assert not {s.key for s in a} & {s.key for s in c}  # another protocol, other trials
+
+
+def test_a_grid_is_every_combination_crossed_with_the_variants(tmp_path):
+    sweep = load_sweep(sweep_file(tmp_path, variants=[{"name": "p", "set": ["agent.lr=0.02"]}],
+                                  grid={"agent.hidden": [16, 32], "agent.activation": ["relu"]}))
+    got = [(v.name, v.sets) for v in sweep.variants()]
+    assert got == [
+        ("p,agent.hidden=16,agent.activation=relu",
+         ("agent.lr=0.02", "agent.hidden=16", 'agent.activation="relu"')),
+        ("p,agent.hidden=32,agent.activation=relu",
+         ("agent.lr=0.02", "agent.hidden=32", 'agent.activation="relu"'))]
+    specs = plan(sweep)
+    assert [s.world["agent"]["hidden"] for s in specs[0:4:2]] == [16, 32]
+
+
+def test_ablations_each_undo_one_ingredient_of_their_base(tmp_path):
+    full = {"name": "full", "profile": "shaped", "set": ["reward.progress=2.0",
+                                                         "agent.hidden=48"]}
+    sweep = load_sweep(sweep_file(tmp_path, variants=[
+        full, {"name": "no-progress", "base": "full", "set": ["reward.progress=0"]},
+        {"name": "small", "base": "full", "set": ["agent.hidden=32"]}], seeds=[0]))
+    worlds = {s.variant: s.world for s in plan(sweep)}
+    assert worlds["full"]["reward"]["progress"] == 2.0
+    assert worlds["no-progress"]["reward"]["progress"] == 0.0
+    assert worlds["no-progress"]["agent"]["hidden"] == 48  # the rest of the base stays
+    assert worlds["small"]["reward"]["progress"] == 2.0
+    assert worlds["small"]["perception"]["encoding"] == "onehot"  # the base's profile
+
+
+def test_a_refused_setting_fails_only_its_variant(tmp_path):
+    specs = plan(load_sweep(sweep_file(tmp_path, variants=[
+        {"name": "ok"}, {"name": "bad", "set": ["agent.hiden=8"]}])))
+    assert [s.error for s in specs if s.variant == "ok"] == [None, None]
+    assert [s.error for s in specs if s.variant == "bad"] == [
+        "variant bad: agent.hiden: unknown key (did you mean 'hidden'?)"] * 2
+
+
+# --------------------------------------------------------------------------- running
+@pytest.fixture(scope="module")
+def small_sweep(tmp_path_factory):
+    """SMALL run once in this process: (its folder, the sweep)."""
+    folder = tmp_path_factory.mktemp("small")
+    sweep = load_sweep(sweep_file(folder))
+    result = run_sweep(sweep, folder / "out", jobs=1)
+    assert (result.ran, result.failed, result.unfinished) == (5, 0, 0)
+    return folder / "out", sweep
+
+
+@pytest.mark.slow
+def test_sweep_writes_a_row_per_trial_and_each_trials_run_folder(small_sweep):
+    out, _ = small_sweep
+    rows = read_csv(out / "sweep.csv")
+    assert list(rows[0]) == CSV_FIELDS
+    assert [(r["variant"], r["seed"], r["world"], r["mission"], r["status"]) for r in rows] == [
+        ("paper", "0", "tiny", "hop", "ok"), ("paper", "1", "tiny", "hop", "ok"),
+        ("wide", "0", "tiny", "hop", "ok"), ("wide", "1", "tiny", "hop", "ok"),
+        ("goal", "", "tiny", "hop", "ok")]
+    for r in rows[:4]:
+        run = next((out / "trials").glob(f"{r['variant']}-s{r['seed']}-{r['trial'][:8]}"))
+        assert {p.name for p in run.iterdir()} >= {"weights.npz", "episodes.csv", "config.yaml",
+                                                   "summary.json", "timing.json", "trial.json"}
+        summary = json.loads((run / "summary.json").read_text())
+        assert (summary["episodes"], summary["env_steps"]) == (8, int(r["env_steps"]))
+        outcomes = int(r["success_count"]) + int(r["collision_count"]) + int(r["timeout_count"])
+        assert outcomes == int(r["cases"]) == 12
+    assert not (out / ".partial").exists() and not (out / "lock").exists()
+
+
+@pytest.mark.slow
+def test_a_trials_row_is_what_navrl_eval_says_of_its_weights(small_sweep, capsys):
+    out, _ = small_sweep
+    row = read_csv(out / "sweep.csv")[2]  # wide, seed 0: the weights carry agent.hidden=48
+    weights = next((out / "trials").glob(f"wide-s0-{row['trial'][:8]}")) / "weights.npz"
+    code, text, _ = run_navrl(["eval", TINY, "--weights", str(weights), "--episodes", "12",
+                               "--seed", "7", "--mission", "hop", "--json"], capsys)
+    assert code == 0
+    s = json.loads(text)
+    assert [s["success_count"], s["collision_count"], s["timeout_count"]] == \
+        [int(row["success_count"]), int(row["collision_count"]), int(row["timeout_count"])]
+    assert s["spl"] == float(row["spl"])
+
+
+@pytest.mark.slow
+def test_summary_is_mean_sd_over_seeds_with_pooled_wilson_intervals(small_sweep):
+    out, _ = small_sweep
+    rows = read_csv(out / "sweep.csv")
+    groups = {g["variant"]: g for g in json.loads((out / "summary.json").read_text())["groups"]}
+    assert list(groups) == ["paper", "wide", "goal"]
+    for variant in ("paper", "wide"):
+        mine = [r for r in rows if r["variant"] == variant]
+        g = groups[variant]
+        rates = [float(r["collision_rate"]) for r in mine]
+        assert g["collision_rate_mean"] == pytest.approx(sum(rates) / 2)
+        assert g["collision_rate_sd"] == pytest.approx(abs(rates[0] - rates[1]) / 2 ** 0.5)
+        k = sum(int(r["collision_count"]) for r in mine)
+        assert g["collision_pooled"] == k / 24
+        assert [g["collision_ci95_low"], g["collision_ci95_high"]] == list(wilson(k, 24))
+        worst = min(mine, key=lambda r: (float(r["success_rate"]), -float(r["collision_rate"]),
+                                         int(r["seed"])))
+        assert g["worst_seed"] == int(worst["seed"])
+        assert g["train_s_mean"] == pytest.approx(statistics.fmean(
+            float(r["train_s"]) for r in mine))
+    assert groups["goal"]["success_rate_sd"] is None  # one run: no spread to report
+    summary = read_csv(out / "summary.csv")
+    assert [r["variant"] for r in summary] == ["paper", "wide", "goal"]
+
+
+@pytest.mark.slow
+def test_a_second_run_skips_finished_trials_and_redoes_a_missing_one(tmp_path,
+                                                                     count_trainings):
+    sweep = load_sweep(sweep_file(tmp_path))
+    first = run_sweep(sweep, tmp_path / "out", jobs=1)
+    assert (first.ran, count_trainings) == (5, [0, 1, 0, 1])
+    before = untimed(read_csv(tmp_path / "out" / "sweep.csv"))
+    again = run_sweep(sweep, tmp_path / "out", jobs=1)
+    assert (again.ran, again.skipped, count_trainings) == (0, 5, [0, 1, 0, 1])
+    wide1 = next((tmp_path / "out" / "trials").glob("wide-s1-*"))
+    for p in wide1.iterdir():
+        p.unlink()
+    wide1.rmdir()
+    third = run_sweep(sweep, tmp_path / "out", jobs=1)
+    assert (third.ran, third.skipped, count_trainings) == (1, 4, [0, 1, 0, 1, 1])
+    assert untimed(read_csv(tmp_path / "out" / "sweep.csv")) == before
+
+
+@pytest.mark.slow
+def test_failed_trials_are_reported_in_their_rows_and_the_others_finish(tmp_path, capsys):
+    path = sweep_file(tmp_path, seeds=[0], train={"episodes": 20}, variants=[
+        {"name": "typo", "set": ["agent.hiden=8"]},
+        {"name": "diverges", "set": ["agent.lr=10", "agent.alpha=1"]},
+        {"name": "fine"}])
+    code, out, err = run_navrl(["sweep", str(path), "--out", str(tmp_path / "out"),
+                                "--jobs", "1"], capsys)
+    assert code == 1, err
+    rows = {r["variant"]: r for r in read_csv(tmp_path / "out" / "sweep.csv")}
+    assert rows["typo"]["status"] == "failed"
+    assert rows["typo"]["error"] == "variant typo: agent.hiden: unknown key (did you mean " \
+                                    "'hidden'?)"
+    assert rows["diverges"]["status"] == "failed"
+    assert rows["diverges"]["error"].startswith("training diverged in episode")
+    assert "navrl-trial-" not in rows["diverges"]["error"]  # no temporary folder named
+    assert (rows["fine"]["status"], rows["goal"]["status"]) == ("ok", "ok")
+    assert rows["fine"]["success_rate"] != ""
+    assert "[1/4] typo s0: failed: variant typo: agent.hiden" in err
+    # a failed trial is finished: a second run skips it, --retry-failed runs it again
+    code, _, err = run_navrl(["sweep", str(path), "--out", str(tmp_path / "out"), "--jobs",
+                              "1"], capsys)
+    assert code == 1 and "0 run now, 4 finished before, 2 failed" in err
+    code, _, err = run_navrl(["sweep", str(path), "--out", str(tmp_path / "out"), "--jobs",
+                              "1", "--retry-failed"], capsys)
+    assert code == 1 and "2 run now, 2 finished before, 2 failed" in err
+
+
+@pytest.mark.slow
+def test_a_stopped_sweep_keeps_finished_trials_and_the_next_run_completes_it(
+        tmp_path, small_sweep, count_trainings, monkeypatch):
+    sweep = load_sweep(sweep_file(tmp_path))
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))  # where trials train
+    polls = {"armed": False, "n": 0}
+
+    def should_stop():  # yes 30 training steps into the third trial
+        polls["n"] += polls["armed"]
+        return polls["n"] > 30
+
+    def arm(p):
+        polls["armed"] = p.done >= 2
+
+    out = tmp_path / "out"
+    result = run_sweep(sweep, out, jobs=1, should_stop=should_stop, progress=arm)
+    assert result.interrupted and (result.ran, result.unfinished) == (2, 3)
+    assert count_trainings == [0, 1, 0]  # the third was stopped while it trained
+    rows = read_csv(out / "sweep.csv")
+    assert [(r["variant"], r["seed"]) for r in rows] == [("paper", "0"), ("paper", "1")]
+    assert len(list((out / "trials").iterdir())) == 2
+    assert not (out / ".partial").exists() and not (out / "lock").exists()
+    assert list((tmp_path / "tmp").iterdir()) == []  # its temporary run folder is gone
+    assert json.loads((out / "summary.json").read_text())["finished"] == 2
+    rest = run_sweep(sweep, out, jobs=1)
+    assert (rest.ran, rest.skipped, rest.interrupted) == (3, 2, False)
+    assert count_trainings == [0, 1, 0, 0, 1]
+    whole, _ = small_sweep
+    assert untimed(read_csv(out / "sweep.csv")) == untimed(read_csv(whole / "sweep.csv"))
