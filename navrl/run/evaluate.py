@@ -68,13 +68,19 @@ def _concat(chunks: list[Episodes]) -> Episodes:
                        for f in fields(Episodes)})
 
 
+class EvalStopped(Exception):
+    """``evaluate``'s ``should_stop`` said yes: the evaluation was abandoned, nothing kept."""
+
+
 def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 64,
              mission: str | None = None,
-             progress: Callable[[int, int], None] | None = None) -> EvalResult:
+             progress: Callable[[int, int], None] | None = None,
+             should_stop: Callable[[], bool] | None = None) -> EvalResult:
     """Run cases 0..episodes-1 of ``world`` under ``policy``, ``worlds`` at a time.
 
     ``mission`` None follows the world's ``train.schedule`` (case i runs the mission training
-    episode i + 1 would). ``progress(done, total)`` is called whenever cases finish.
+    episode i + 1 would). ``progress(done, total)`` is called whenever cases finish;
+    ``should_stop()`` before every step, raising EvalStopped once it says yes.
     Raises RuntimeError if the records are not exactly one per case (a bug, not user input).
     """
     check_mission(world, mission)
@@ -87,6 +93,8 @@ def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 6
     chunks: list[Episodes] = []
     done = env_steps = 0
     while env.active.any():
+        if should_stop is not None and should_stop():
+            raise EvalStopped(f"stopped after {done} of {n} cases")
         result = env.step(policy(env))
         env_steps += env.num_worlds
         if result.episodes is not None and len(result.episodes):
@@ -199,5 +207,5 @@ def csv_text(results: list[EvalResult]) -> str:
     return buf.getvalue()
 
 
-__all__ = ["evaluate", "check_mission", "EvalResult", "summarize_eval", "wilson", "spl_terms",
+__all__ = ["evaluate", "EvalStopped", "check_mission", "EvalResult", "summarize_eval", "wilson", "spl_terms",
            "eval_rows", "csv_text", "CSV_FIELDS", "Z95"]

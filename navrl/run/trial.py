@@ -12,6 +12,7 @@ import shutil
 import statistics
 import tempfile
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,12 +23,13 @@ from navrl.agent.settings import apply_weights_settings
 from navrl.agent.weights import load_weights
 from navrl.engine.reward import TERMS
 from navrl.errors import NavrlError, one_line
-from navrl.run.evaluate import evaluate, summarize_eval
+from navrl.run.evaluate import EvalStopped, evaluate, summarize_eval
 from navrl.run.train import Trainer, summarize
 from navrl.world.loader import parse_world
 
 EVAL_BATCH = 250  # worlds stepped at once in evaluation (results do not depend on it)
 RUN_FOLDER_SKIP = ("lock",)
+TRACEBACK = "traceback.txt"  # beside the run folder's files when a trial met a bug
 
 
 @dataclass(frozen=True)
@@ -78,7 +80,8 @@ def run_trial(spec: TrialSpec, should_stop: Callable[[], bool] = lambda: False) 
 
     Never raises for a trial's own failure (a setting refused, training diverged, any error):
     that is an outcome with status "failed" and its one-line reason. ``should_stop`` is
-    polled every step; when it says yes the outcome is "interrupted" and holds nothing.
+    polled every training and evaluation step; when it says yes the outcome is
+    "interrupted" and holds nothing.
     """
     if spec.error is not None:
         return TrialOutcome(spec.key, "failed", spec.error)
@@ -105,21 +108,24 @@ def run_trial(spec: TrialSpec, should_stop: Callable[[], bool] = lambda: False) 
                 world = apply_weights_settings(world, meta, str(weights))
             policy = make_policy(spec.policy, world, weights)
             for mission in target.missions:
-                if should_stop():
-                    return TrialOutcome(spec.key, "interrupted")
                 s = summarize_eval(evaluate(world, policy, spec.cases, spec.case_seed,
-                                            min(spec.cases, EVAL_BATCH), mission))
+                                            min(spec.cases, EVAL_BATCH), mission,
+                                            should_stop=should_stop))
                 out.rows.append(eval_row(target.label, mission, s))
         out.timing["eval_s"] = round(time.perf_counter() - t0, 3)
+    except EvalStopped:
+        return TrialOutcome(spec.key, "interrupted")
     except NavrlError as e:
         out.status, out.error = "failed", _here(str(e), run, label)
     except Exception as e:  # noqa: BLE001 - a trial's bug is its row, not the sweep's end
         out.status = "failed"
-        out.error = _here(f"internal error: {type(e).__name__}: {e}", run, label)
+        out.error = _here(f"internal error: {type(e).__name__}: {e} (traceback.txt in its "
+                          "folder)", run, label)
+        out.files[TRACEBACK] = traceback.format_exc().encode()
     finally:
         if run.is_dir():
-            out.files = {p.name: p.read_bytes() for p in sorted(run.iterdir())
-                         if p.is_file() and p.name not in RUN_FOLDER_SKIP}
+            out.files.update({p.name: p.read_bytes() for p in sorted(run.iterdir())
+                              if p.is_file() and p.name not in RUN_FOLDER_SKIP})
         shutil.rmtree(tmp, ignore_errors=True)
     if out.status == "failed":
         out.rows = []

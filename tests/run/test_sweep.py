@@ -144,13 +144,13 @@ def test_plan_crosses_variants_with_seeds_then_adds_the_baselines(tmp_path):
 
 
 def test_a_trial_key_is_its_resolved_settings_not_the_spelling(tmp_path):
-    a = plan(load_sweep(sweep_file(tmp_path, name="a.yaml")))
+    a = plan(load_sweep(sweep_file(tmp_path, name="a.yaml", seeds=[0])))
     # the same settings spelled otherwise: a float for an int, the default written out
-    b = plan(load_sweep(sweep_file(tmp_path, name="b.yaml", variants=[
+    b = plan(load_sweep(sweep_file(tmp_path, name="b.yaml", seeds=[0], variants=[
         {"name": "paper", "set": ["agent.hidden=32"]},
         {"name": "wide", "set": ["agent.hidden=48.0"]}])))
-    c = plan(load_sweep(sweep_file(tmp_path, name="c.yaml", eval={**SMALL["eval"],
-                                                                   "cases": 13})))
+    c = plan(load_sweep(sweep_file(tmp_path, name="c.yaml", seeds=[0],
+                                   eval={**SMALL["eval"], "cases": 13})))
     assert [s.key for s in a] == [s.key for s in b]
     assert not {s.key for s in a} & {s.key for s in c}  # another protocol, other trials
 
@@ -336,3 +336,54 @@ def test_a_stopped_sweep_keeps_finished_trials_and_the_next_run_completes_it(
     assert count_trainings == [0, 1, 0, 0, 1]
     whole, _ = small_sweep
     assert untimed(read_csv(out / "sweep.csv")) == untimed(read_csv(whole / "sweep.csv"))
+
+
+@pytest.mark.slow
+def test_a_bug_in_one_trial_is_its_row_with_the_traceback_kept(tmp_path, monkeypatch):
+    real = trial_module.make_policy
+
+    def broken(name, world, weights=None):
+        if name == "goal":
+            raise ZeroDivisionError("planted")
+        return real(name, world, weights)
+
+    monkeypatch.setattr(trial_module, "make_policy", broken)
+    sweep = load_sweep(sweep_file(tmp_path, seeds=[0], variants=[{"name": "fine"}]))
+    result = run_sweep(sweep, tmp_path / "out", jobs=1)
+    assert (result.ran, result.failed) == (2, 1)
+    rows = {r["variant"]: r for r in read_csv(tmp_path / "out" / "sweep.csv")}
+    assert rows["fine"]["status"] == "ok"
+    assert rows["goal"]["status"] == "failed"
+    assert rows["goal"]["error"].startswith("internal error: ZeroDivisionError: planted")
+    folder = next((tmp_path / "out" / "trials").glob("goal-*"))
+    assert "ZeroDivisionError" in (folder / "traceback.txt").read_text()
+
+
+@pytest.mark.slow
+def test_the_readmes_sweep_example_is_a_valid_sweep(tmp_path):
+    from support import ROOT
+
+    text = (ROOT / "README.md").read_text()
+    start = text.index("```yaml\nworld: ../worlds/a.yaml") + len("```yaml\n")
+    path = tmp_path / "example.yaml"  # its paths are from sweeps/: made absolute here
+    path.write_text(text[start:text.index("```", start)].replace("../worlds/", f"{WORLDS}/"))
+    specs = plan(load_sweep(path))
+    assert [s.variant for s in specs[::3]] == [
+        "full,agent.hidden=32", "full,agent.hidden=64", "no-progress,agent.hidden=32",
+        "no-progress,agent.hidden=64", "potential-field"]
+    assert all(s.error is None for s in specs)
+
+
+@pytest.mark.slow
+def test_a_stop_lands_inside_an_evaluation_too(tmp_path):
+    sweep = load_sweep(sweep_file(tmp_path, seeds=[0], variants=[{"name": "fine"}]))
+    polls = {"armed": False, "n": 0}
+
+    def should_stop():  # yes at the third step of the baseline's evaluation
+        polls["n"] += polls["armed"]
+        return polls["n"] > 3
+
+    result = run_sweep(sweep, tmp_path / "out", jobs=1, should_stop=should_stop,
+                       progress=lambda p: polls.update(armed=True))
+    assert result.interrupted and (result.ran, result.unfinished) == (1, 1)
+    assert [r["variant"] for r in read_csv(tmp_path / "out" / "sweep.csv")] == ["fine"]
