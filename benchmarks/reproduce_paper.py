@@ -1,181 +1,76 @@
-"""Reproduce the paper's experiment and write docs/results.md from what this run measures.
+"""Reproduce the paper's experiment: run `navrl sweep sweeps/paper.yaml` and write docs/results.md
+from its summary.json.
 
-For every variant (the paper profile, dqn, ablations) and every seed: the 400-episode protocol
-on worlds/a.yaml (episodes 1-200 on mission A, 201-400 on mission B, learning carried across),
-its wall time and the Fig. 5 trend slopes over 1-400, 1-200 and 201-400; then a greedy
-evaluation of the trained network on 500 cases of each mission (the same cases for every
-variant, seed and baseline), beside the random, go-to-goal and potential-field baselines.
+The trials (every variant with every seed: the 400-episode protocol on worlds/a.yaml, then a
+greedy evaluation on 500 cases of each mission beside the random, go-to-goal and
+potential-field baselines) are sweeps/paper.yaml's; this script only runs that sweep and turns
+its summary into the document, so every number in it is one the sweep wrote.
 
-    python benchmarks/reproduce_paper.py                    # 5 seeds, every variant
-    python benchmarks/reproduce_paper.py --seeds 2 --cases 100 --variants paper,dqn  # quicker
-    python benchmarks/reproduce_paper.py --jobs 2           # two training runs at a time
+    python benchmarks/reproduce_paper.py --jobs 2                    # the study, ~15 min here
+    python benchmarks/reproduce_paper.py --sweep my-copy.yaml --doc /tmp/results.md   # quicker
+    python benchmarks/reproduce_paper.py --ship worlds/weights       # + the bundled weights
 
-Every number in the document it writes is one this script printed; the evaluation cases are
-fixed by --eval-seed (default 2026), which no training run uses. With matplotlib (the extra
-navrl[plot]) it also draws Fig. 5 of the first variant's seed 0 into docs/img/fig5.png (what
-`navrl plot RUN --reward-only` draws) and the document links it; without, the text chart only.
+A second run over the same --out skips the trials that finished (the sweep resumes); when
+sweeps/navigator.yaml exists its variants get their own table.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import os
 import platform
-import statistics
+import shutil
+import subprocess
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
-WORLD = ROOT / "worlds" / "a.yaml"
-
-# name -> (preset, extra --set overrides, what it tests); presets live in navrl.world.profiles
-VARIANTS: dict[str, tuple[str, list[str], str]] = {
-    "paper": ("paper", [], "the paper's method as SPEC.md reads it, one world"),
-    "paper-8": ("paper", ["train.worlds=8"], "the same, 8 worlds feeding one network"),
-    "paper-8+r6": ("paper", ["train.worlds=8", "reward.r6=-0.6"],
-                   "ablation of paper-8: R6 = -0.6 (the lost-sign reading)"),
-    "paper-8+step_cost": ("paper", ["train.worlds=8", "reward.step_cost=0.05"],
-                          "ablation of paper-8: 0.05 per non-safe step"),
-    "paper-8-hybrid": ("paper", ["train.worlds=8", "agent.hybrid=false"],
-                       "ablation of paper-8: the network acts everywhere"),
-    "dqn-8": ("dqn", ["train.worlds=8"], "replay, target network, double Q, Adam, Huber"),
-    "shaped": ("shaped", [], "paper-8 + R6, step cost, progress, V one-hot, 60 deg Safe-State "
-                             "turn"),
-    "shaped-dqn": ("shaped-dqn", [], "dqn-8 on the shaped world"),
-}
+SWEEP = ROOT / "sweeps" / "paper.yaml"
+# The navigator study's ablations (added with the study): their table goes in the document
+# when the file exists, beside the paper's.
+NAVIGATOR = ROOT / "sweeps" / "navigator.yaml"
+BASELINES = ("random", "goal", "potential-field")
 
 
-def variant_world(name: str, extra: list[str]):
-    from navrl.world import load_world
-    from navrl.world.profiles import apply_preset
-
-    preset, overrides, _ = VARIANTS[name]
-    return apply_preset(load_world(WORLD), preset, overrides + extra)
-
-
-def train_one(job: tuple[str, list[str], int, str, int]) -> dict:
-    """One protocol run in its own process; returns its row (no network kept in memory)."""
-    name, seed, out_root, episodes = job
-    from navrl.memory import tune_malloc
-    from navrl.run.chart import trend
-    from navrl.run.train import Trainer, summarize
-
-    tune_malloc()
-    half = episodes // 2
-    protocol = [f"train.episodes={episodes}", "train.schedule=[{mission: A, from_episode: 1}, "
-                f"{{mission: B, from_episode: {half + 1}}}]"]
-    world = variant_world(name, protocol + [f"train.seed={seed}"])
-    out = Path(out_root) / f"{name}-s{seed}"
+def sweep(path: Path, out: Path, args) -> tuple[dict, float]:
+    """Run ``navrl sweep`` on ``path`` into ``out``; (its summary.json, wall seconds)."""
+    cmd = [sys.executable, "-m", "navrl.cli", "sweep", str(path), "--out", str(out)]
+    cmd += ["--jobs", str(args.jobs)] if args.jobs else []
+    cmd += ["--ray", args.ray] if args.ray else []
     t0 = time.perf_counter()
-    res = Trainer(world, out, force=True).run()
-    wall = time.perf_counter() - t0
-    rows = sorted(res.rows, key=lambda r: r["episode"])
-    rewards = [r["total_reward"] for r in rows]
-    s = summarize(rows)
-    from navrl.engine.reward import TERMS
-
-    terms = {t: sum(r[f"r_{t}"] for r in rows) / len(rows) for t in TERMS}
-    return {"variant": name, "seed": seed, "run": str(out), "wall_s": wall, "terms": terms,
-            "env_steps": res.env_steps,
-            "slope_all": trend(rewards)[0], "slope_a": trend(rewards[:half])[0],
-            "slope_b": trend(rewards[half:])[0], "train_success": s["success_rate"],
-            "train_collision": s["collision_rate"], "rewards": rewards}
-
-
-def eval_one(job: tuple[str, int, str | None, str, int, int]) -> dict:
-    """Greedy evaluation of one trained network (or one baseline) on one mission's cases."""
-    name, seed, weights, mission, cases, eval_seed = job
-    from navrl.agent.policies import make_policy
-    from navrl.memory import tune_malloc
-    from navrl.run.evaluate import evaluate, summarize_eval
-    from navrl.world import load_world
-
-    tune_malloc()
-    world = variant_world(name, []) if weights else load_world(WORLD)
-    policy = make_policy("learned" if weights else name, world, weights)
-    res = evaluate(world, policy, cases, seed=eval_seed, worlds=min(cases, 250), mission=mission)
-    s = summarize_eval(res)
-    return {"variant": name, "seed": seed, "mission": mission, "cases": cases,
-            "success": s["success_rate"], "collision": s["collision_rate"],
-            "timeout": s["timeout_rate"], "spl": s["spl"],
-            "path_over_optimal": s["path_over_optimal"], "waypoints": s["mean_waypoints_reached"],
-            "waypoints_total": s["mean_waypoints_total"], "eval_s": res.elapsed_s}
-
-
-def mean_sd(values: list[float]) -> str:
-    vals = [v for v in values if v is not None]
-    if not vals:
-        return "-"
-    if len(vals) == 1:
-        return f"{vals[0]:.3f}"
-    return f"{statistics.mean(vals):.3f} ± {statistics.stdev(vals):.3f}"
-
-
-def pct(values: list[float]) -> str:
-    vals = [100 * v for v in values if v is not None]
-    if len(vals) == 1:
-        return f"{vals[0]:.1f}%"
-    return f"{statistics.mean(vals):.1f} ± {statistics.stdev(vals):.1f}%"
+    code = subprocess.run(cmd).returncode
+    if code == 130:
+        sys.exit(f"navrl sweep {path} was interrupted; run the same command again to continue")
+    if code != 0:
+        sys.exit(f"navrl sweep {path} exited {code}; its rows in {out}/sweep.csv say why")
+    return json.loads((out / "summary.json").read_text()), time.perf_counter() - t0
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--episodes", type=int, default=400,
-                    help="protocol length; mission B from the second half (a smoke test: 20)")
-    ap.add_argument("--cases", type=int, default=500, help="evaluation cases per mission")
-    ap.add_argument("--eval-seed", type=int, default=2026)
-    ap.add_argument("--variants", default=",".join(VARIANTS))
-    ap.add_argument("--jobs", type=int, default=2, help="processes at a time")
-    ap.add_argument("--out", default=str(ROOT / "runs" / "reproduce"))
+    ap.add_argument("--sweep", default=str(SWEEP), help="the sweep file (a reduced copy checks "
+                    "the pipeline quickly)")
+    ap.add_argument("--out", default=str(ROOT / "runs" / "paper"), help="the sweep's folder")
+    ap.add_argument("--jobs", type=int, help="trials at a time (navrl sweep --jobs)")
+    ap.add_argument("--ray", help="navrl sweep --ray: local, or a cluster's address")
     ap.add_argument("--doc", default=str(ROOT / "docs" / "results.md"))
-    ap.add_argument("--img", default=str(ROOT / "docs" / "img"),
-                    help="folder of the figures (with matplotlib)")
     ap.add_argument("--no-doc", action="store_true", help="print only")
     ap.add_argument("--ship", metavar="DIR", help="copy seed 0's weights of paper and shaped "
                     "to DIR/a-paper.npz and DIR/a-shaped.npz")
     args = ap.parse_args()
-    names = [v for v in args.variants.split(",") if v]
-    for v in names:
-        if v not in VARIANTS:
-            sys.exit(f"unknown variant {v!r}; known: {', '.join(VARIANTS)}")
-
-    t_start = time.perf_counter()
-    jobs = [(v, s, args.out, args.episodes) for v in names for s in range(args.seeds)]
-    with ProcessPoolExecutor(args.jobs) as pool:
-        runs = list(pool.map(train_one, jobs))
-    for r in runs:
-        print(json.dumps({k: v for k, v in r.items() if k != "rewards"}), flush=True)
-
-    ejobs = [(r["variant"], r["seed"], str(Path(r["run"]) / "weights.npz"), m, args.cases,
-              args.eval_seed) for r in runs for m in ("A", "B")]
-    ejobs += [(b, 0, None, m, args.cases, args.eval_seed)
-              for b in ("random", "goal", "potential-field") for m in ("A", "B")]
-    with ProcessPoolExecutor(args.jobs) as pool:
-        evals = list(pool.map(eval_one, ejobs))
-    for e in evals:
-        print(json.dumps(e), flush=True)
-    total = time.perf_counter() - t_start
-
-    shipped = {}
-    if args.ship:
-        import shutil
-
-        Path(args.ship).mkdir(parents=True, exist_ok=True)
-        for v in ("paper", "shaped"):
-            src = next((r for r in runs if r["variant"] == v and r["seed"] == 0), None)
-            if src is not None:
-                dst = Path(args.ship) / f"a-{v}.npz"
-                shutil.copyfile(Path(src["run"]) / "weights.npz", dst)
-                shipped[v] = dst
-                print(f"shipped {dst}", flush=True)
-    figure = None if args.no_doc else fig5(args, names, runs)
-    doc = render(args, names, runs, evals, total, shipped, figure)
+    out = Path(args.out)
+    summary, total = sweep(Path(args.sweep), out, args)
+    extra = None
+    if NAVIGATOR.exists() and Path(args.sweep).resolve() == SWEEP:
+        extra, t = sweep(NAVIGATOR, out.with_name(out.name + "-navigator"), args)
+        total += t
+    shipped = ship(summary, out, Path(args.ship)) if args.ship else {}
+    doc = render(summary, out, args, total, shipped, extra)
     print(doc)
     if not args.no_doc:
         from navrl.atomic import atomic_write_text
@@ -184,156 +79,204 @@ def main() -> None:
         print(f"wrote {args.doc}")
 
 
-def first_run(names, runs) -> dict:
-    """The run Fig. 5 shows: the first variant's seed 0."""
-    return next((r for r in runs if r["variant"] == names[0] and r["seed"] == 0), runs[0])
+def ship(summary: dict, out: Path, folder: Path) -> dict[str, Path]:
+    folder.mkdir(parents=True, exist_ok=True)
+    shipped = {}
+    for v in ("paper", "shaped"):
+        runs = {r["seed"]: r["folder"] for r in summary["training"].get(v, {}).get("per_seed", [])}
+        if 0 in runs:
+            dst = folder / f"a-{v}.npz"
+            shutil.copyfile(out / "trials" / runs[0] / "weights.npz", dst)
+            shipped[v] = dst
+            print(f"shipped {dst}", flush=True)
+    return shipped
 
 
-def fig5(args, names, runs) -> Path | None:
-    """docs/img/fig5.png from the first run's folder, or None without matplotlib."""
-    from navrl.errors import NavrlError
-    from navrl.run import plot
-
-    try:
-        plot.matplotlib_figure()
-    except NavrlError as exc:
-        print(f"no figure: {exc}", flush=True)
-        return None
-    path = Path(args.img) / "fig5.png"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    plot.save([plot.read_run(first_run(names, runs)["run"])], path, reward_only=True)
-    print(f"wrote {path}", flush=True)
-    return path
+# --------------------------------------------------------------------------- the document
+def mean_sd(mean, sd, scale: float = 1.0, fmt: str = ".3f", unit: str = "") -> str:
+    if mean is None:
+        return "-"
+    text = format(scale * mean, fmt)
+    return text + ("" if sd is None else f" ± {format(scale * sd, fmt)}") + unit
 
 
-def render(args, names, runs, evals, total, shipped=None, figure: Path | None = None) -> str:
+def pct(g: dict, name: str) -> str:
+    return mean_sd(g[f"{name}_mean"], g[f"{name}_sd"], 100, ".1f", "%")
+
+
+def segments(summary: dict, out: Path) -> tuple[list[tuple[str, int, int]], dict]:
+    """The training schedule as (mission, first, last episode), from the first trial's
+    config.yaml; and that config."""
+    first = next(iter(summary["training"].values()))["per_seed"][0]["folder"]
+    config = yaml.safe_load((out / "trials" / first / "config.yaml").read_text())
+    episodes = config["train"]["episodes"]
+    sched = config["train"]["schedule"] or [{"mission": next(iter(config["missions"])),
+                                             "from_episode": 1}]
+    starts = [s["from_episode"] for s in sched] + [episodes + 1]
+    return [(s["mission"], a, min(b - 1, episodes)) for s, a, b in
+            zip(sched, starts, starts[1:]) if a <= episodes], config
+
+
+def render(summary: dict, out: Path, args, total: float, shipped: dict, extra: dict | None
+           ) -> str:
     from navrl.engine.reward import TERMS
     from navrl.run.chart import reward_chart
+    from navrl.world import tour
+    from navrl.world.config import load_world
 
+    training, groups = summary["training"], summary["groups"]
+    about = {v["name"]: v["about"] for v in summary["variants"]}
+    names = list(training)
+    segs, config = segments(summary, out)
+    episodes = config["train"]["episodes"]
+    world = load_world(Path(args.sweep).parent / summary["world"])
     cmd = "python benchmarks/reproduce_paper.py " + " ".join(sys.argv[1:])
     load = os.getloadavg()
+    lengths = "; ".join(f"{a}-{b} mission {m}, optimal tour {tour.tour_length(world, m):.0f} m"
+                        for m, a, b in segs)
+    shown = world.source if not Path(world.source).resolve().is_relative_to(ROOT) else \
+        Path(world.source).resolve().relative_to(ROOT)
     lines = [
         "# Results: the paper's experiment, reproduced and extended",
         "",
-        f"Written by `{cmd.strip()}` in {total / 60:.1f} min on {platform.machine()} "
-        f"({os.cpu_count()} cores, Python {platform.python_version()}, load average "
-        f"{load[0]:.1f} at the end). Every number below is what that run printed; rerun the "
-        "command to regenerate this file.",
+        f"Written by `{cmd.strip()}` (`navrl sweep {summary['sweep']}` and this document from "
+        f"its summary.json) in {total / 60:.1f} min on {platform.machine()} ({os.cpu_count()} "
+        f"cores, Python {platform.python_version()}, load average {load[0]:.1f} at the end). "
+        "Every number below is what that sweep wrote; rerun the command to regenerate this "
+        "file.",
         "",
-        f"Protocol: worlds/a.yaml, {args.episodes} episodes (1-{args.episodes // 2} mission A, "
-        f"optimal tour 204 m; {args.episodes // 2 + 1}-{args.episodes} mission B, 166 m), 7 "
-        f"dynamic obstacles placed anew each episode; {args.seeds} training "
-        f"seeds per variant. Evaluation: the greedy policy (the Safe-State rule plus the "
-        f"network's argmax) on {args.cases} cases of each mission, cases seeded by "
-        f"(--eval-seed {args.eval_seed}, case index), the same cases for every row.",
+        f"Protocol: {shown}, {episodes} episodes ({lengths}), "
+        f"{world.dynamic.random.count} dynamic obstacles placed anew each episode; "
+        f"{len(summary['seeds'])} training seeds per variant. Evaluation: the greedy policy "
+        f"(the Safe-State rule plus the network's argmax) on {summary['eval']['cases']} cases "
+        f"of each mission, cases seeded by (eval seed {summary['eval']['seed']}, case index), "
+        "the same cases for every row.",
         "",
-        "## Fig. 5: total reward per training episode (paper profile, seed 0)",
+        f"## Fig. 5: total reward per training episode ({names[0]}, seed "
+        f"{training[names[0]]['per_seed'][0]['seed']})",
         "",
         "```",
     ]
-    first = first_run(names, runs)
-    lines += [reward_chart(first["rewards"], title=f"total reward ({first['variant']})"), "```",
-              ""]
-    if figure is not None:
-        rel = os.path.relpath(figure, Path(args.doc).resolve().parent)
-        lines += [f"![Fig. 5: total reward per episode of {first['variant']} seed 0, with its "
-                  f"least-squares trend line]({Path(rel).as_posix()})", ""]
-    lines += ["## Trend slopes (total reward per episode), mean ± sd over seeds", "",
-              f"| variant | what it tests | 1-{args.episodes} | 1-{args.episodes // 2} (A) | "
-              f"{args.episodes // 2 + 1}-{args.episodes} (B) | wall time per run [s] | "
-              "env steps per run |",
-              "|---|---|---|---|---|---|---|"]
+    with open(out / "trials" / training[names[0]]["per_seed"][0]["folder"] / "episodes.csv") as fh:
+        rewards = [float(r["total_reward"]) for r in csv.DictReader(fh)]
+    seg_head = " | ".join(f"{a}-{b} ({m})" for m, a, b in segs) if len(segs) > 1 else ""
+    lines += [reward_chart(rewards, title=f"total reward ({names[0]})"), "```", "",
+              "## Trend slopes (total reward per episode), mean ± sd over seeds", "",
+              f"| variant | what it tests | 1-{episodes} | " + (seg_head + " | " if seg_head
+                                                                else "")
+              + "wall time per run [s] | env steps per run |",
+              "|---|---|---|" + "---|" * (len(segs) if seg_head else 0) + "---|---|"]
     for v in names:
-        rs = [r for r in runs if r["variant"] == v]
-        lines.append(f"| {v} | {VARIANTS[v][2]} | {mean_sd([r['slope_all'] for r in rs])} | "
-                     f"{mean_sd([r['slope_a'] for r in rs])} | "
-                     f"{mean_sd([r['slope_b'] for r in rs])} | "
-                     f"{mean_sd([r['wall_s'] for r in rs])} | "
-                     f"{statistics.mean([r['env_steps'] for r in rs]):,.0f} |")
+        t = training[v]
+        by = [mean_sd(t["trend_slope_by_mission"].get(m, {}).get("mean"),
+                      t["trend_slope_by_mission"].get(m, {}).get("sd")) for m, _, _ in segs]
+        slope = mean_sd(t["trend_slope_mean"], t["trend_slope_sd"])
+        lines.append(f"| {v} | {about.get(v, '')} | {slope} | "
+                     + (" | ".join(by) + " | " if seg_head else "")
+                     + f"{mean_sd(t['train_s_mean'], t['train_s_sd'])} | "
+                     f"{t['env_steps_mean']:,.0f} |")
     lines += ["", "## Greedy evaluation, mean ± sd over training seeds", "",
               "| policy | mission | success | collision | timeout | SPL | path / optimal "
               "(successes) | waypoints | wall time per run [s] |",
               "|---|---|---|---|---|---|---|---|---|"]
-    order = names + ["random", "goal", "potential-field"]
-    for v in order:
-        for m in ("A", "B"):
-            es = [e for e in evals if e["variant"] == v and e["mission"] == m]
-            if not es:
-                continue
-            wall = [r["wall_s"] for r in runs if r["variant"] == v]
-            lines.append(
-                f"| {v} | {m} | {pct([e['success'] for e in es])} | "
-                f"{pct([e['collision'] for e in es])} | {pct([e['timeout'] for e in es])} | "
-                f"{mean_sd([e['spl'] for e in es])} | "
-                f"{mean_sd([e['path_over_optimal'] for e in es])} | "
-                f"{mean_sd([e['waypoints'] for e in es])} / {es[0]['waypoints_total']:.0f} | "
-                f"{mean_sd(wall) if wall else '-'} |")
+    lines += [eval_line(g, training) for g in groups]
     lines += ["", "## Where the training reward goes: mean per episode, by term, mean over seeds",
               "", "| variant | total | " + " | ".join(TERMS) + " |",
               "|---|---:|" + "---:|" * len(TERMS)]
     for v in names:
-        rs = [r for r in runs if r["variant"] == v]
-        tot = statistics.mean(statistics.mean(r["rewards"]) for r in rs)
-        lines.append(f"| {v} | {tot:.2f} | " + " | ".join(
-            f"{statistics.mean(r['terms'][t] for r in rs):.2f}" for t in TERMS) + " |")
-    lines += ["", reading(names, runs, evals, args, shipped or {}), ""]
+        t = training[v]
+        lines.append(f"| {v} | {t['mean_total_reward']:.2f} | " + " | ".join(
+            f"{t['mean_terms'][k]:.2f}" for k in TERMS) + " |")
+    if extra is not None:
+        lines += ["", "## Navigator ablations (sweeps/navigator.yaml), mean ± sd over seeds", "",
+                  "| variant | what it tests | mission | success | collision | SPL | worst seed "
+                  "(success) | pooled success [95% CI] |", "|---|---|---|---|---|---|---|---|"]
+        ab = {v["name"]: v["about"] for v in extra["variants"]}
+        for g in extra["groups"]:
+            worst = "-" if g["worst_seed"] is None else \
+                f"s{g['worst_seed']}: {100 * g['worst_success_rate']:.1f}%"
+            lines.append(f"| {g['variant']} | {ab.get(g['variant'], '')} | {g['world']} "
+                         f"{g['mission']} | {pct(g, 'success_rate')} | "
+                         f"{pct(g, 'collision_rate')} | {mean_sd(g['spl_mean'], g['spl_sd'])} | "
+                         f"{worst} | {100 * g['success_pooled']:.1f}% "
+                         f"[{100 * g['success_ci95_low']:.1f}, "
+                         f"{100 * g['success_ci95_high']:.1f}] |")
+    lines += ["", reading(summary, args, shipped), ""]
     return "\n".join(lines)
 
 
-def reading(names, runs, evals, args, shipped) -> str:
-    """The findings, with every number taken from this run's rows."""
+def eval_line(g: dict, training: dict) -> str:
+    t = training.get(g["variant"])
+    wall = mean_sd(t["train_s_mean"], t["train_s_sd"]) if t else "-"
+    waypoints = mean_sd(g["mean_waypoints_reached_mean"], g["mean_waypoints_reached_sd"])
+    return (f"| {g['variant']} | {g['mission']} | {pct(g, 'success_rate')} | "
+            f"{pct(g, 'collision_rate')} | {pct(g, 'timeout_rate')} | "
+            f"{mean_sd(g['spl_mean'], g['spl_sd'])} | "
+            f"{mean_sd(g['path_over_optimal_mean'], g['path_over_optimal_sd'])} | "
+            f"{waypoints} / {g['mean_waypoints_total']:.0f} | {wall} |")
+
+
+def reading(summary: dict, args, shipped: dict) -> str:
+    """The findings, with every number taken from the sweep's summary."""
+    training, groups = summary["training"], summary["groups"]
+    names = list(training)
+    mission = groups[0]["mission"]  # the first mission evaluated (A in the paper's protocol)
+
+    def group(v, m):
+        return next((g for g in groups if g["variant"] == v and g["mission"] == m), None)
+
     def ev(v, m, key):
-        vals = [e[key] for e in evals if e["variant"] == v and e["mission"] == m]
-        return statistics.mean(vals) if vals else float("nan")
+        g = group(v, m)
+        return g[f"{key}_rate_mean"] if g and g[f"{key}_rate_mean"] is not None else float("nan")
 
     def wall(v):
-        return statistics.mean(r["wall_s"] for r in runs if r["variant"] == v)
+        return training[v]["train_s_mean"]
 
-    learned = [v for v in names]
-    best = max(learned, key=lambda v: ev(v, "A", "success"))
+    best = max(names, key=lambda v: ev(v, mission, "success"))
     out = ["## Reading the results", ""]
     if "paper" in names:
-        rs = [r for r in runs if r["variant"] == "paper"]
-        t = {k: statistics.mean(r["terms"][k] for r in rs) for k in rs[0]["terms"]}
-        slope = statistics.mean(r["slope_all"] for r in rs)
+        t = training["paper"]
+        terms, slope = t["mean_terms"], t["trend_slope_mean"]
         rises = "rises" if slope > 0 else "does not rise"
         out.append(
             f"- **Fig. 5{' reproduces, and it is not navigation' if slope > 0 else ''}.** The "
-            f"paper profile's total reward {rises} over the {args.episodes} episodes (slope "
-            f"{slope:+.3f} per episode, mean of {len(rs)} seeds; the paper's trend line rises), "
-            "while its "
-            f"greedy policy succeeds on {100 * ev('paper', 'A', 'success'):.1f} % of mission A. "
-            f"The rise is paid by the evading ({t['evade']:.1f} per episode) and DS -> CS "
-            f"({t['ds_to_cs']:.1f}) terms, against {t['winning']:.2f} for reaching waypoints: "
-            "Table 1 as printed rewards dodging around obstacles, not reaching the goal "
-            "(SPEC.md's farming risk, measured).")
+            f"paper profile's total reward {rises} over the {round(t['episodes_mean'])} episodes "
+            f"(slope {slope:+.3f} per episode, mean of {t['ok']} seeds; the paper's trend line "
+            f"rises), while its greedy policy succeeds on "
+            f"{100 * ev('paper', mission, 'success'):.1f} % of mission {mission}. The rise is "
+            f"paid by the evading ({terms['evade']:.1f} per episode) and DS -> CS "
+            f"({terms['ds_to_cs']:.1f}) terms, against {terms['winning']:.2f} for reaching "
+            "waypoints: Table 1 as printed rewards dodging around obstacles, not reaching the "
+            "goal (SPEC.md's farming risk, measured).")
+    meets = ev(best, mission, "success") >= 0.95 and ev(best, mission, "collision") <= 0.03
     out.append(
-        f"- **Targets.** Mission A, greedy: the best learned variant here is `{best}` with "
-        f"{100 * ev(best, 'A', 'success'):.1f} % success and {100 * ev(best, 'A', 'collision'):.1f}"
-        f" % collisions (mean over seeds), "
-        f"{'meeting' if ev(best, 'A', 'success') >= 0.95 and ev(best, 'A', 'collision') <= 0.03 else 'short of'}"
-        " the >= 95 % / <= 3 % target; the "
-        f"potential-field baseline on the same sensors and actions reaches "
-        f"{100 * ev('potential-field', 'A', 'success'):.1f} % / "
-        f"{100 * ev('potential-field', 'A', 'collision'):.1f} %, so the world allows it. What holds "
-        "the learners back: Table 1's farming (above), the Safe-State rule's instant turn (the "
-        "`shaped` rows limit it to 60 deg; docs/paper.md has the measurement), and the "
-        "variance between training seeds (the ± columns).")
+        f"- **Targets.** Mission {mission}, greedy: the best learned variant here is `{best}` with "
+        f"{100 * ev(best, mission, 'success'):.1f} % success and "
+        f"{100 * ev(best, mission, 'collision'):.1f} % collisions (mean over seeds), "
+        f"{'meeting' if meets else 'short of'} the >= 95 % / <= 3 % target"
+        + (f"; the potential-field baseline on the same sensors and actions reaches "
+           f"{100 * ev('potential-field', mission, 'success'):.1f} % / "
+           f"{100 * ev('potential-field', mission, 'collision'):.1f} %, so the world allows it"
+           if group("potential-field", mission) else "")
+        + ". What holds the learners back: Table 1's farming (above), the Safe-State rule's "
+        "instant turn (the `shaped` rows limit it to 60 deg; docs/paper.md has the "
+        "measurement), and the variance between training seeds (the ± columns).")
     if "paper" in names:
         fast = min((v for v in names if v != "paper"), key=wall, default=None)
         out.append(
-            f"- **Time.** The {args.episodes}-episode protocol with one world (the paper profile) "
-            f"took {wall('paper'):.0f} s per run here "
-            f"({'over' if wall('paper') > 60 else 'within'} the 60 s target); with 8 worlds feeding one "
-            f"network" + (f" (`{fast}`) {wall(fast):.0f} s" if fast else "") + ". Runs went "
-            f"{args.jobs} at a time on the 2 cores.")
+            f"- **Time.** The {round(training['paper']['episodes_mean'])}-episode protocol with "
+            f"one world (the paper profile) took {wall('paper'):.0f} s per run here "
+            f"({'over' if wall('paper') > 60 else 'within'} the 60 s target); with 8 worlds "
+            f"feeding one network" + (f" (`{fast}`) {wall(fast):.0f} s" if fast else "")
+            + f". Runs went {args.jobs or os.cpu_count()} at a time on the "
+            f"{os.cpu_count()} cores.")
     for v, path in shipped.items():
         shown = path.resolve().relative_to(ROOT) if path.resolve().is_relative_to(ROOT) else path
-        out.append(f"- **Shipped weights** `{shown}` are `{v}` seed 0: on these "
-                   f"cases mission A " + ", ".join(
-                       f"{100 * e['success']:.1f} % success, {100 * e['collision']:.1f} % "
-                       f"collisions" for e in evals if e["variant"] == v and e["seed"] == 0
-                       and e["mission"] == "A") + ".")
+        seed0 = next((s for s in group(v, mission)["per_seed"] if s["seed"] == 0), None)
+        if seed0 is not None:
+            out.append(f"- **Shipped weights** `{shown}` are `{v}` seed 0: on these cases "
+                       f"mission {mission} {100 * seed0['success_rate']:.1f} % success, "
+                       f"{100 * seed0['collision_rate']:.1f} % collisions.")
     return "\n".join(out)
 
 
