@@ -207,5 +207,5 @@ def csv_text(results: list[EvalResult]) -> str:
     return buf.getvalue()
 
 
-__all__ = ["evaluate", "EvalStopped", "check_mission", "EvalResult", "summarize_eval", "wilson", "spl_terms",
-           "eval_rows", "csv_text", "CSV_FIELDS", "Z95"]
+__all__ = ["evaluate", "EvalStopped", "check_mission", "EvalResult", "summarize_eval", "wilson",
+           "spl_terms", "eval_rows", "csv_text", "CSV_FIELDS", "Z95"]

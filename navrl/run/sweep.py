@@ -127,9 +127,9 @@ def plan(sweep: Sweep) -> list[TrialSpec]:
                         "world": data if error is None else
                         {"profile": v.profile, "set": sets, "unresolved": True}}
             key = trial_key(settings)
-            out.append(TrialSpec(key, f"{_folder_name(v.name)}-s{seed}-{key[:8]}", v.name, "learned", seed,
-                                 data, spec.world, tuple(evals), spec.eval.cases,
-                                 spec.eval.seed, error))
+            folder = f"{_folder_name(v.name)}-s{seed}-{key[:8]}"
+            out.append(TrialSpec(key, folder, v.name, "learned", seed, data, spec.world,
+                                 tuple(evals), spec.eval.cases, spec.eval.seed, error))
     for name in spec.eval.baselines:
         key = trial_key({"policy": name, **protocol})
         out.append(TrialSpec(key, f"{name}-{key[:8]}", name, name, None, None, spec.world,
