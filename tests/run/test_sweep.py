@@ -11,7 +11,7 @@ import tempfile
 
 import pytest
 import yaml
-from support import WORLDS, run_navrl
+from support import ROOT, WORLDS, run_navrl
 
 from navrl.errors import WorldError
 from navrl.run import trial as trial_module
@@ -361,8 +361,6 @@ def test_a_bug_in_one_trial_is_its_row_with_the_traceback_kept(tmp_path, monkeyp
 
 @pytest.mark.slow
 def test_the_readmes_sweep_example_is_a_valid_sweep(tmp_path):
-    from support import ROOT
-
     text = (ROOT / "README.md").read_text()
     start = text.index("```yaml\nworld: ../worlds/a.yaml") + len("```yaml\n")
     path = tmp_path / "example.yaml"  # its paths are from sweeps/: made absolute here
@@ -387,3 +385,39 @@ def test_a_stop_lands_inside_an_evaluation_too(tmp_path):
                        progress=lambda p: polls.update(armed=True))
     assert result.interrupted and (result.ran, result.unfinished) == (1, 1)
     assert [r["variant"] for r in read_csv(tmp_path / "out" / "sweep.csv")] == ["fine"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(p.name for p in (ROOT / "sweeps").glob("*.yaml")))
+def test_the_bundled_sweep_files_plan_without_a_refused_setting(name):
+    specs = plan(load_sweep(ROOT / "sweeps" / name))
+    assert specs and [s.error for s in specs] == [None] * len(specs)
+    if name == "paper.yaml":  # the ablations keep their base's eight worlds
+        worlds = {s.variant: s.world for s in specs if s.seed == 0}
+        assert worlds["paper-8+r6"]["train"]["worlds"] == 8
+        assert worlds["paper-8+r6"]["reward"]["r6"] == -0.6
+        assert (len(specs), specs[-1].variant) == (8 * 5 + 3, "potential-field")
+
+
+@pytest.mark.slow
+def test_reproduce_paper_writes_its_tables_from_the_sweeps_summary(small_sweep, tmp_path):
+    import subprocess
+    import sys
+
+    out, sweep = small_sweep
+    doc = tmp_path / "results.md"
+    script = ROOT / "benchmarks" / "reproduce_paper.py"
+    proc = subprocess.run([sys.executable, str(script), "--sweep", sweep.file, "--out", str(out),
+                           "--jobs", "1", "--doc", str(doc)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "0 run now, 5 finished before" in proc.stderr  # the sweep resumed: nothing retrained
+    text = doc.read_text()
+    for section in ("## Fig. 5", "## Trend slopes", "## Greedy evaluation",
+                    "## Where the training reward goes", "## Reading the results"):
+        assert section in text
+    groups = {g["variant"]: g for g in json.loads((out / "summary.json").read_text())["groups"]}
+    g = groups["wide"]
+    assert (f"| wide | hop | {100 * g['success_rate_mean']:.1f} ± "
+            f"{100 * g['success_rate_sd']:.1f}% | {100 * g['collision_rate_mean']:.1f} ± ") in text
+    assert f"| goal | hop | {100 * groups['goal']['success_rate_mean']:.1f}% |" in text
