@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -121,6 +122,19 @@ def require_ray() -> None:
         raise NavrlError(RAY_MISSING) from None
 
 
+def _probe(address: str) -> None:
+    """NavrlError unless HOST:PORT accepts a connection (Ray itself retries for minutes)."""
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit() or "://" in address:
+        return  # "auto", or a Ray client address: Ray says itself what is wrong
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=10).close()
+    except OSError as e:
+        raise NavrlError(f"--ray {address}: no Ray cluster answers there "
+                         f"({e.strerror or type(e).__name__}); start one with `ray start "
+                         "--head`, or use --ray local") from None
+
+
 def _ray_trial(spec: TrialSpec) -> TrialOutcome:
     return run_trial(spec)
 
@@ -145,6 +159,7 @@ def _on_ray(specs: list[TrialSpec], address: str, jobs: int | None,
                 ray.init(num_cpus=jobs or os.cpu_count() or 1, include_dashboard=False,
                          **options)
             else:
+                _probe(address)
                 ray.init(address=address, **options)
         except ConnectionError as e:
             raise NavrlError(f"--ray {address}: cannot reach a Ray cluster ({e}); start one "

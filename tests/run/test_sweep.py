@@ -13,6 +13,7 @@ import pytest
 import yaml
 from support import ROOT, WORLDS, run_navrl
 
+from navrl import cli
 from navrl.errors import WorldError
 from navrl.run import trial as trial_module
 from navrl.run.evaluate import wilson
@@ -54,6 +55,12 @@ class CountingTrainer(trial_module.Trainer):
     def run(self):
         CountingTrainer.started.append(self.world.train.seed)
         return super().run()
+
+
+@pytest.fixture(autouse=True)
+def keep_pytests_signal_handlers(monkeypatch):
+    """navrl sweep run in-process would install its Ctrl-C handler into pytest's process."""
+    monkeypatch.setattr(cli._StopFlag, "install", lambda self: None)
 
 
 @pytest.fixture

@@ -13,6 +13,7 @@ import time
 import pytest
 from run.test_sweep import read_csv, sweep_file, untimed
 
+from navrl import cli
 from navrl.run.sweep import run_sweep
 from navrl.run.sweepfile import load_sweep
 
@@ -32,6 +33,12 @@ def trial_files(out):
                 data = json.dumps(record, sort_keys=True).encode()
             files[f"{folder.name}/{p.name}"] = data
     return files
+
+
+@pytest.fixture(autouse=True)
+def keep_pytests_signal_handlers(monkeypatch):
+    """navrl sweep run in-process would install its Ctrl-C handler into pytest's process."""
+    monkeypatch.setattr(cli._StopFlag, "install", lambda self: None)
 
 
 @pytest.fixture(scope="module")
@@ -89,3 +96,21 @@ def test_ctrl_c_keeps_finished_trials_and_a_rerun_finishes_the_rest(tmp_path):
     assert len(read_csv(out / "sweep.csv")) == 5
     for name, data in kept.items():  # skipped, not redone
         assert (out / "trials" / name / "trial.json").read_bytes() == data
+
+
+@pytest.mark.slow
+def test_ray_address_where_no_cluster_answers_is_one_line_at_once(tmp_path, capsys):
+    import socket
+
+    from support import run_navrl
+
+    pytest.importorskip("ray", reason="Ray is an optional extra: pip install 'navrl[ray]'")
+    with socket.socket() as s:  # a loopback port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    t0 = time.monotonic()
+    code, _, err = run_navrl(["sweep", str(sweep_file(tmp_path)), "--out", str(tmp_path / "o"),
+                              "--ray", f"127.0.0.1:{port}"], capsys)
+    assert code == 2 and time.monotonic() - t0 < 30
+    assert err.startswith(f"error: --ray 127.0.0.1:{port}: no Ray cluster answers there")
+    assert len(err.strip().splitlines()) == 1
