@@ -107,7 +107,7 @@ def pct(g: dict, name: str) -> str:
 def segments(summary: dict, out: Path) -> tuple[list[tuple[str, int, int]], dict]:
     """The training schedule as (mission, first, last episode), from the first trial's
     config.yaml; and that config."""
-    first = next(iter(summary["training"].values()))["per_seed"][0]["folder"]
+    first = next(t for t in summary["training"].values() if t["ok"])["per_seed"][0]["folder"]
     config = yaml.safe_load((out / "trials" / first / "config.yaml").read_text())
     episodes = config["train"]["episodes"]
     sched = config["train"]["schedule"] or [{"mission": next(iter(config["missions"])),
@@ -126,7 +126,7 @@ def render(summary: dict, out: Path, args, total: float, shipped: dict, extra: d
 
     training, groups = summary["training"], summary["groups"]
     about = {v["name"]: v["about"] for v in summary["variants"]}
-    names = list(training)
+    names = [v for v in training if training[v]["ok"]]  # variants with a finished trial
     segs, config = segments(summary, out)
     episodes = config["train"]["episodes"]
     world = load_world(Path(args.sweep).parent / summary["world"])
@@ -179,7 +179,7 @@ def render(summary: dict, out: Path, args, total: float, shipped: dict, extra: d
               "| policy | mission | success | collision | timeout | SPL | path / optimal "
               "(successes) | waypoints | wall time per run [s] |",
               "|---|---|---|---|---|---|---|---|---|"]
-    lines += [eval_line(g, training) for g in groups]
+    lines += [eval_line(g, training) for g in groups if g["ok"]]
     lines += ["", "## Where the training reward goes: mean per episode, by term, mean over seeds",
               "", "| variant | total | " + " | ".join(TERMS) + " |",
               "|---|---:|" + "---:|" * len(TERMS)]
@@ -219,7 +219,7 @@ def eval_line(g: dict, training: dict) -> str:
 def reading(summary: dict, args, shipped: dict) -> str:
     """The findings, with every number taken from the sweep's summary."""
     training, groups = summary["training"], summary["groups"]
-    names = list(training)
+    names = [v for v in training if training[v]["ok"]]  # variants with a finished trial
     mission = groups[0]["mission"]  # the first mission evaluated (A in the paper's protocol)
 
     def group(v, m):
