@@ -767,11 +767,9 @@ def _trial_line(p) -> str:
 
 
 @cli.command("sweep", context_settings=CONTEXT, epilog=example(
-    "navrl sweep sweeps/smoke.yaml --out runs/smoke",
-    "navrl sweep sweeps/paper.yaml --out runs/paper --jobs 2",
-    "navrl sweep sweeps/paper.yaml --out runs/paper --ray local",
-    "navrl sweep sweeps/paper.yaml --out runs/paper --ray auto   # on a Ray cluster"))
-@click.argument("sweep_file", metavar="SWEEP", type=click.Path())
+    "navrl sweep smoke --out runs/smoke",
+    "navrl sweep smoke --out runs/smoke-quick --episodes 20 --cases 50 --jobs 1"))
+@click.argument("sweep_file", metavar="SWEEP")
 @click.option("--out", "out_dir", type=click.Path(), help="Sweep folder (default: "
               "runs/<sweep name>); run again over it to skip the finished trials.")
 @click.option("--jobs", type=click.IntRange(1, 4096), help="Trials at a time on this machine "
@@ -780,26 +778,39 @@ def _trial_line(p) -> str:
 @click.option("--ray", "ray_address", metavar="local|ADDRESS", help="Run the trials on Ray: "
               "'local' starts a Ray runtime here, an ADDRESS joins a running cluster ('auto': "
               "the one this machine is part of). Needs pip install 'navrl[ray]'.")
+@click.option("--episodes", type=click.IntRange(1, 10_000_000), help="Training episodes per "
+              "trial instead of the sweep file's budget (a quick look: other trials, other "
+              "folders).")
+@click.option("--steps", type=click.IntRange(1, 10**12), help="Training env steps per trial "
+              "instead of the sweep file's budget.")
+@click.option("--cases", type=click.IntRange(1, 1_000_000), help="Evaluation cases per mission "
+              "instead of the sweep file's.")
 @click.option("--retry-failed", is_flag=True, help="Run the failed trials again (by default "
               "a failed trial is finished, like one that succeeded).")
 @click.option("--quiet", "-q", is_flag=True, help="No line per finished trial.")
 def sweep_command(sweep_file: str, out_dir: str | None, jobs: int | None,
-                  ray_address: str | None, retry_failed: bool, quiet: bool) -> None:
+                  ray_address: str | None, episodes: int | None, steps: int | None,
+                  cases: int | None, retry_failed: bool, quiet: bool) -> None:
     """Train and evaluate every trial of a sweep file (each variant with each seed, then the
-    baselines) and summarise them per variant, eval world and mission.
+    baselines) and summarise them per variant, eval world and mission. SWEEP is a file, or
+    the name of one in the checkout's sweeps/ (smoke, paper).
 
     --out gets sweep.csv (one row per trial and eval world and mission), summary.csv and
     summary.json (mean ± sd over seeds, the worst seed, Wilson intervals over the pooled
     cases) and trials/<variant>-s<seed>-<hash>/, each trial's run folder. A second run over
     the same folder skips the finished trials; Ctrl-C keeps them. Exit code 1 when a trial
-    failed (its row says why), 130 when interrupted.
+    failed (its row says why), 130 when interrupted. On a Ray cluster: `ray start --head` on
+    one machine, `ray start --address=HEAD:6379` on the others, then `navrl sweep SWEEP --ray
+    auto` on the head.
     """
     from pathlib import Path
 
     from navrl.run.sweep import run_sweep
-    from navrl.run.sweepfile import load_sweep
+    from navrl.run.sweepfile import load_sweep, sweep_path
 
-    sweep = load_sweep(sweep_file)
+    if episodes is not None and steps is not None:
+        raise click.UsageError("give --episodes or --steps, not both")
+    sweep = load_sweep(sweep_path(sweep_file)).with_budget(episodes, steps, cases)
     out = Path(out_dir) if out_dir else Path("runs") / Path(sweep_file).stem
     stop = _StopFlag()
     stop.install()

@@ -7,7 +7,7 @@
 # 500 cases of each mission, seeded by (2026, case), the same cases for every row, beside the
 # three baselines. 8 variants x 5 seeds: about 15 minutes with --jobs 2 on the project's
 # 2-core machine.
-world: ../worlds/a.yaml
+world: a                          # the bundled worlds/a.yaml
 train:
   episodes: 400
 seeds: [0, 1, 2, 3, 4]

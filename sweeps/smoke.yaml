@@ -1,6 +1,6 @@
 # The smoke sweep: 2 variants x 2 seeds on the tiny world, about a minute on the project's
-# 2-core machine (README, "Sweeps"). `navrl sweep sweeps/smoke.yaml --out runs/smoke`
-world: ../worlds/tiny.yaml        # paths are relative to this file
+# 2-core machine (README, "Sweeps"). `navrl sweep smoke --out runs/smoke`
+world: tiny                       # a bundled world (or a path relative to this file)
 variants:
   - name: paper
     about: the paper's learner, one world

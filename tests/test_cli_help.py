@@ -36,7 +36,7 @@ def shortened(argv: list[str]) -> list[str]:
     the example does, in seconds."""
     argv = list(argv)
     budget = {"train": ("--episodes", "2"), "eval": ("--episodes", "2"),
-              "render": ("--steps", "30")}.get(argv[0])
+              "sweep": ("--episodes", "2"), "render": ("--steps", "30")}.get(argv[0])
     if budget is None:
         return argv
     for flag, value in (budget, ("--steps", "300")):
@@ -53,6 +53,8 @@ def test_shortening_keeps_the_example_and_cuts_its_budget():
     assert shortened(["render", "a", "--case", "3"]) == ["render", "a", "--case", "3",
                                                          "--steps", "30"]
     assert shortened(["check", "a"]) == ["check", "a"]
+    assert shortened(["sweep", "smoke", "--episodes", "20"]) == ["sweep", "smoke", "--episodes",
+                                                                 "2"]
 
 
 @pytest.mark.slow

@@ -32,6 +32,7 @@ from navrl.run.rundir import RunDir
 from navrl.run.sweepfile import Sweep
 from navrl.run.sweepstats import summarize_sweep, summary_csv
 from navrl.run.trial import EvalWorld, TrialOutcome, TrialSpec
+from navrl.world import bundled
 from navrl.world.loader import apply_overrides, load_world, world_to_dict
 from navrl.world.profiles import apply_preset
 from navrl.world.schema import World
@@ -73,12 +74,20 @@ class Progress:
 
 # --------------------------------------------------------------------------- planning
 def world_file(name: str, sweep: Sweep, key: str) -> Path:
-    """The world file a sweep names: a path relative to the sweep file's folder."""
+    """The world file a sweep names: a path relative to the sweep file's folder, else a
+    bundled world's name (``a``, ``tiny``)."""
     path = Path(name) if Path(name).is_absolute() else sweep.folder / name
-    if not path.is_file():
-        raise WorldError(sweep.file, key, f"no world file {name!r} (paths are relative to "
-                                          f"the sweep file's folder, {str(sweep.folder)!r})")
-    return path
+    if path.is_file():
+        return path
+    if "/" not in name and os.sep not in name:
+        try:
+            found = bundled.world_path(name)
+        except WorldError as e:
+            raise WorldError(sweep.file, key, f"{name!r}: {e.message}") from None
+        if found.is_file():
+            return found
+    raise WorldError(sweep.file, key, f"no world file {name!r} (paths are relative to the "
+                                      f"sweep file's folder, {str(sweep.folder)!r})")
 
 
 def trial_key(settings: dict) -> str:

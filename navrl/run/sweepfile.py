@@ -8,14 +8,17 @@ seed, baselines). Unknown keys get a did-you-mean and bad values one line naming
 the dotted key, through the world loader's own machinery. Settings inside a variant's ``set``
 are checked when its trials are resolved: a bad one fails those trials, not the sweep.
 
-World paths are relative to the sweep file's folder.
+A world is a path relative to the sweep file's folder, or a bundled world's name (``a``,
+``tiny``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import itertools
 import json
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +26,7 @@ from typing import Any
 
 import yaml
 
+import navrl
 from navrl.agent.policies import BASELINES
 from navrl.errors import WorldError
 
@@ -33,6 +37,8 @@ from navrl.world.loader import MAX_FILE_BYTES, _convert_dataclass, _parse_yaml
 from navrl.world.profiles import PRESETS
 from navrl.world.schema import REQUIRED, f
 
+#: The bundled sweep files: a checkout's sweeps/ beside the package (a wheel has none).
+SWEEPS = Path(navrl.__file__).resolve().parent.parent / "sweeps"
 #: Variant names: row labels and the first part of trial folder names.
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+=,-]{0,119}")
 #: A grid key is a dotted config key, as ``--set`` takes it.
@@ -63,8 +69,9 @@ class Budget:
 
 @dataclass(frozen=True)
 class Evaluation:
-    worlds: tuple[str, ...] = f((), "World files the trained networks are evaluated on, "
-                                    "relative to the sweep file; empty = the training world. "
+    worlds: tuple[str, ...] = f((), "Worlds the trained networks are evaluated on (files "
+                                    "relative to the sweep file, or bundled names); empty = "
+                                    "the training world. "
                                     "Each is used as written, with the settings the weights "
                                     "carry (sensors, encoding, Safe-State move).", max_len=100)
     missions: tuple[str, ...] = f((), "Missions evaluated, one row each; empty = every mission "
@@ -79,7 +86,8 @@ class Evaluation:
 
 @dataclass(frozen=True)
 class SweepFile:
-    world: str = f(REQUIRED, "The training world file, relative to the sweep file.")
+    world: str = f(REQUIRED, "The training world: a file relative to the sweep file, or a "
+                             "bundled world's name (a, tiny, ...).")
     profile: str | None = f(None, "Preset applied over the world for every variant that names "
                                   "none.", choices=tuple(PRESETS))
     set: tuple[str, ...] = f((), "Overrides for every trial (dotted.key=value), after the "
@@ -136,11 +144,39 @@ class Sweep:
                 out.append(TrialSettings(name, v.about, v.profile, v.sets + tuple(combo)))
         return out
 
+    def with_budget(self, episodes: int | None = None, steps: int | None = None,
+                    cases: int | None = None) -> Sweep:
+        """The same sweep with another training budget or number of cases (a quick look
+        before the real run: its trials are other trials, in folders of their own)."""
+        spec = self.spec
+        if episodes is not None or steps is not None:
+            spec = dataclasses.replace(spec, train=Budget(episodes, steps))
+        if cases is not None:
+            spec = dataclasses.replace(spec, eval=dataclasses.replace(spec.eval, cases=cases))
+        return dataclasses.replace(self, spec=spec)
+
     def _own(self, v: Variant, named: dict[str, Variant]) -> tuple[str | None, tuple[str, ...]]:
         if v.base is None:
             return (v.profile or self.spec.profile), v.set
         base = named[v.base]
         return (v.profile or base.profile or self.spec.profile), base.set + v.set
+
+
+def sweep_path(arg: str) -> Path:
+    """The sweep file ``arg`` names: an existing path, else the name of one in the checkout's
+    ``sweeps/`` folder (``smoke`` or ``smoke.yaml``); an unknown name is one WorldError with
+    the closest ones."""
+    path = Path(arg)
+    if path.exists() or os.sep in arg or arg in (".", ".."):
+        return path
+    name = arg.removesuffix(".yaml")
+    names = sorted(p.stem for p in SWEEPS.glob("*.yaml")) if SWEEPS.is_dir() else []
+    if name in names:
+        return SWEEPS / f"{name}.yaml"
+    close = difflib.get_close_matches(name, names, n=2, cutoff=0.5)
+    hint = (" (did you mean " + " or ".join(f"'{c}'" for c in close) + "?)") if close else ""
+    raise WorldError(arg, "", f"no such file, and no bundled sweep of that name{hint}; "
+                              f"bundled: {', '.join(names) or 'none in this install'}")
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -266,4 +302,4 @@ def _product(sizes) -> int:
 
 
 __all__ = ["Sweep", "SweepFile", "Variant", "Budget", "Evaluation", "TrialSettings",
-           "load_sweep", "parse_sweep", "GRID_DOC"]
+           "load_sweep", "parse_sweep", "sweep_path", "GRID_DOC", "SWEEPS"]

@@ -107,15 +107,32 @@ def test_a_bad_sweep_file_is_one_line_naming_the_key(tmp_path, change, message):
 
 
 @pytest.mark.parametrize("change, message", [
-    ({"world": "missing.yaml"}, "world: no world file 'missing.yaml'"),
+    ({"world": "tiyn"}, "world: 'tiyn': no such file, and no bundled world of that name "
+                        "(did you mean 'tiny'?)"),
+    ({"world": "../nowhere/a.yaml"}, "world: no world file '../nowhere/a.yaml' (paths are "
+                                     "relative to the sweep file's folder"),
     ({"eval": {"missions": ["hpo"]}}, "eval.missions[0]: tiny has no mission 'hpo' (it has hop)"),
-    ({"eval": {"worlds": [TINY, "nope.yaml"]}}, "eval.worlds[1]: no world file 'nope.yaml'"),
-], ids=["world", "mission", "eval-world"])
+    ({"eval": {"worlds": [TINY, "nope.yaml"]}}, "eval.worlds[1]: 'nope.yaml': no such file"),
+], ids=["world-name", "world-path", "mission", "eval-world"])
 def test_worlds_and_missions_the_sweep_names_are_checked_before_any_trial(tmp_path, change,
                                                                          message):
     with pytest.raises(WorldError, match="^" + str(tmp_path)) as info:
         plan(load_sweep(sweep_file(tmp_path, **change)))
     assert message in str(info.value)
+
+
+def test_worlds_and_sweeps_go_by_bundled_names_too(tmp_path, monkeypatch):
+    from navrl.run.sweepfile import sweep_path
+
+    monkeypatch.chdir(tmp_path)  # names, not paths: from any folder
+    assert sweep_path("smoke") == sweep_path("smoke.yaml") == ROOT / "sweeps" / "smoke.yaml"
+    with pytest.raises(WorldError, match="^smok: no such file, and no bundled sweep of that "
+                                         "name \\(did you mean 'smoke'\\?\\); bundled: "):
+        sweep_path("smok")
+    by_name = plan(load_sweep(sweep_file(tmp_path, world="tiny", seeds=[0])))
+    by_path = plan(load_sweep(sweep_file(tmp_path, name="p.yaml", world=TINY, seeds=[0])))
+    assert [s.world for s in by_name] == [s.world for s in by_path]  # the same settings
+    assert by_name[0].evals[0].label == "tiny"
 
 
 def test_cli_bad_sweep_file_exits_2_with_one_line(tmp_path, capsys):
@@ -369,9 +386,9 @@ def test_a_bug_in_one_trial_is_its_row_with_the_traceback_kept(tmp_path, monkeyp
 @pytest.mark.slow
 def test_the_readmes_sweep_example_is_a_valid_sweep(tmp_path):
     text = (ROOT / "README.md").read_text()
-    start = text.index("```yaml\nworld: ../worlds/a.yaml") + len("```yaml\n")
-    path = tmp_path / "example.yaml"  # its paths are from sweeps/: made absolute here
-    path.write_text(text[start:text.index("```", start)].replace("../worlds/", f"{WORLDS}/"))
+    start = text.index("```yaml\nworld: a ") + len("```yaml\n")
+    path = tmp_path / "example.yaml"
+    path.write_text(text[start:text.index("```", start)])
     specs = plan(load_sweep(path))
     assert [s.variant for s in specs[::3]] == [
         "full,agent.hidden=32", "full,agent.hidden=64", "no-progress,agent.hidden=32",
@@ -415,11 +432,18 @@ def test_reproduce_paper_writes_its_tables_from_the_sweeps_summary(small_sweep, 
     doc = tmp_path / "results.md"
     script = ROOT / "benchmarks" / "reproduce_paper.py"
     proc = subprocess.run([sys.executable, str(script), "--sweep", sweep.file, "--out", str(out),
-                           "--jobs", "1", "--doc", str(doc)], capture_output=True, text=True,
-                          timeout=300)
+                           "--jobs", "1", "--doc", str(doc), "--img", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "0 run now, 5 finished before" in proc.stderr  # the sweep resumed: nothing retrained
     text = doc.read_text()
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        pass
+    else:  # the picture, linked from the document beside it
+        assert (tmp_path / "fig5.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert "](fig5.png)" in doc.read_text()
     for section in ("## Fig. 5", "## Trend slopes", "## Greedy evaluation",
                     "## Where the training reward goes", "## Reading the results"):
         assert section in text
