@@ -7,11 +7,13 @@ potential-field baselines) are sweeps/paper.yaml's; this script only runs that s
 its summary into the document, so every number in it is one the sweep wrote.
 
     python benchmarks/reproduce_paper.py --jobs 2                    # the study, ~15 min here
-    python benchmarks/reproduce_paper.py --sweep my-copy.yaml --doc /tmp/results.md   # quicker
+    python benchmarks/reproduce_paper.py --sweep my-copy.yaml --doc /tmp/r.md --img /tmp
     python benchmarks/reproduce_paper.py --ship worlds/weights       # + the bundled weights
 
 A second run over the same --out skips the trials that finished (the sweep resumes); when
-sweeps/navigator.yaml exists its variants get their own table.
+sweeps/navigator.yaml exists its variants get their own table. With matplotlib (the extra
+navrl[plot]) it also draws Fig. 5 of the first variant's seed 0 into docs/img/fig5.png (what
+`navrl plot RUN --reward-only` draws) and the document links it; without, the text chart only.
 """
 
 from __future__ import annotations
@@ -59,6 +61,8 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, help="trials at a time (navrl sweep --jobs)")
     ap.add_argument("--ray", help="navrl sweep --ray: local, or a cluster's address")
     ap.add_argument("--doc", default=str(ROOT / "docs" / "results.md"))
+    ap.add_argument("--img", default=str(ROOT / "docs" / "img"),
+                    help="folder of the figures (with matplotlib)")
     ap.add_argument("--no-doc", action="store_true", help="print only")
     ap.add_argument("--ship", metavar="DIR", help="copy seed 0's weights of paper and shaped "
                     "to DIR/a-paper.npz and DIR/a-shaped.npz")
@@ -70,13 +74,33 @@ def main() -> None:
         extra, t = sweep(NAVIGATOR, out.with_name(out.name + "-navigator"), args)
         total += t
     shipped = ship(summary, out, Path(args.ship)) if args.ship else {}
-    doc = render(summary, out, args, total, shipped, extra)
+    figure = None if args.no_doc else fig5(summary, out, Path(args.img))
+    doc = render(summary, out, args, total, shipped, extra, figure)
     print(doc)
     if not args.no_doc:
         from navrl.atomic import atomic_write_text
 
         atomic_write_text(args.doc, doc)
         print(f"wrote {args.doc}")
+
+
+def fig5(summary: dict, out: Path, folder: Path) -> Path | None:
+    """folder/fig5.png: `navrl plot --reward-only` of the first variant's seed 0, or None
+    without matplotlib (the extra navrl[plot])."""
+    from navrl.errors import NavrlError
+    from navrl.run import plot
+
+    try:
+        plot.matplotlib_figure()
+    except NavrlError as exc:
+        print(f"no figure: {exc}", flush=True)
+        return None
+    first = next(t for t in summary["training"].values() if t["ok"])["per_seed"][0]["folder"]
+    path = folder / "fig5.png"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    plot.save([plot.read_run(out / "trials" / first)], path, reward_only=True)
+    print(f"wrote {path}", flush=True)
+    return path
 
 
 def ship(summary: dict, out: Path, folder: Path) -> dict[str, Path]:
@@ -117,19 +141,22 @@ def segments(summary: dict, out: Path) -> tuple[list[tuple[str, int, int]], dict
             zip(sched, starts, starts[1:]) if a <= episodes], config
 
 
-def render(summary: dict, out: Path, args, total: float, shipped: dict, extra: dict | None
-           ) -> str:
+def render(summary: dict, out: Path, args, total: float, shipped: dict, extra: dict | None,
+           figure: Path | None = None) -> str:
     from navrl.engine.reward import TERMS
     from navrl.run.chart import reward_chart
     from navrl.world import tour
-    from navrl.world.config import load_world
+    from navrl.run.sweep import world_file
+    from navrl.run.sweepfile import load_sweep, sweep_path
+    from navrl.world.loader import load_world
 
     training, groups = summary["training"], summary["groups"]
     about = {v["name"]: v["about"] for v in summary["variants"]}
     names = [v for v in training if training[v]["ok"]]  # variants with a finished trial
     segs, config = segments(summary, out)
     episodes = config["train"]["episodes"]
-    world = load_world(Path(args.sweep).parent / summary["world"])
+    world = load_world(world_file(summary["world"], load_sweep(sweep_path(args.sweep)),
+                                  "world"))
     cmd = "python benchmarks/reproduce_paper.py " + " ".join(sys.argv[1:])
     load = os.getloadavg()
     lengths = "; ".join(f"{a}-{b} mission {m}, optimal tour {tour.tour_length(world, m):.0f} m"
@@ -157,11 +184,17 @@ def render(summary: dict, out: Path, args, total: float, shipped: dict, extra: d
         "",
         "```",
     ]
-    with open(out / "trials" / training[names[0]]["per_seed"][0]["folder"] / "episodes.csv") as fh:
+    first = out / "trials" / training[names[0]]["per_seed"][0]["folder"]
+    with open(first / "episodes.csv") as fh:
         rewards = [float(r["total_reward"]) for r in csv.DictReader(fh)]
     seg_head = " | ".join(f"{a}-{b} ({m})" for m, a, b in segs) if len(segs) > 1 else ""
-    lines += [reward_chart(rewards, title=f"total reward ({names[0]})"), "```", "",
-              "## Trend slopes (total reward per episode), mean ± sd over seeds", "",
+    lines += [reward_chart(rewards, title=f"total reward ({names[0]})"), "```", ""]
+    if figure is not None:
+        rel = os.path.relpath(figure, Path(args.doc).resolve().parent)
+        lines += [f"![Fig. 5: total reward per episode of {names[0]} seed "
+                  f"{training[names[0]]['per_seed'][0]['seed']}, with its least-squares trend "
+                  f"line]({Path(rel).as_posix()})", ""]
+    lines += ["## Trend slopes (total reward per episode), mean ± sd over seeds", "",
               f"| variant | what it tests | 1-{episodes} | " + (seg_head + " | " if seg_head
                                                                 else "")
               + "wall time per run [s] | env steps per run |",
