@@ -147,8 +147,9 @@ def plan(sweep: Sweep) -> list[TrialSpec]:
 
 
 def _folder_name(name: str) -> str:
-    """A variant's name as a folder name: characters a file system may refuse become _."""
-    return re.sub(r"[^A-Za-z0-9._+=,-]", "_", name)
+    """A variant's name as a folder name: characters a file system may refuse become _, and a
+    long grid name is cut (the folder's hash suffix keeps it unique)."""
+    return re.sub(r"[^A-Za-z0-9._+=,-]", "_", name)[:100]
 
 
 def _resolve(base: World, profile: str | None, sets: list[str], variant: str

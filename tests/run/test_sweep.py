@@ -190,6 +190,12 @@ def test_a_grid_is_every_combination_crossed_with_the_variants(tmp_path):
          ("agent.lr=0.02", "agent.hidden=32", 'agent.activation="relu"'))]
     specs = plan(sweep)
     assert [s.world["agent"]["hidden"] for s in specs[0:4:2]] == [16, 32]
+    long = load_sweep(sweep_file(tmp_path, name="long.yaml", seeds=[0], grid={
+        "agent.hidden": [16], "agent.lr": [0.02], "agent.gamma": [0.8], "agent.alpha": [0.4],
+        "reward.step_cost": [0.01], "reward.progress": [0.5], "robot.goal_turn_max_deg": [60]}))
+    cut = plan(long)[0]  # a name too long for a folder is cut; the hash keeps it unique
+    assert len(cut.variant) > 110 and len(cut.folder) == 100 + len("-s0-") + 8
+    assert cut.folder.endswith(f"-s0-{cut.key[:8]}")
 
 
 def test_ablations_each_undo_one_ingredient_of_their_base(tmp_path):
