@@ -34,18 +34,22 @@ def test_set_wins_over_the_preset():
 
 
 @pytest.mark.slow
-def test_eval_needs_the_preset_the_weights_were_trained_with(tmp_path):
+def test_weights_of_a_preset_evaluate_without_it_and_refuse_a_contradicting_one(tmp_path):
     run = tmp_path / "run"
-    r = CliRunner().invoke(cli, ["train", str(WORLDS / "tiny.yaml"), "--profile", "shaped", "--episodes",
-                                 "3", "--worlds", "2", "--out", str(run), "-q"])
+    r = CliRunner().invoke(cli, ["train", str(WORLDS / "tiny.yaml"), "--profile", "shaped",
+                                 "--episodes", "3", "--worlds", "2", "--out", str(run), "-q"])
     assert r.exit_code == 0, r.output
     w = str(run / "weights.npz")
-    r = CliRunner().invoke(cli, ["eval", str(WORLDS / "tiny.yaml"), "--weights", w, "--episodes", "2"])
-    assert r.exit_code != 0 and "--profile shaped" in str(r.exception)
-    r = CliRunner().invoke(cli, ["eval", str(WORLDS / "tiny.yaml"), "--weights", w, "--episodes", "2",
-                                 "--set", "perception.encoding=onehot"])
-    assert r.exit_code != 0 and "goal_turn_max_deg" in str(r.exception)
-    r = CliRunner().invoke(cli, ["eval", str(WORLDS / "tiny.yaml"), "--weights", w, "--episodes", "2",
-                                 "--profile", "shaped", "--json"])
-    assert r.exit_code == 0, r.output
-    assert json.loads(r.output.splitlines()[0])["episodes"] == 2
+    # the weights carry the shaped robot (encoding, Safe-State move): the same cases, the
+    # same outcomes with --profile shaped or without it (only the reward options differ)
+    plain = CliRunner().invoke(cli, ["eval", str(WORLDS / "tiny.yaml"), "--weights", w,
+                                     "--episodes", "2", "--json"])
+    shaped = CliRunner().invoke(cli, ["eval", str(WORLDS / "tiny.yaml"), "--weights", w,
+                                      "--episodes", "2", "--profile", "shaped", "--json"])
+    assert plain.exit_code == 0 and shaped.exit_code == 0, plain.output + shaped.output
+    drop = lambda text: {k: v for k, v in json.loads(text.splitlines()[0]).items()  # noqa: E731
+                         if k not in ("elapsed_s", "mean_total_reward", "mean_terms")}
+    assert drop(plain.output) == drop(shaped.output)
+    r = CliRunner().invoke(cli, ["eval", str(WORLDS / "tiny.yaml"), "--weights", w,
+                                 "--episodes", "2", "--set", "robot.goal_turn_max_deg=90"])
+    assert r.exit_code != 0 and "robot.goal_turn_max_deg" in str(r.exception)
