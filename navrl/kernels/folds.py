@@ -1,8 +1,9 @@
-"""Reductions over a short last axis, as folds over its columns.
+"""Reductions over a short last axis, as folds over its columns; NumPy's summation order.
 
 NumPy reduces a short last axis slowly: ``x.min(-1)`` of a (1024, 8) array took 52 us here,
 folding its 8 columns with ``np.minimum`` 8 us (``python benchmarks/numpy_costs.py`` measures
-both). The minimum is exact, so the fold gives the same bits as the reduction.
+both). The minimum is exact, so the fold gives the same bits as the reduction. A sum is not
+exact, so its one-world form (``pairwise_sum1``) adds in NumPy's order.
 """
 
 from __future__ import annotations
@@ -35,3 +36,36 @@ def min_groups(x: np.ndarray, groups: int, per: int) -> np.ndarray:
     for i in range(1, per):
         np.minimum(out, x[:, i:n:per], out=out)
     return out
+
+
+_PAIRWISE_UNROLL = 8  # NumPy's pairwise summation: 8 partial sums ...
+_PAIRWISE_BLOCK = 128  # ... over blocks of at most this many values, halved recursively
+
+
+def pairwise_sum1(values: list[float]) -> float:
+    """``np.add.reduce`` of a contiguous float64 run, in Python floats and NumPy's order, so
+    the same bits: the identity 0.0 plus the pairwise sum (fewer than 8 values in turn; up to
+    128 in 8 interleaved partial sums, combined pairwise, then the rest in turn; more, halved)."""
+    return 0.0 + _pairwise(values)
+
+
+def _pairwise(values: list[float]) -> float:
+    n = len(values)
+    if n < _PAIRWISE_UNROLL:
+        res = -0.0
+        for v in values:
+            res += v
+        return res
+    if n <= _PAIRWISE_BLOCK:
+        r = values[:_PAIRWISE_UNROLL]
+        whole = n - n % _PAIRWISE_UNROLL
+        for i in range(_PAIRWISE_UNROLL, whole, _PAIRWISE_UNROLL):
+            for j in range(_PAIRWISE_UNROLL):
+                r[j] += values[i + j]
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+        for v in values[whole:]:
+            res += v
+        return res
+    half = n // 2
+    half -= half % _PAIRWISE_UNROLL
+    return _pairwise(values[:half]) + _pairwise(values[half:])

@@ -1,4 +1,8 @@
-"""Pure NumPy geometry kernels: rays vs circles, segments and oriented boxes; distances; arcs."""
+"""Pure NumPy geometry kernels: rays vs circles, segments and oriented boxes; distances; arcs.
+
+A few kernels also have a form for one point in Python floats (the name ending in 1), beside
+the array form and with its bits, for the one-world engine (``navrl.engine.single``).
+"""
 
 from __future__ import annotations
 
@@ -47,6 +51,12 @@ def wrap_angle(a: npt.ArrayLike) -> np.ndarray:
     return r[()]
 
 
+def wrap_angle1(a: float) -> float:
+    """``wrap_angle`` of one float."""
+    r = a - _TWO_PI * float(math.floor((a + _PI) / _TWO_PI))
+    return -_PI if (r < -_PI or r >= _PI) else r
+
+
 def arc_endpoint(
     x: npt.ArrayLike,
     y: npt.ArrayLike,
@@ -69,6 +79,16 @@ def arc_endpoint(
         y + chord * np.sin(direction),
         wrap_angle(heading + 2.0 * half_turn),
     )
+
+
+def arc_endpoint1(turn: float, travel: float) -> tuple[float, float, float]:
+    """``arc_endpoint(0, 0, 0, turn, travel)`` in floats (np.sinc's own formula): the same
+    bits where ``math.cos`` and ``math.sin`` return NumPy's (``single.trig_agrees``)."""
+    half = 0.5 * turn
+    x = half / _PI
+    y = _PI * (1.0e-20 if x == 0 else x)  # np.sinc's guard at 0
+    chord = travel * (math.sin(y) / y)
+    return 0.0 + chord * math.cos(half), 0.0 + chord * math.sin(half), wrap_angle1(0.0 + 2.0 * half)
 
 
 def wheel_speeds(
@@ -268,6 +288,8 @@ class SegmentSet:
         self.ex, self.ey = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
         self.den = _safe_length2(self.ex, self.ey)
         self.size = self.ax.size
+        for v in (self.ax, self.ay, self.ex, self.ey, self.den):
+            v.setflags(write=False)
 
     def _distance(self, cx: np.ndarray, cy: np.ndarray, shape: tuple) -> np.ndarray:
         ax, ay, ex, ey, den = (v.reshape(shape) for v in
@@ -284,6 +306,25 @@ class SegmentSet:
     def to_columns(self, p: np.ndarray) -> np.ndarray:
         """Distance from points p (K, 2) to each segment, segments first: (S, K)."""
         return self._distance(p[:, 0][None], p[:, 1][None], (-1, 1))
+
+    def rows(self) -> list[tuple[float, float, float, float, float]]:
+        """Each segment's constants (ax, ay, ex, ey, den) as floats, for ``segment_distance1``."""
+        return list(zip(self.ax.tolist(), self.ay.tolist(), self.ex.tolist(), self.ey.tolist(),
+                        self.den.tolist()))
+
+
+def segment_distance1(px: float, py: float, ax: float, ay: float, ex: float, ey: float,
+                      den: float) -> float:
+    """``SegmentSet``'s distance from one point (px, py) to one segment a + u e, u in [0, 1]
+    (its constants from ``SegmentSet.rows``)."""
+    wx = px - ax
+    wy = py - ay
+    u = (wx * ex + wy * ey) / den
+    u = u if u >= 0.0 else 0.0
+    u = u if u <= 1.0 else 1.0
+    x = wx - u * ex
+    y = wy - u * ey
+    return math.sqrt(x * x + y * y)
 
 
 def point_segments(points: npt.ArrayLike, a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:

@@ -20,9 +20,10 @@ _TO_UNIT = 1.0 / 9007199254740992.0  # 2**-53
 # Streams: which consumer a counter belongs to (high 16 bits of the counter).
 PLACEMENT, WANDER, NOISE, HEADING, POLICY = 1, 2, 3, 4, 5
 
-# Children of the run's SeedSequence, by consumer.
-WORLD_STREAM, INIT_STREAM, EXPLORE_STREAM, REPLAY_STREAM = 0, 1, 2, 3
-N_STREAMS = 4
+# Children of the run's SeedSequence, by consumer. Child i is the same whatever the number
+# spawned, so a consumer added at the end changes no other's draws.
+WORLD_STREAM, INIT_STREAM, EXPLORE_STREAM = 0, 1, 2
+N_STREAMS = 3
 
 
 def mix64(x: np.ndarray) -> np.ndarray:
@@ -40,7 +41,7 @@ def run_keys(seed: int) -> list[int]:
 
 
 def child_generator(seed: int, stream: int) -> np.random.Generator:
-    """A ``Generator`` for a sequential consumer (initial weights, exploration, replay)."""
+    """A ``Generator`` for a sequential consumer (initial weights, exploration)."""
     return np.random.default_rng(np.random.SeedSequence(seed).spawn(N_STREAMS)[stream])
 
 
