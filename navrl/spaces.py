@@ -1,4 +1,4 @@
-"""Shared vocabulary: the six actions, the goal-seeking move, and the five state classes."""
+"""Shared vocabulary: the six actions, the goal-seeking move, sensor sectors, state classes."""
 
 from __future__ import annotations
 
@@ -21,6 +21,8 @@ ACTION_TRAVEL = np.array([1.0, 1.0, 1.0, 1.0, 1.0, -1.0])
 
 #: The forward actions F, L30, L60, R30, R60 (every action but B), as action ids.
 FORWARD_ACTIONS = np.arange(5)
+#: The action B: one step straight back.
+BACK = ACTION_NAMES.index("B")
 _FORWARD_TURNS = np.radians(ACTION_TURN_DEG[FORWARD_ACTIONS])
 
 
@@ -31,6 +33,14 @@ def nearest_forward_action(angle: np.ndarray) -> np.ndarray:
     gap = np.abs((angle[:, None] - _FORWARD_TURNS + math.pi) % (2 * math.pi) - math.pi)
     return FORWARD_ACTIONS[gap.argmin(-1)]
 
+
+#: The paper's seven range sensors, right to left: sector i is centred at -90 + 30 i deg from
+#: the heading, so sector FRONT_SECTOR looks straight ahead.
+SECTORS = 7
+SECTOR_SPACING_DEG = 30.0
+SECTOR_CENTRES_DEG = -90.0 + SECTOR_SPACING_DEG * np.arange(SECTORS)
+FRONT_SECTOR = SECTORS // 2
+SECTOR_CENTRES_DEG.setflags(write=False)
 
 # State classes, as small ints in arrays.
 SS, CS, DS, WS, FS = 0, 1, 2, 3, 4

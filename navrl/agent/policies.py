@@ -20,15 +20,21 @@ from navrl.agent.weights import load_weights
 from navrl.engine.perception import observation_size
 from navrl.errors import NavrlError, WeightsError
 from navrl.kernels import rng as crng
-from navrl.spaces import ACTION_NAMES, GOAL, NUM_ACTIONS, nearest_forward_action
+from navrl.spaces import (
+    ACTION_NAMES,
+    BACK,
+    FRONT_SECTOR,
+    GOAL,
+    NUM_ACTIONS,
+    SECTOR_CENTRES_DEG,
+    nearest_forward_action,
+)
 from navrl.world.config import World
 
 POLICY_NAMES: tuple[str, ...] = ("learned", "random", "goal", "potential-field")
 BASELINES: tuple[str, ...] = ("random", "goal", "potential-field")
 
-_BACK = 5  # index of B in the action set
-_FRONT = 3  # sector centred on the heading (sectors are -90, -60, ..., 90 deg)
-_SECTOR_THETA = np.radians(-90.0 + 30.0 * np.arange(7))  # sector centres [rad]
+_SECTOR_THETA = np.radians(SECTOR_CENTRES_DEG)  # [rad]
 _SECTOR_COS, _SECTOR_SIN = np.cos(_SECTOR_THETA), np.sin(_SECTOR_THETA)
 
 
@@ -110,7 +116,7 @@ class PotentialFieldPolicy(Policy):
                              "PotentialFieldPolicy.for_world(world)")
         phi = self.heading_change(env.sector_range, env.target_bearing)
         actions = nearest_forward_action(phi)
-        return np.where(env.sector_range[:, _FRONT] < self.backoff, _BACK, actions)
+        return np.where(env.sector_range[:, FRONT_SECTOR] < self.backoff, BACK, actions)
 
 
 class LearnedPolicy(Policy):

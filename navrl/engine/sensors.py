@@ -1,6 +1,7 @@
 """The seven range sensors: ray casts against the same geometry contact uses.
 
-Sector i (0..6) is centred at -90 + 30 i deg from the heading (right to left) and casts
+Sector i (0..6) is centred at ``spaces.SECTOR_CENTRES_DEG[i]`` = -90 + 30 i deg from the heading
+(right to left) and casts
 ``rays_per_sector`` rays spread evenly across its width; it reports the nearest hit within
 range d_bou, and whether that hit is static wall geometry (the paper's U). One more ray,
 toward the current waypoint, tells whether the waypoint is in line of sight.
@@ -16,6 +17,7 @@ import numpy as np
 from navrl.kernels import geometry as geo
 from navrl.kernels import rng as crng
 from navrl.kernels.folds import min_groups, min_last
+from navrl.spaces import SECTOR_CENTRES_DEG
 from navrl.world.config import Sensors
 
 
@@ -34,7 +36,7 @@ class Scan:
 def ray_offsets(cfg: Sensors) -> np.ndarray:
     """(K,) ray angles relative to the heading [rad], sector by sector, right to left."""
     width = cfg.sector_width_deg
-    centres = -90.0 + 30.0 * np.arange(cfg.sectors)
+    centres = SECTOR_CENTRES_DEG[: cfg.sectors]
     k = cfg.rays_per_sector
     within = -width / 2 + width * (np.arange(k) + 0.5) / k
     return np.radians((centres[:, None] + within[None]).ravel())

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from navrl.engine.perception import distance_levels
-from navrl.engine.reward import TERMS, reward_terms
+from navrl.engine.reward import TERMS, reward_table
 from navrl.spaces import CS, DS, FS, SS, WS
 from navrl.world.config import Reward, Thresholds
 
@@ -18,10 +18,10 @@ ZONE = {"SS": SS, "CS": CS, "DS": DS}
 
 def one(prev_zone, cls, zone, prev_dmin, dmin, progress=0.0, opts=Reward()):
     lv = lambda d: distance_levels(np.array([d]), TH.level_width, 10)  # noqa: E731
-    terms = reward_terms(np.array([prev_zone]), np.array([cls]), np.array([zone]), lv(prev_dmin),
+    table = reward_table(np.array([prev_zone]), np.array([cls]), np.array([zone]), lv(prev_dmin),
                          lv(dmin), np.array([prev_dmin]), np.array([dmin]),
                          np.array([progress]), TH, opts)
-    return {k: float(v[0]) for k, v in terms.items()}
+    return {k: float(v[0]) for k, v in zip(TERMS, table)}
 
 
 CASES = [
