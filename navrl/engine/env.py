@@ -8,12 +8,12 @@ only on (run seed, e): see ``navrl.kernels.rng``.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from navrl.engine.perception import (
+    danger,
     distance_levels,
     observation_size,
     state_class,
@@ -21,7 +21,7 @@ from navrl.engine.perception import (
     target_region,
     zone,
 )
-from navrl.engine.reward import TERMS, reward_table
+from navrl.engine.reward import TERMS, reward_sum, reward_table
 from navrl.engine.sensors import Scan, Scanner
 from navrl.engine.sim import Layout, Sim, build_layout
 from navrl.engine.single import OneWorld, trig_agrees
@@ -68,7 +68,6 @@ class StepResult:
     zone: np.ndarray  # (B,) SS / CS / DS of ``obs`` (what the hybrid rule looks at)
     final_zone: np.ndarray  # (B,) SS / CS / DS of ``final_obs``
     episodes: Episodes | None = None  # finished this step (active worlds only)
-    info: dict = field(default_factory=dict)
 
 
 # "auto": the one-world engine (navrl.engine.single) for B = 1, the batched one otherwise
@@ -151,16 +150,18 @@ class VecEnv:
         self.level = np.zeros(b, np.int64)
         self.dmin = np.zeros(b)
         self.clearance = np.zeros(b)
-        self._last_scan: Scan | Callable[[], Scan] | None = None
+        self._last_scan: Scan | None = None
         # what the sensors report about the current state of every world, for policies
         self.sector_range = np.zeros((b, 7))
         self.wall = np.zeros((b, 7), bool)
         self.target_bearing = np.zeros(b)
         self.target_distance = np.zeros(b)
-        self._ret = np.zeros(b)
-        self._terms = np.zeros((len(TERMS), b))  # per-episode sums, rows in TERMS order
-        self._min_clear = np.zeros(b)
-        self._near = np.zeros(b, np.int64)
+        # the running episodes' statistics so far (the one-world engine keeps world 0's
+        # between steps: read them after ``OneWorld.flush``, as state_dict and episode ends do)
+        self.episode_return = np.zeros(b)
+        self.episode_terms = np.zeros((len(TERMS), b))  # rows in TERMS order
+        self.episode_min_clearance = np.zeros(b)  # [m]
+        self.episode_near_misses = np.zeros(b, np.int64)  # steps with clearance < d_warn
         # one world: the scalar engine, unless asked for the batched one (or where math.cos
         # and np.cos disagree, which would break bit-identity)
         use_single = engine == "single" or (engine == "auto" and b == 1 and trig_agrees())
@@ -175,6 +176,9 @@ class VecEnv:
     _ENV_STATE = ("episode", "mission", "wp", "steps", "active", "done", "obs", "zone", "level",
                   "dmin", "clearance", "_ret", "_min_clear", "_near", "sector_range", "wall",
                   "target_bearing", "target_distance", "target")
+    # state_dict keys (a checkpoint's format) of attributes named otherwise
+    _ATTR = {"_ret": "episode_return", "_min_clear": "episode_min_clearance",
+             "_near": "episode_near_misses"}
 
     def state_dict(self) -> dict[str, np.ndarray]:
         """Every array that changes while stepping (for bit-exact checkpoints); each leads
@@ -182,8 +186,8 @@ class VecEnv:
         if self._single is not None:
             self._single.flush()
         d = {f"sim.{k}": getattr(self.sim, k).copy() for k in self._SIM_STATE}
-        d.update({k: getattr(self, k).copy() for k in self._ENV_STATE})
-        d["terms"] = self._terms.T.copy()  # (B, T): every array here leads with B
+        d.update({k: getattr(self, self._ATTR.get(k, k)).copy() for k in self._ENV_STATE})
+        d["terms"] = self.episode_terms.T.copy()  # (B, T): every array here leads with B
         d["next_episode"] = np.array(self.next_episode, np.int64)
         return d
 
@@ -202,16 +206,16 @@ class VecEnv:
         for k in self._SIM_STATE:
             setattr(self.sim, k, np.array(d[f"sim.{k}"]))
         for k in self._ENV_STATE:
-            setattr(self, k, np.array(d[k]))
-        self._terms = np.ascontiguousarray(np.array(d["terms"]).T)
+            setattr(self, self._ATTR.get(k, k), np.array(d[k]))
+        self.episode_terms = np.ascontiguousarray(np.array(d["terms"]).T)
         self.sim.invalidate_caches()
         self.next_episode = int(d["next_episode"])
 
     @property
     def last_scan(self) -> Scan | None:
         """The scan of the last step (before any reset)."""
-        if callable(self._last_scan):  # the one-world engine builds it when asked
-            self._last_scan = self._last_scan()
+        if self._single is not None:  # the one-world engine builds it when asked
+            return self._single.last_scan()
         return self._last_scan
 
     # ------------------------------------------------------------------ helpers
@@ -245,12 +249,12 @@ class VecEnv:
 
     def _observe(self, scan: Scan) -> np.ndarray:
         q, n = self._th.level_width, self.n_levels
-        danger = n - distance_levels(scan.sector_range, q, n)
         region = target_region(scan.target_bearing, self.world.perception.target_regions)
         detected = scan.target_distance <= self._d_bou
         if self.world.perception.target_detection == "line_of_sight":
             detected &= scan.target_visible
-        return state_vector(danger, n, region, detected, scan.wall, self.encoding)
+        return state_vector(danger(scan.sector_range, q, n), n, region, detected, scan.wall,
+                            self.encoding)
 
     # ------------------------------------------------------------------ reset
     def reset(self, episodes: np.ndarray | None = None) -> np.ndarray:
@@ -308,10 +312,10 @@ class VecEnv:
         for name in self._FIRST:
             getattr(self, name)[rows] = first[name]
         clear = first["clearance"]
-        self._ret[rows] = 0.0
-        self._terms[:, rows] = 0.0
-        self._min_clear[rows] = clear
-        self._near[rows] = 0
+        self.episode_return[rows] = 0.0
+        self.episode_terms[:, rows] = 0.0
+        self.episode_min_clearance[rows] = clear
+        self.episode_near_misses[rows] = 0
 
     def _drawn_ahead(self, episodes: np.ndarray) -> dict[str, np.ndarray] | None:
         """The first states of ``episodes`` when all were drawn ahead (each is used once)."""
@@ -344,7 +348,7 @@ class VecEnv:
         # reward (Table 1 as named terms)
         table = reward_table(self.zone, cls, z, self.level, level, self.dmin, d_min,
                              prev_dist - scan.target_distance, th, self.world.reward)
-        reward = table.sum(0)
+        reward = reward_sum(table)
         terms = dict(zip(TERMS, table))
 
         # missions and episode ends
@@ -371,10 +375,10 @@ class VecEnv:
         self._keep_scan(scan, slice(None))
 
         # episode statistics
-        self._ret += reward
-        self._terms += table
-        np.minimum(self._min_clear, clear, out=self._min_clear)
-        self._near += clear < th.d_warn
+        self.episode_return += reward
+        self.episode_terms += table
+        np.minimum(self.episode_min_clearance, clear, out=self.episode_min_clearance)
+        self.episode_near_misses += clear < th.d_warn
 
         done = (terminated | truncated) & self.active & ~self.done
         result = StepResult(obs, obs, reward, terms, terminated, truncated, cls, z, z)
@@ -415,13 +419,14 @@ class VecEnv:
         wp_reached = np.minimum(self.wp[rows], self.n_waypoints[mission])
         return Episodes(
             rows=rows, episode=self.episode[rows].copy(), mission=mission.copy(),
-            outcome=outcome, total_reward=self._ret[rows].copy(),
-            terms=dict(zip(TERMS, self._terms[:, rows])),
+            outcome=outcome, total_reward=self.episode_return[rows].copy(),
+            terms=dict(zip(TERMS, self.episode_terms[:, rows])),
             steps=self.steps[rows].copy(), waypoints_reached=wp_reached,
             waypoints_total=self.n_waypoints[mission],
             path_length=self.steps[rows] * self.world.robot.step_length,
-            optimal_length=self.optimal[mission], min_clearance=self._min_clear[rows].copy(),
-            near_miss_steps=self._near[rows].copy())
+            optimal_length=self.optimal[mission],
+            min_clearance=self.episode_min_clearance[rows].copy(),
+            near_miss_steps=self.episode_near_misses[rows].copy())
 
     def _autoreset(self, rows: np.ndarray) -> None:
         episodes = self.next_episode + np.arange(rows.size)

@@ -77,9 +77,12 @@ class Scanner:
     def __init__(self, cfg: Sensors, wall_a: np.ndarray, wall_b: np.ndarray,
                  circles, boxes):
         self.cfg = cfg
-        self.offsets = ray_offsets(cfg)
+        self.offsets = ray_offsets(cfg)  # (K,) [rad], read-only, as the next two
         self.n_rays = self.offsets.size
-        self._cos, self._sin = np.cos(self.offsets), np.sin(self.offsets)
+        # each ray's direction in the robot's frame (rotated by the heading in every scan)
+        self.offset_cos, self.offset_sin = np.cos(self.offsets), np.sin(self.offsets)
+        for a in (self.offsets, self.offset_cos, self.offset_sin):
+            a.setflags(write=False)
         self.wall_a, self.wall_b = wall_a, wall_b
         self.ci, self.bi = circles, boxes
         self.range = cfg.range
@@ -102,8 +105,8 @@ class Scanner:
         # world, not per ray), then the line of sight (east when standing on the waypoint)
         dirs = np.empty((b, k + 1, 2))
         ch, sh = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
-        np.subtract(ch * self._cos, sh * self._sin, out=dirs[:, :k, 0])
-        np.add(sh * self._cos, ch * self._sin, out=dirs[:, :k, 1])
+        np.subtract(ch * self.offset_cos, sh * self.offset_sin, out=dirs[:, :k, 0])
+        np.add(sh * self.offset_cos, ch * self.offset_sin, out=dirs[:, :k, 1])
         there = t_dist == 0.0
         np.divide(to_t, (t_dist + there)[:, None], out=dirs[:, k])
         dirs[:, k, 0] += there

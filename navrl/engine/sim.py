@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from navrl.errors import WorldError
+from navrl.engine.placement import place_random
 from navrl.kernels import geometry as geo
 from navrl.kernels import rng as crng
 from navrl.kernels.folds import min_last
@@ -22,10 +22,7 @@ from navrl.world.config import World
 
 STATIC, BOUNCE, WANDER, PATROL = 0, 1, 2, 3
 _MOTION_IDS = {"static": STATIC, "bounce": BOUNCE, "wander": WANDER, "patrol": PATROL}
-_PLACEMENT_CANDIDATES = 16  # positions drawn per world per round; the first valid one is used
-_PLACEMENT_ROUNDS = 64
-_FIRST_TRIES = 8  # of the first round, tested for every slot at once (about half pass)
-# Skipping tests that cannot come true (move_obstacles here, and navrl.engine.single): a gap is
+# Skipping tests that cannot come true (ObstacleMotion here, and navrl.engine.single): a gap is
 # trusted less SKIP_MARGIN [m] (far more than rounding, far less than any distance that
 # matters), and a move's nominal length is widened to STRIDE_WIDEN x it + STRIDE_PAD [m].
 SKIP_MARGIN = 1e-9
@@ -133,6 +130,10 @@ class Sim:
     and obstacle-wall motion), ``radius (B, M)`` (cylinders), ``half (B, M, 2)`` and ``heading
     (B, M)`` (boxes), ``goal (B, M, 2)`` (wander / patrol target), ``goal_count (B, M)``,
     ``patrol_index (B, M)``.
+
+    Read-only tables: ``moves`` (each action's arc, ``ActionMoves``), ``walls`` (every wall
+    segment, the boundary included: contact and rays) and ``inner_walls`` (the world file's
+    walls: obstacle motion), both ``geometry.SegmentSet``; ``obstacles`` moves the obstacles.
     """
 
     def __init__(self, world: World, layout: Layout, num_worlds: int):
@@ -157,28 +158,10 @@ class Sim:
         self.epoch = 0  # counts resets and state set from outside (see invalidate_caches)
         self._ci = layout.circle_slots
         self._bi = layout.box_slots
-        self._moving = layout.motion != STATIC
-        self._any_moving = bool(self._moving.any())
-        self._any_bounce = bool((layout.motion == BOUNCE).any())
-        # each action's end pose in the robot's frame, from the exact arc (GOAL: straight)
-        turn = np.append(np.radians(ACTION_TURN_DEG), 0.0)
-        travel = np.append(ACTION_TRAVEL, 1.0) * self.step_length
-        self._dx, self._dy, self._dh = geo.arc_endpoint(0.0, 0.0, 0.0, turn, travel)
-        limit = world.robot.goal_turn_max_deg
-        self._goal_turn_max = None if limit is None else math.radians(limit)
-        # the moving slots are the i of the wall and pair tests (static slots are never
-        # blocked): slot of each, and the (j, i) of each slot with itself (never a contact)
-        self._mv = np.flatnonzero(self._moving)
-        self._self_pair = (self._mv, np.arange(self._mv.size))
-        self._walls = geo.SegmentSet(layout.wall_a, layout.wall_b)  # contact
-        self._inner = geo.SegmentSet(layout.inner_a, layout.inner_b)  # obstacle motion
-        self._seek = (layout.motion == WANDER) | (layout.motion == PATROL)
-        # move_obstacles' test agendas: the step (``_tick``) from which the wall tests of
-        # moving slot i in world b (M_i, B), and the pair test (j, i) (M_j, M_i, B), could come
-        # true. None = test everything at the next step.
-        self._tick = 0
-        self._wall_due: np.ndarray | None = None
-        self._pair_due: np.ndarray | None = None
+        self.moves = ActionMoves.of(world.robot)
+        self.walls = geo.SegmentSet(layout.wall_a, layout.wall_b)
+        self.inner_walls = geo.SegmentSet(layout.inner_a, layout.inner_b)
+        self.obstacles = ObstacleMotion(layout, self.inner_walls, b)
 
     # ------------------------------------------------------------------ reset
     # the obstacle arrays an episode starts from (pure functions of its key), in reset order
@@ -195,7 +178,7 @@ class Sim:
         self.patrol_index[rows] = 0
         for name in self._START:
             getattr(self, name)[rows] = start[name]
-        self._refresh_caches(rows)
+        self.obstacles.restart(rows)
 
     def start_state(self, keys: np.ndarray) -> dict[str, np.ndarray]:
         """The obstacle arrays (E, M, ...) that episodes with ``keys`` (E,) start from."""
@@ -207,7 +190,7 @@ class Sim:
               "heading": np.repeat(lay.heading0[None], r, 0),
               "speed": np.repeat(lay.speed0[None], r, 0)}
         if lay.random.any():
-            self._place_random(st, keys)
+            place_random(self.world, lay, st, keys)
         bound = np.where(lay.is_circle, st["radius"], np.hypot(*np.moveaxis(st["half"], -1, 0)))
         st["bound"] = bound
         # initial velocities and goals
@@ -219,22 +202,165 @@ class Sim:
         goal = np.broadcast_to(lay.patrol_points[:, 0], (r,) + lay.patrol_points[:, 0].shape).copy()
         wander = lay.motion == WANDER
         if wander.any():
-            goal[:, wander] = self._wander_goals(keys, np.zeros((r, wander.sum()), np.int64),
-                                                 np.flatnonzero(wander), bound[:, wander])
+            goal[:, wander] = wander_goals(lay, keys, np.zeros((r, wander.sum()), np.int64),
+                                           np.flatnonzero(wander), bound[:, wander])
         st["goal"] = goal
         return st
 
     def invalidate_caches(self) -> None:
-        """After state was set from outside: forget move_obstacles' test agendas, and tell
+        """After state was set from outside: forget the obstacles' test agendas, and tell
         the one-world engine (``navrl.engine.single``) to read the state again."""
         self.forget_caches()
         self.epoch += 1
 
     def forget_caches(self) -> None:
-        """Forget move_obstacles' test agendas: every test runs at the next step."""
+        """Forget the obstacles' test agendas: every test runs at the next step."""
+        self.obstacles.forget()
+
+    # ------------------------------------------------------------------ robot
+    def move_robot(self, actions: np.ndarray, target: np.ndarray) -> None:
+        """Execute actions (B,) in 0..6; GOAL turns to face ``target`` (B, 2) and steps.
+
+        Each action is the exact arc of ``geometry.arc_endpoint``, tabulated in the robot's
+        frame once (``moves``) and rotated into the world here."""
+        pose, mv = self.pose, self.moves
+        h = pose[:, 2]
+        dx, dy, dh = mv.dx[actions], mv.dy[actions], mv.dh[actions]
+        goal = actions == GOAL
+        if goal.any():
+            bearing = np.arctan2(target[:, 1] - pose[:, 1], target[:, 0] - pose[:, 0])
+            if mv.goal_turn_max is None:  # face the waypoint at once, then step straight
+                h = np.where(goal, bearing, h)
+            else:  # an arc turning toward it by at most the limit
+                dx[goal], dy[goal], dh[goal] = geo.arc_endpoint(
+                    0.0, 0.0, 0.0, mv.goal_turn(bearing[goal], h[goal]), self.step_length)
+        c, s = np.cos(h), np.sin(h)
+        pose[:, 0] += c * dx - s * dy
+        pose[:, 1] += s * dx + c * dy
+        pose[:, 2] = geo.wrap_angle(h + dh)
+
+    # ------------------------------------------------------------------ obstacles
+    def move_obstacles(self) -> None:
+        """Advance every moving obstacle by dt (``ObstacleMotion.step``)."""
+        self.obstacles.step(self)
+
+    # ------------------------------------------------------------------ contact
+    def contact(self, rows=slice(None)) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Exact distances from the robot's centre to every surface, all around, in worlds
+        ``rows`` (a slice or index array; R of them).
+
+        Returns ``(clearance (R,), walls (R, S), circles (R, Mc), boxes (R, Mb))``: signed
+        (negative inside an obstacle); clearance is their minimum (inf when there is nothing).
+        """
+        p = self.pose[rows, :2]
+        lay, b = self.layout, p.shape[0]
+        walls = self.walls.to_points(p) if lay.wall_a.size else np.zeros((b, 0))
+        center = self.center[rows]
+        ci, bi = self._ci, self._bi
+        circles = geo.point_circles(p, center[:, ci], self.radius[rows, ci])
+        boxes = geo.point_boxes(p, center[:, bi], self.half[rows, bi], self.heading[rows, bi])
+        d = np.full(b, np.inf)
+        for part in (walls, circles, boxes):
+            if part.shape[1]:
+                np.minimum(d, min_last(part), out=d)
+        return d, walls, circles, boxes
+
+
+@dataclass(frozen=True)
+class ActionMoves:
+    """Each action's step in the robot's frame, rows in action order then GOAL (A + 1,);
+    every array read-only."""
+
+    turn: np.ndarray  # heading change [rad]; GOAL's row is 0 (it turns toward the waypoint)
+    travel: np.ndarray  # signed arc length of the axle midpoint [m]
+    dx: np.ndarray  # end position ahead [m] ...
+    dy: np.ndarray  # ... and to the left [m], from the exact arc
+    dh: np.ndarray  # end heading change, wrapped [rad]
+    goal_turn_max: float | None  # GOAL's largest turn [rad]; None: it faces the waypoint
+
+    @classmethod
+    def of(cls, robot) -> ActionMoves:
+        """The moves of ``robot`` (``config.Robot``): its step length and GOAL's turn limit."""
+        turn = np.append(np.radians(ACTION_TURN_DEG), 0.0)
+        travel = np.append(ACTION_TRAVEL, 1.0) * robot.step_length
+        dx, dy, dh = geo.arc_endpoint(0.0, 0.0, 0.0, turn, travel)
+        for a in (turn, travel, dx, dy, dh):
+            a.setflags(write=False)
+        limit = robot.goal_turn_max_deg
+        return cls(turn, travel, dx, dy, dh, None if limit is None else math.radians(limit))
+
+    def goal_turn(self, bearing: np.ndarray, heading: np.ndarray) -> np.ndarray:
+        """GOAL's heading change toward world bearings (K,) from headings (K,) [rad]."""
+        turn = geo.wrap_angle(bearing - heading)
+        if self.goal_turn_max is None:
+            return turn
+        return np.clip(turn, -self.goal_turn_max, self.goal_turn_max)
+
+    def goal_turn1(self, bearing: float, heading: float) -> float:
+        """``goal_turn`` for one world."""
+        turn = geo.wrap_angle1(bearing - heading)
+        m = self.goal_turn_max
+        if m is None:
+            return turn
+        return -m if turn < -m else (m if turn > m else turn)
+
+
+def wander_goals(lay: Layout, keys: np.ndarray, counts: np.ndarray, slots: np.ndarray,
+                 bound: np.ndarray) -> np.ndarray:
+    """A fresh random-waypoint target per (world, slot): keys (R,), goal counts (R, n), slots
+    (n,) or (R, n), bounding radii (R, n) -> (R, n, 2), inside the arena by the bound."""
+    w, h = lay.arena
+    ctr = (counts.astype(np.uint64) << np.uint64(20)) + slots.astype(np.uint64)
+    ux = crng.uniform(keys, crng.WANDER, ctr * np.uint64(2))
+    uy = crng.uniform(keys, crng.WANDER, ctr * np.uint64(2) + np.uint64(1))
+    return np.stack([bound + ux * (w - 2 * bound), bound + uy * (h - 2 * bound)], -1)
+
+
+def wander_goal1(arena: tuple[float, float], key: int, count: int, slot: int, bound: float
+                 ) -> tuple[float, float]:
+    """``wander_goals`` for one world and slot, by ``rng.uniform1``."""
+    w, h = arena
+    ctr = (count << 20) + slot
+    ux = crng.uniform1(key, crng.WANDER, ctr * 2)
+    uy = crng.uniform1(key, crng.WANDER, ctr * 2 + 1)
+    return bound + ux * (w - 2 * bound), bound + uy * (h - 2 * bound)
+
+
+class ObstacleMotion:
+    """Moves the obstacles of B worlds one step, and keeps the agendas of the tests that can
+    refuse a move (wall tests of each moving slot, pair tests of each pair with a mover).
+
+    An agenda entry is the step (``tick``) from which a test could come true: the wall tests of
+    moving slot i in world b (M_i, B), the pair test (j, i) (M_j, M_i, B). None: test
+    everything at the next step.
+    """
+
+    def __init__(self, layout: Layout, inner_walls: geo.SegmentSet, num_worlds: int):
+        self.layout = layout
+        self.inner_walls = inner_walls
+        self.num_worlds = num_worlds
+        self.moving = layout.motion != STATIC
+        self.any_moving = bool(self.moving.any())
+        self._any_bounce = bool((layout.motion == BOUNCE).any())
+        self._seek = (layout.motion == WANDER) | (layout.motion == PATROL)
+        # the moving slots are the i of the wall and pair tests (static slots are never
+        # blocked): slot of each, and the (j, i) of each slot with itself (never a contact)
+        self._mv = np.flatnonzero(self.moving)
+        self._self_pair = (self._mv, np.arange(self._mv.size))
+        self.tick = 0
+        self._wall_due: np.ndarray | None = None
+        self._pair_due: np.ndarray | None = None
+
+    @property
+    def has_agenda(self) -> bool:
+        """Whether any test's next step is known (False: every test runs at the next step)."""
+        return self._wall_due is not None or self._pair_due is not None
+
+    def forget(self) -> None:
+        """Every test runs at the next step."""
         self._wall_due = self._pair_due = None
 
-    def _refresh_caches(self, rows: np.ndarray) -> None:
+    def restart(self, rows: np.ndarray) -> None:
         """Worlds ``rows`` start new episodes: all their tests run at the next step."""
         if self._wall_due is not None:
             self._wall_due[:, rows] = 0
@@ -243,167 +369,26 @@ class Sim:
             j, i = self._self_pair
             self._pair_due[j[:, None], i[:, None], rows] = _NEVER
 
-    def _wander_goals(self, keys: np.ndarray, counts: np.ndarray, slots: np.ndarray,
-                      bound: np.ndarray) -> np.ndarray:
-        """A fresh random-waypoint target per (world, slot): (R, n) -> (R, n, 2)."""
-        w, h = self.layout.arena
-        ctr = (counts.astype(np.uint64) << np.uint64(20)) + slots.astype(np.uint64)
-        ux = crng.uniform(keys, crng.WANDER, ctr * np.uint64(2))
-        uy = crng.uniform(keys, crng.WANDER, ctr * np.uint64(2) + np.uint64(1))
-        return np.stack([bound + ux * (w - 2 * bound), bound + uy * (h - 2 * bound)], -1)
-
-    def _place_random(self, st: dict[str, np.ndarray], keys: np.ndarray) -> None:
-        """Draw sizes, speeds, headings and non-overlapping positions for the random slots of
-        the start states ``st`` (E, M, ...) of episodes ``keys`` (E,)."""
-        lay, cfg = self.layout, self.world.dynamic.random
-        slots = np.flatnonzero(lay.random)
-        n, c = slots.size, _PLACEMENT_CANDIDATES
-        circ = lay.is_circle[slots]
-        r = keys.size
-        # fields 0-4 of slot k (counter 8 k + field): radius, length, width, heading, speed
-        u = crng.uniform(keys, crng.PLACEMENT, (np.arange(n)[:, None] * 8 + np.arange(5))[None])
-        lo, hi = np.array([cfg.radius, cfg.length, cfg.width, (0.0, math.pi), cfg.speed]).T
-        u = lo + u * (hi - lo)  # (R, n, 5)
-        radius, heading = u[..., 0], u[..., 3]
-        half = u[..., 1:3] / 2
-        speed = u[..., 4] if cfg.motion != "static" else np.zeros((r, n))
-        bound = np.where(circ, radius, np.hypot(half[..., 0], half[..., 1]))  # (R, n)
-
-        fixed = ~lay.random
-        others_c = lay.center0[fixed]  # (F, 2) fixed obstacles every layout keeps clear of
-        others_b = np.where(lay.is_circle[fixed], lay.radius0[fixed],
-                            np.hypot(lay.half0[fixed, 0], lay.half0[fixed, 1]))
-        w, h = lay.arena
-        gap = cfg.clearance
-        keep_r = max(self.world.robot.radius, self.world.thresholds.d_win)
-
-        def candidates(keys: np.ndarray, j: np.ndarray, tries: np.ndarray, bnd: np.ndarray):
-            """Candidate centres number ``tries`` (C,) for slots ``j`` (J, 1) of worlds with
-            ``keys`` (T,) and bounding radii ``bnd`` (T, J, 1), each checked against what
-            never moves (fixed obstacles, walls, keep-out points): pos (T, J, C, 2), ok."""
-            ctr = np.uint64(1 << 24) + np.uint64(2) * (
-                tries.astype(np.uint64) * np.uint64(n) + j.astype(np.uint64))  # (J, C)
-            ux = crng.uniform(keys, crng.PLACEMENT, ctr[None])
-            uy = crng.uniform(keys, crng.PLACEMENT, ctr[None] + np.uint64(1))
-            pos = np.stack([bnd + ux * (w - 2 * bnd), bnd + uy * (h - 2 * bnd)], -1)
-            # distances with the fixed things on a leading axis: folding it is elementwise
-            px, py = pos[None, ..., 0], pos[None, ..., 1]
-            d = geo.norm2(px - lay.keepout[:, 0, None, None, None],
-                         py - lay.keepout[:, 1, None, None, None])  # (Q, T, J, C)
-            ok = np.minimum.reduce(d, axis=0) >= bnd + keep_r + gap
-            if lay.wall_a.size:
-                a, b = lay.wall_a[:, None, None, None], lay.wall_b[:, None, None, None]
-                d = geo.segment_point_distance(a, b, pos[None])  # (S, T, J, C)
-                ok &= np.minimum.reduce(d, axis=0) >= bnd + gap
-            if others_c.size:
-                d = geo.norm2(px - others_c[:, 0, None, None, None],
-                             py - others_c[:, 1, None, None, None])  # (F, T, J, C)
-                ok &= np.logical_and.reduce(d >= bnd + others_b[:, None, None, None] + gap, axis=0)
-            return pos, ok
-
-        def apart(ok: np.ndarray, pos: np.ndarray, todo: np.ndarray, j: int) -> np.ndarray:
-            """ok (T, C) and clear of the obstacles placed before slot j in worlds ``todo``."""
-            if not j:
-                return ok
-            v = pos[:, :, None] - chosen[todo, None, :j]
-            d = geo.norm2(v[..., 0], v[..., 1])
-            return ok & (d >= bound[todo, j, None, None] + bound[todo, None, :j] + gap).all(-1)
-
-        # Placement is sequential by nature (each obstacle avoids those placed before it), but
-        # try t of a slot is the same whatever came before, so any order of testing that picks
-        # the first valid try gives the same layout. The first tries of every slot are checked
-        # against the fixed geometry at once (and the rest of the first round for the few
-        # worlds where some slot has no valid one yet); then, slot by slot, against the
-        # obstacles placed before, with further tries where none fits.
-        slot_ids = np.arange(n)[:, None]
-        pos0 = np.zeros((r, n, c, 2))
-        ok0 = np.zeros((r, n, c), bool)
-        pos0[:, :, :_FIRST_TRIES], ok0[:, :, :_FIRST_TRIES] = candidates(
-            keys, slot_ids, np.arange(_FIRST_TRIES), bound[..., None])
-        needy = np.flatnonzero(~ok0.any(-1).all(-1))
-        if needy.size:
-            pos0[needy, :, _FIRST_TRIES:], ok0[needy, :, _FIRST_TRIES:] = candidates(
-                keys[needy], slot_ids, np.arange(_FIRST_TRIES, c), bound[needy][..., None])
-        chosen = np.zeros((r, n, 2))
-        total = _PLACEMENT_ROUNDS * c
-        everyone = np.arange(r)
-        for j in range(n):
-            ok = apart(ok0[:, j], pos0[:, j], everyone, j)
-            todo = self._pick(chosen, j, everyone, pos0[:, j], ok)
-            for lo in range(_FIRST_TRIES, total, c):  # re-testing a failed try changes nothing
-                if not todo.size:
-                    break
-                bnd = bound[todo, j][:, None, None]  # (T, 1, 1)
-                tries = np.arange(lo, min(lo + c, total))
-                pos, ok = candidates(keys[todo], np.array([[j]]), tries, bnd)
-                pos, ok = pos[:, 0], ok[:, 0]
-                todo = self._pick(chosen, j, todo, pos, apart(ok, pos, todo, j))
-            if todo.size:  # a user's world, not a bug: one line and exit 2, like the loader's
-                raise WorldError(self.world.source, "dynamic.random.count",
-                                 f"could not place obstacle {j + 1} of {n} without overlap "
-                                 f"after {_PLACEMENT_ROUNDS * c} tries; lower "
-                                 f"dynamic.random.count or dynamic.random.clearance")
-        st["center"][:, slots] = chosen
-        st["radius"][:, slots] = np.where(circ, radius, 0.0)
-        st["half"][:, slots] = np.where(circ[..., None], 0.0, half)
-        st["heading"][:, slots] = np.where(circ, 0.0, heading)
-        st["speed"][:, slots] = speed
-
-    @staticmethod
-    def _pick(chosen: np.ndarray, j: int, todo: np.ndarray, pos: np.ndarray,
-              ok: np.ndarray) -> np.ndarray:
-        """Place slot j of worlds ``todo`` (T,) at their first valid candidate of ``pos``
-        (T, C, 2) (``ok`` (T, C)); returns the worlds where none was valid."""
-        pick = ok.argmax(1)
-        got = ok[np.arange(todo.size), pick]
-        chosen[todo[got], j] = pos[np.flatnonzero(got), pick[got]]
-        return todo[~got]
-
-    # ------------------------------------------------------------------ robot
-    def move_robot(self, actions: np.ndarray, target: np.ndarray) -> None:
-        """Execute actions (B,) in 0..6; GOAL turns to face ``target`` (B, 2) and steps.
-
-        Each action is the exact arc of ``geometry.arc_endpoint``, tabulated in the robot's
-        frame once and rotated into the world here."""
-        pose = self.pose
-        h = pose[:, 2]
-        dx, dy, dh = self._dx[actions], self._dy[actions], self._dh[actions]
-        goal = actions == GOAL
-        if goal.any():
-            bearing = np.arctan2(target[:, 1] - pose[:, 1], target[:, 0] - pose[:, 0])
-            if self._goal_turn_max is None:  # face the waypoint at once, then step straight
-                h = np.where(goal, bearing, h)
-            else:  # an arc turning toward it by at most the limit
-                turn = np.clip(geo.wrap_angle(bearing[goal] - h[goal]), -self._goal_turn_max,
-                               self._goal_turn_max)
-                dx[goal], dy[goal], dh[goal] = geo.arc_endpoint(0.0, 0.0, 0.0, turn,
-                                                                self.step_length)
-        c, s = np.cos(h), np.sin(h)
-        pose[:, 0] += c * dx - s * dy
-        pose[:, 1] += s * dx + c * dy
-        pose[:, 2] = geo.wrap_angle(h + dh)
-
-    # ------------------------------------------------------------------ obstacles
-    def move_obstacles(self) -> None:
-        """Advance every moving obstacle by dt; a move that would overlap the arena's edge, a
-        wall or another obstacle (by bounding circles) is not made: bounce reflects, wander
-        redraws its goal, patrol waits. Only moves that close in are refused, so obstacles that
-        start touching can always part."""
-        if not self._any_moving:
+    def step(self, sim: Sim) -> None:
+        """Advance every moving obstacle of ``sim`` by dt; a move that would overlap the
+        arena's edge, a wall or another obstacle (by bounding circles) is not made: bounce
+        reflects, wander redraws its goal, patrol waits. Only moves that close in are refused,
+        so obstacles that start touching can always part."""
+        if not self.any_moving:
             return
-        lay, dt = self.layout, self.dt
-        c, g = self.center, self.goal
+        lay, dt = self.layout, sim.dt
+        c, g = sim.center, sim.goal
         seek = self._seek
         to_goal = g - c
         dist = geo.norm2(to_goal[..., 0], to_goal[..., 1])
-        arrive = seek & (dist <= self.speed * dt)
+        arrive = seek & (dist <= sim.speed * dt)
         # static slots have speed 0 and velocity 0: they stay where they are
-        vel = to_goal * (self.speed / np.maximum(dist, 1e-12))[..., None]
+        vel = to_goal * (sim.speed / np.maximum(dist, 1e-12))[..., None]
         if self._any_bounce:  # static slots: speed 0, so vel 0 either way
-            vel = np.where(seek[..., None], vel, self.velocity)
+            vel = np.where(seek[..., None], vel, sim.velocity)
         new = c + vel * dt
         new[arrive] = g[arrive]
-        bound = self.bound
+        bound = sim.bound
 
         # the arena's edge (always a wall for obstacles)
         w, h = lay.arena
@@ -421,11 +406,11 @@ class Sim:
         # test runs only when due: after a test at gap g it cannot come true for the next
         # g / (the strides) steps (the centre kept after a step is within a stride of the
         # one proposed, each later proposal within a stride of the last).
-        stride = np.maximum(self.speed, geo.norm2(self.velocity[..., 0], self.velocity[..., 1]))
+        stride = np.maximum(sim.speed, geo.norm2(sim.velocity[..., 0], sim.velocity[..., 1]))
         stride *= dt * STRIDE_WIDEN
         stride += STRIDE_PAD
-        blocked = edge & self._moving
-        self._tick += 1
+        blocked = edge & self.moving
+        self.tick += 1
         if lay.inner_a.size:
             self._test_walls(c, new, bound, stride, blocked)
         self._test_pairs(c, new, bound, stride, blocked)
@@ -433,44 +418,48 @@ class Sim:
         if blocked.any():
             bw, bm = np.nonzero(blocked & (lay.motion == BOUNCE))
             if bw.size:
-                self._reflect(bw, bm, c, new, out_lo_x | out_hi_x, out_lo_y | out_hi_y)
+                self._reflect(sim, bw, bm, c, new, out_lo_x | out_hi_x, out_lo_y | out_hi_y)
             new = np.where(blocked[..., None], c, new)
             arrive |= blocked & (lay.motion == WANDER)  # a blocked wanderer picks a new goal
-        self.center = new
-
+        sim.center = new
         if arrive.any():
-            wander = arrive & (lay.motion == WANDER)
-            if wander.any():
-                bi, mi = np.nonzero(wander)
-                self.goal_count[bi, mi] += 1
-                self.goal[bi, mi] = self._wander_goals(
-                    self.keys[bi], self.goal_count[bi, mi][:, None], mi[:, None],
-                    self.bound[bi, mi][:, None])[:, 0]
-            patrol = arrive & (lay.motion == PATROL) & ~blocked
-            if patrol.any():
-                bi, mi = np.nonzero(patrol)
-                nxt = (self.patrol_index[bi, mi] + 1) % lay.patrol_count[mi]
-                self.patrol_index[bi, mi] = nxt
-                self.goal[bi, mi] = lay.patrol_points[mi, nxt]
+            self._next_goals(sim, arrive, blocked)
+
+    def _next_goals(self, sim: Sim, arrive: np.ndarray, blocked: np.ndarray) -> None:
+        """Obstacles that reached their goal (or, wandering, were blocked) take the next."""
+        lay = self.layout
+        wander = arrive & (lay.motion == WANDER)
+        if wander.any():
+            bi, mi = np.nonzero(wander)
+            sim.goal_count[bi, mi] += 1
+            sim.goal[bi, mi] = wander_goals(
+                lay, sim.keys[bi], sim.goal_count[bi, mi][:, None], mi[:, None],
+                sim.bound[bi, mi][:, None])[:, 0]
+        patrol = arrive & (lay.motion == PATROL) & ~blocked
+        if patrol.any():
+            bi, mi = np.nonzero(patrol)
+            nxt = (sim.patrol_index[bi, mi] + 1) % lay.patrol_count[mi]
+            sim.patrol_index[bi, mi] = nxt
+            sim.goal[bi, mi] = lay.patrol_points[mi, nxt]
 
     def _next_due(self, gap: np.ndarray, run: np.ndarray) -> np.ndarray:
         """The step a test that measured ``gap`` [m] (already less the kept centre's stride)
         must run again, when both sides move at most ``run`` [m] a step."""
         wait = np.floor(np.minimum(np.maximum(gap, 0.0) / run, 1e15)).astype(np.int64)
-        wait += self._tick + 1
+        wait += self.tick + 1
         return wait
 
     def _wall_clearance(self, p: np.ndarray) -> np.ndarray:
         """Clearance of centres p (K, 2) from each interior wall: (S', K)."""
-        return self._inner.to_columns(p)
+        return self.inner_walls.to_columns(p)
 
     def _test_walls(self, c, new, bound, stride, blocked) -> None:
-        """The interior-wall tests due now (Sim.move_obstacles); marks ``blocked``."""
-        m, nb = self._moving.size, self.num_worlds
+        """The interior-wall tests due now (``step``); marks ``blocked``."""
+        m, nb = self.moving.size, self.num_worlds
         if self._wall_due is None:
             self._wall_due = np.zeros((self._mv.size, nb), np.int64)
         due = self._wall_due
-        f = np.flatnonzero(due <= self._tick)  # (K,) into (M_i, B)
+        f = np.flatnonzero(due <= self.tick)  # (K,) into (M_i, B)
         if not f.size:
             return
         bi = f % nb
@@ -488,14 +477,14 @@ class Sim:
         due.reshape(-1)[f] = self._next_due(wd.min(0) - b - SKIP_MARGIN - st, st)
 
     def _test_pairs(self, c, new, bound, stride, blocked) -> None:
-        """The obstacle-pair tests due now (Sim.move_obstacles), by bounding circles:
-        squared distances (x_i - x_j)^2 + (y_i - y_j)^2; marks ``blocked``."""
-        m, mi_n, nb = self._moving.size, self._mv.size, self.num_worlds
+        """The obstacle-pair tests due now (``step``), by bounding circles: squared distances
+        (x_i - x_j)^2 + (y_i - y_j)^2; marks ``blocked``."""
+        m, mi_n, nb = self.moving.size, self._mv.size, self.num_worlds
         if self._pair_due is None:
             self._pair_due = np.zeros((m, mi_n, nb), np.int64)
             self._pair_due[self._self_pair] = _NEVER
         due = self._pair_due
-        f = np.flatnonzero(due <= self._tick)  # (K,) into (M_j, M_i, B)
+        f = np.flatnonzero(due <= self.tick)  # (K,) into (M_j, M_i, B)
         if not f.size:
             return
         j, rest = np.divmod(f, mi_n * nb)
@@ -522,13 +511,13 @@ class Sim:
         run = stride.take(at_i) + stride.take(at_j)
         due.reshape(-1)[f] = self._next_due(np.sqrt(dx) - bb - SKIP_MARGIN - run, run)
 
-    def _reflect(self, bw: np.ndarray, bm: np.ndarray, c: np.ndarray, new: np.ndarray,
-                 edge_x: np.ndarray, edge_y: np.ndarray) -> None:
+    def _reflect(self, sim: Sim, bw: np.ndarray, bm: np.ndarray, c: np.ndarray,
+                 new: np.ndarray, edge_x: np.ndarray, edge_y: np.ndarray) -> None:
         """Bouncing obstacles (worlds bw, slots bm) that were blocked at their proposed
         centres ``new``: mirror the velocity off the arena's edge, or off the nearest
         blocking wall or obstacle (about the contact normal). The blocking walls and
-        obstacles are those of the tests in move_obstacles, computed again for these few."""
-        lay, bound = self.layout, self.bound
+        obstacles are those of the tests in ``step``, computed again for these few."""
+        lay, bound = self.layout, sim.bound
         p = new[bw, bm]  # (K, 2)
         b = bound[bw, bm]
         normal = np.zeros_like(p)
@@ -556,30 +545,9 @@ class Sim:
         n_obst = p - new[bw, oi]
         normal = np.where((ogap < gap)[:, None], n_obst, normal)
         normal /= np.maximum(np.hypot(normal[:, 0], normal[:, 1]), 1e-12)[:, None]
-        v = self.velocity[bw, bm]
+        v = sim.velocity[bw, bm]
         vn = (v * normal).sum(-1)
         refl = v - 2 * np.minimum(vn, 0.0)[:, None] * normal
         refl[:, 0] = np.where(edge_x[bw, bm], -v[:, 0], refl[:, 0])  # the arena edge wins
         refl[:, 1] = np.where(edge_y[bw, bm], -v[:, 1], refl[:, 1])
-        self.velocity[bw, bm] = refl
-
-    # ------------------------------------------------------------------ contact
-    def contact(self, rows=slice(None)) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Exact distances from the robot's centre to every surface, all around, in worlds
-        ``rows`` (a slice or index array; R of them).
-
-        Returns ``(clearance (R,), walls (R, S), circles (R, Mc), boxes (R, Mb))``: signed
-        (negative inside an obstacle); clearance is their minimum (inf when there is nothing).
-        """
-        p = self.pose[rows, :2]
-        lay, b = self.layout, p.shape[0]
-        walls = self._walls.to_points(p) if lay.wall_a.size else np.zeros((b, 0))
-        center = self.center[rows]
-        ci, bi = self._ci, self._bi
-        circles = geo.point_circles(p, center[:, ci], self.radius[rows, ci])
-        boxes = geo.point_boxes(p, center[:, bi], self.half[rows, bi], self.heading[rows, bi])
-        d = np.full(b, np.inf)
-        for part in (walls, circles, boxes):
-            if part.shape[1]:
-                np.minimum(d, min_last(part), out=d)
-        return d, walls, circles, boxes
+        sim.velocity[bw, bm] = refl

@@ -385,4 +385,4 @@ def test_skipped_obstacle_tests_change_nothing(name, overrides):
         np.testing.assert_array_equal(r1.obs, r2.obs, err_msg=f"step {t}")
         np.testing.assert_array_equal(fast.sim.center, dense.sim.center, err_msg=f"step {t}")
         np.testing.assert_array_equal(fast.sim.velocity, dense.sim.velocity, err_msg=f"step {t}")
-    assert fast.sim._pair_due is not None  # the fast one did keep its agenda
+    assert fast.sim.obstacles.has_agenda  # the fast one did keep its agenda

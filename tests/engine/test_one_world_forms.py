@@ -21,11 +21,12 @@ from navrl.engine.reward import (
     reward_table,
     reward_terms1,
 )
+from navrl.engine.sim import ActionMoves, wander_goal1, wander_goals
 from navrl.engine.single import trig_agrees
 from navrl.kernels import geometry as geo
 from navrl.kernels.folds import pairwise_sum1
 from navrl.spaces import CS, DS, FS, SS, WS
-from navrl.world.config import Reward, Thresholds
+from navrl.world.config import Reward, Robot, Thresholds
 
 TH = Thresholds(d_col=0.25, d_warn=0.6, d_cozy=1.4, d_win=0.3, level_width=0.2)
 D_BOU = 2.0
@@ -199,6 +200,29 @@ def test_segment_distance1_is_segment_sets(p, a, b):
                      seg.to_points(np.array([p]))[0, 0])
 
 
+@pytest.mark.parametrize("limit", [None, 60.0])
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None)
+@given(bearing=bearings, heading=bearings)
+def test_goal_turn1_is_goal_turn(limit, bearing, heading):
+    moves = ActionMoves.of(Robot(goal_turn_max_deg=limit))
+    assert same_bits(moves.goal_turn1(bearing, heading),
+                     moves.goal_turn(np.array([bearing]), np.array([heading]))[0])
+
+
+class _Arena:
+    arena = (10.0, 7.0)
+
+
+@pytest.mark.slow
+@settings(max_examples=200, deadline=None)
+@given(key=st.integers(0, 2**64 - 1), count=st.integers(0, 1000), slot=st.integers(0, 50),
+       bound=st.floats(0.05, 1.0))
+def test_wander_goal1_is_wander_goals(key, count, slot, bound):
+    arr = wander_goals(_Arena, np.array([key], np.uint64), np.array([[count]]), np.array([slot]),
+                       np.array([[bound]]))
+    assert same_bits(list(wander_goal1(_Arena.arena, key, count, slot, bound)), arr[0, 0])
+
 
 # ----------------------------------------------------------------------------- quick edges
 def test_zone1_and_state_class1_at_their_thresholds():
@@ -238,6 +262,11 @@ def test_state_vector1_for_every_region(encoding, region):
     assert same_bits(per.state_vector1(danger, 10, region, True, wall, encoding), arr[0])
 
 
-def test_wrap_angle1_at_the_half_turn():
+def test_wrap_and_goal_turn_at_the_half_turn():
     angles = [a for x in (math.pi, -math.pi, 3 * math.pi, 0.0) for a in around(x)]
     assert same_bits([geo.wrap_angle1(a) for a in angles], geo.wrap_angle(np.array(angles)))
+    moves = ActionMoves.of(Robot(goal_turn_max_deg=60.0))
+    limit = math.radians(60.0)
+    bearings_ = [b for x in (limit, -limit, math.pi) for b in around(x)]
+    assert same_bits([moves.goal_turn1(b, 0.0) for b in bearings_],
+                     moves.goal_turn(np.array(bearings_), np.zeros(len(bearings_))))
