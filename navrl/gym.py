@@ -28,7 +28,9 @@ a seed draws a run seed from gymnasium's ``np_random``.
 info (every reset and step): ``episode_index``, ``mission``, ``waypoint`` (index of the current
 waypoint), ``zone`` (SS/CS/DS of the returned observation), ``steps``; after a step also
 ``state_class`` (SS/CS/DS/WS/FS of the state reached), ``terms`` (Table 1's reward terms, which
-sum to the reward) and ``action_executed``; on an episode's last step ``outcome``
+sum to the reward), ``action_executed`` and ``wheel_speeds`` ((v_left, v_right) [m/s]: the
+wheel speeds of the step, for the world's ``robot.wheel_base``; ``Sim.wheel_speeds``); on an
+episode's last step ``outcome``
 (success/collision/timeout) and ``episode_stats`` (total reward, path and optimal length [m],
 waypoints reached, minimum clearance [m]). The key is ``episode_index``, not ``episode``:
 gymnasium's ``RecordEpisodeStatistics`` writes ``info["episode"]``.
@@ -52,7 +54,7 @@ from navrl.engine.env import Episodes, StepResult, VecEnv
 from navrl.engine.perception import observation_size
 from navrl.errors import NavrlError
 from navrl.run.evaluate import check_mission
-from navrl.run.render import render_frame
+from navrl.run.render import render_frame, wheels_text
 from navrl.spaces import CLASS_NAMES, NUM_ACTIONS, OUTCOME_NAMES, action_name
 from navrl.world.config import World, apply_overrides, load_world
 
@@ -182,12 +184,15 @@ class NavrlEnv(gymnasium.Env):
         executed = int(hybrid_actions(np.array([int(action)]), env.zone, self.safe_state_rule)[0])
         if self.render_mode is not None:
             self._trail.append((float(env.sim.pose[0, 0]), float(env.sim.pose[0, 1])))
+        v_left, v_right = env.sim.wheel_speeds(np.array([executed]), env.target)
+        wheels = (float(v_left[0]), float(v_right[0]))
         res = env.step(np.array([executed]))
         terminated, truncated = bool(res.terminated[0]), bool(res.truncated[0])
         self._needs_reset = terminated or truncated
         info = self._info(res, executed)
+        info["wheel_speeds"] = wheels
         self._last = {"action": executed, "reward": float(res.reward[0]),
-                      "class": info["state_class"]}
+                      "class": info["state_class"], "wheels": wheels}
         return res.obs[0].astype(np.float32), float(res.reward[0]), terminated, truncated, info
 
     def _info(self, res: StepResult | None = None, executed: int | None = None) -> dict:
@@ -220,8 +225,9 @@ class NavrlEnv(gymnasium.Env):
                   "zone": CLASS_NAMES[int(env.zone[0])],
                   "waypoint": f"{int(env.wp[0]) + 1} of {int(env.n_waypoints[env.mission[0]])}"}
         if self._last:
-            header.update(action=action_name(self._last["action"]), reward=f"{self._last['reward']:+.2f}",
-                          **{"class": self._last["class"]})
+            header.update(action=action_name(self._last["action"]),
+                          wheels=wheels_text(*self._last["wheels"]),
+                          reward=f"{self._last['reward']:+.2f}", **{"class": self._last["class"]})
         return render_frame(env, 0, trail=self._trail, header=header)
 
 
@@ -293,10 +299,11 @@ class NavrlVectorEnv(VectorEnv):
                              f"got {actions!r}")
         env = self.vec
         executed = hybrid_actions(actions.astype(np.int64), env.zone, self.safe_state_rule)
+        wheels = np.stack(env.sim.wheel_speeds(executed, env.target), -1)  # (num_envs, 2)
         res = env.step(executed)
         transition = {"state_class": _CLASS[res.state_class],
                       "terms": {k: v.copy() for k, v in res.terms.items()},
-                      "action_executed": executed}
+                      "action_executed": executed, "wheel_speeds": wheels}
         info = {**self._state_info(), **_masked(transition, np.ones(self.num_envs, bool))}
         if res.episodes is not None and len(res.episodes):
             info.update(self._final(res, transition))

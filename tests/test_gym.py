@@ -29,7 +29,7 @@ from navrl.gym import (  # noqa: E402
     resolve_world,
 )
 from navrl.run.evaluate import evaluate  # noqa: E402
-from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES  # noqa: E402
+from navrl.spaces import ACTION_NAMES, BACK, GOAL, OUTCOME_NAMES  # noqa: E402
 
 SEED = 7
 
@@ -133,6 +133,9 @@ def test_same_seed_and_actions_give_navrl_envs_arrays(rule, episode):
         obs, reward, terminated, truncated, info = env.step(a)
         steps += 1
         assert info["action_executed"] == int(executed[0])
+        v_left, v_right = info["wheel_speeds"]  # [m/s]: their mean over dt is the travel
+        travel = -world.robot.step_length if executed[0] == BACK else world.robot.step_length
+        assert (v_left + v_right) / 2 * world.episode.dt == pytest.approx(travel)
         assert np.array_equal(obs, res.obs[0].astype(np.float32))
         assert reward == float(res.reward[0])
         assert (terminated, truncated) == (bool(res.terminated[0]), bool(res.truncated[0]))
@@ -266,6 +269,7 @@ def test_vector_env_equals_n_single_envs_up_to_each_first_episode_end():
             assert (r, te, tr) == (rew[i], term[i], trunc[i])
             assert inf["terms"] == row_of(info["terms"], i)
             assert inf["action_executed"] == info["action_executed"][i]
+            assert inf["wheel_speeds"] == tuple(info["wheel_speeds"][i])
             if te or tr:
                 assert info["_final_obs"][i] and np.array_equal(o, info["final_obs"][i])
                 final = info["final_info"]

@@ -143,6 +143,7 @@ class Sim:
         m = layout.is_circle.size
         self.dt = world.episode.dt
         self.step_length = world.robot.step_length
+        self.wheel_base = world.robot.wheel_base
         self.pose = np.zeros((b, 3))
         self.center = np.zeros((b, m, 2))
         self.velocity = np.zeros((b, m, 2))
@@ -238,6 +239,21 @@ class Sim:
         pose[:, 0] += c * dx - s * dy
         pose[:, 1] += s * dx + c * dy
         pose[:, 2] = geo.wrap_angle(h + dh)
+
+    def wheel_speeds(self, actions: np.ndarray, target: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """The wheel speeds (v_left, v_right) (B,) [m/s] of actions (B,) taken now (before
+        ``move_robot``), for the robot's ``wheel_base``: the constant speeds that make each
+        step's heading change and travel in dt (``geometry.wheel_speeds``). That is each
+        action's arc exactly; GOAL without a turn limit turns in place before stepping, and its
+        speeds are the arc with the same heading change. Nothing simulated reads them."""
+        mv, pose = self.moves, self.pose
+        turn, travel = mv.turn[actions], mv.travel[actions]
+        goal = actions == GOAL
+        if goal.any():
+            bearing = np.arctan2(target[goal, 1] - pose[goal, 1], target[goal, 0] - pose[goal, 0])
+            turn[goal] = mv.goal_turn(bearing, pose[goal, 2])
+        return geo.wheel_speeds(turn, travel, self.wheel_base, self.dt)
 
     # ------------------------------------------------------------------ obstacles
     def move_obstacles(self) -> None:

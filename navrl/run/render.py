@@ -155,6 +155,11 @@ def frame_rows(env: VecEnv, world_index: int = 0, width: int = 60, height: int =
     return cv.lines()
 
 
+def wheels_text(v_left: float, v_right: float) -> str:
+    """A step's wheel speeds for a status line: ``"+0.40/+0.40 m/s"`` (left/right)."""
+    return f"{v_left:+.2f}/{v_right:+.2f} m/s"
+
+
 def header_line(items: dict) -> str:
     """``{"step": 3, "class": "CS"}`` -> ``"step 3  class CS"``."""
     return "  ".join(f"{k} {v}" for k, v in items.items())
@@ -174,6 +179,7 @@ class _Last:
     state_class: str = "-"
     reward: float = 0.0
     terms: dict = field(default_factory=dict)
+    wheels: str = "-"  # wheel speeds of the step (left/right)
 
 
 def _header(env: VecEnv, step: int, cap: int, last: _Last) -> list[str]:
@@ -182,7 +188,8 @@ def _header(env: VecEnv, step: int, cap: int, last: _Last) -> list[str]:
     k = min(int(env.wp[0]) + 1, n_wp)
     terms = " ".join(f"{t} {v:+.2f}" for t, v in last.terms.items() if v != 0.0)
     line1 = header_line({"step": f"{step}/{cap}", "class": last.state_class,
-                         "action": last.action, "reward": f"{last.reward:+.2f}"})
+                         "action": last.action, "wheels": last.wheels,
+                         "reward": f"{last.reward:+.2f}"})
     line2 = header_line({"d_min": f"{float(env.dmin[0]):.2f} m",
                          "clearance": f"{float(env.clearance[0]):.2f} m",
                          "waypoint": f"{k} of {n_wp}",
@@ -214,9 +221,11 @@ def replay(world: World, policy, seed: int, case: int, steps: int | None = None,
     for t in range(1, limit + 1):
         trail.append((float(env.sim.pose[0, 0]), float(env.sim.pose[0, 1])))
         action = int(policy(env)[0])
+        v_left, v_right = env.sim.wheel_speeds(np.array([action]), env.target)
         res = env.step(np.array([action]))
         last = _Last(action_name(action), CLASS_NAMES[int(res.state_class[0])],
-                     float(res.reward[0]), {k: float(v[0]) for k, v in res.terms.items()})
+                     float(res.reward[0]), {k: float(v[0]) for k, v in res.terms.items()},
+                     wheels_text(float(v_left[0]), float(v_right[0])))
         if res.episodes is not None and len(res.episodes):
             ep = res.episodes
             code = int(ep.outcome[0])
@@ -232,5 +241,5 @@ def replay(world: World, policy, seed: int, case: int, steps: int | None = None,
     yield frame(limit, None, True, f"stopped after {limit} steps (episode still running)")
 
 
-__all__ = ["Frame", "render_frame", "frame_rows", "replay", "header_line", "STYLES",
-           "waypoint_char"]
+__all__ = ["Frame", "render_frame", "frame_rows", "replay", "header_line", "wheels_text",
+           "STYLES", "waypoint_char"]

@@ -107,8 +107,10 @@ class Pose:
 @dataclass(frozen=True)
 class Robot:
     radius: float = f(0.2, "Robot disc radius [m].", gt=0, le=10)
-    wheel_base: float = f(0.3, "Distance between the two wheels [m]; sets each action's wheel "
-                               "speeds (geometry.wheel_speeds), not the arc itself.", gt=0, le=10)
+    wheel_base: float = f(0.3, "Distance between the two wheels [m]. Sets the wheel speeds "
+                               "reported for each step (Sim.wheel_speeds: gym info "
+                               "['wheel_speeds'], the render status line); the motion, each "
+                               "action's arc, does not depend on it.", gt=0, le=10)
     step_length: float = f(0.2, "Step length L: distance travelled per action [m].", gt=0, le=10)
     goal_turn_max_deg: float | None = f(
         None, "The Safe-State move (GOAL): the largest turn toward the waypoint in one step "

@@ -154,7 +154,7 @@ def test_header_shows_step_class_action_reward_and_waypoint(room):
                          width=30, height=15))
     head = frames[1].header
     assert head[0].startswith("step 1/")
-    for word in ("class ", "action ", "reward "):
+    for word in ("class ", "action ", "wheels ", "reward "):
         assert word in head[0]
     assert "d_min " in head[1] and "waypoint 1 of 3" in head[1]
     assert all(len(r) == 32 for r in frames[1].rows) and len(frames[1].rows) == 17
