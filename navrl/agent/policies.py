@@ -14,27 +14,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from navrl import spaces
 from navrl.agent import mlp
 from navrl.agent.qlearning import hybrid_actions
 from navrl.agent.weights import load_weights
 from navrl.engine.perception import observation_size
 from navrl.errors import NavrlError, WeightsError
 from navrl.kernels import rng as crng
-from navrl.spaces import (
-    ACTION_NAMES,
-    BACK,
-    FRONT_SECTOR,
-    GOAL,
-    NUM_ACTIONS,
-    SECTOR_CENTRES_DEG,
-    nearest_forward_action,
-)
+from navrl.spaces import ACTION_NAMES, GOAL, NUM_ACTIONS, nearest_forward_action
 from navrl.world.config import World
 
 POLICY_NAMES: tuple[str, ...] = ("learned", "random", "goal", "potential-field")
 BASELINES: tuple[str, ...] = ("random", "goal", "potential-field")
 
-_SECTOR_THETA = np.radians(SECTOR_CENTRES_DEG)  # [rad]
+_SECTOR_THETA = np.radians(spaces.SECTOR_CENTRES_DEG)  # [rad]
 _SECTOR_COS, _SECTOR_SIN = np.cos(_SECTOR_THETA), np.sin(_SECTOR_THETA)
 
 
@@ -116,7 +109,8 @@ class PotentialFieldPolicy(Policy):
                              "PotentialFieldPolicy.for_world(world)")
         phi = self.heading_change(env.sector_range, env.target_bearing)
         actions = nearest_forward_action(phi)
-        return np.where(env.sector_range[:, FRONT_SECTOR] < self.backoff, BACK, actions)
+        return np.where(env.sector_range[:, spaces.FRONT_SECTOR] < self.backoff, spaces.BACK,
+                        actions)
 
 
 class LearnedPolicy(Policy):

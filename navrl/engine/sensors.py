@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from navrl import spaces
 from navrl.kernels import geometry as geo
 from navrl.kernels import rng as crng
 from navrl.kernels.folds import min_groups, min_last
-from navrl.spaces import SECTOR_CENTRES_DEG
 from navrl.world.config import Sensors
 
 
@@ -36,7 +36,7 @@ class Scan:
 def ray_offsets(cfg: Sensors) -> np.ndarray:
     """(K,) ray angles relative to the heading [rad], sector by sector, right to left."""
     width = cfg.sector_width_deg
-    centres = SECTOR_CENTRES_DEG[: cfg.sectors]
+    centres = spaces.SECTOR_CENTRES_DEG[: cfg.sectors]
     k = cfg.rays_per_sector
     within = -width / 2 + width * (np.arange(k) + 0.5) / k
     return np.radians((centres[:, None] + within[None]).ravel())

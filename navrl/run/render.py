@@ -23,17 +23,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from navrl import spaces
 from navrl.engine.env import VecEnv
 from navrl.kernels import geometry as geo
 from navrl.run.evaluate import check_mission
-from navrl.spaces import (
-    CLASS_NAMES,
-    OUTCOME_NAMES,
-    SECTOR_CENTRES_DEG,
-    SUCCESS,
-    TIMEOUT,
-    action_name,
-)
+from navrl.spaces import CLASS_NAMES, OUTCOME_NAMES, SUCCESS, TIMEOUT, action_name
 from navrl.world.config import World
 
 TRAIL, SENSOR, CYLINDER, BOX, WALL, CURRENT, ROBOT = ",", ".", "O", "X", "#", "*", "@"
@@ -120,7 +114,7 @@ def frame_rows(env: VecEnv, world_index: int = 0, width: int = 60, height: int =
     for px, py in (trail or ()):
         cv.put(px, py, TRAIL)
     # sensors: each sector's centre ray, out to the range that sector reports
-    theta = heading + np.radians(SECTOR_CENTRES_DEG)
+    theta = heading + np.radians(spaces.SECTOR_CENTRES_DEG)
     for rng_i, th in zip(env.sector_range[b], theta):
         cv.put(x + rng_i * math.cos(th), y + rng_i * math.sin(th), SENSOR)
     mission = int(env.mission[b])
