@@ -253,8 +253,8 @@ class VecEnv:
         detected = scan.target_distance <= self._d_bou
         if self.world.perception.target_detection == "line_of_sight":
             detected &= scan.target_visible
-        return state_vector(danger(scan.sector_range, q, n), n, region, detected, scan.wall,
-                            self.encoding)
+        return state_vector(danger(distance_levels(scan.sector_range, q, n), n), n, region,
+                            detected, scan.wall, self.encoding)
 
     # ------------------------------------------------------------------ reset
     def reset(self, episodes: np.ndarray | None = None) -> np.ndarray:

@@ -22,6 +22,7 @@ LEVEL_EPS = 1e-9  # d/q is computed in floating point: 0.6/0.2 must be level 3, 
 FRONT_EDGE = math.radians(105.0)
 SECTOR = math.radians(30.0)
 UNIFORM = math.radians(40.0)  # uniform9: nine regions of this width from -180 deg
+_floor = math.floor  # an int already, for the one-world forms
 REGIONS = 9  # V takes the values 1..REGIONS
 FRONT_REGIONS = 7  # front7: 1..7 the sectors right to left, then ...
 REAR_LEFT, REAR_RIGHT = 8, 9  # ... beyond FRONT_EDGE to the left and to the right
@@ -61,20 +62,24 @@ def distance_levels(d: np.ndarray, q: float, n: int) -> np.ndarray:
     return np.minimum(np.floor(d / q + LEVEL_EPS), n).astype(np.int64)
 
 
-def distance_level1(d: float, q: float, n: int) -> int:
-    """``distance_levels`` of one distance."""
-    level = int(math.floor(d / q + LEVEL_EPS))
-    return level if level <= n else n
+def distance_levels1(d: list[float], q: float, n: int) -> list[int]:
+    """``distance_levels`` of one world's distances (a list). As l is monotone, the level of
+    their minimum is the minimum of their levels."""
+    out = []
+    for x in d:
+        level = _floor(x / q + LEVEL_EPS)
+        out.append(level if level <= n else n)
+    return out
 
 
-def danger(sector_range: np.ndarray, q: float, n: int) -> np.ndarray:
-    """D = N - l(d) per sector: (B, 7) ranges [m] -> (B, 7) ints in 0..N."""
-    return n - distance_levels(sector_range, q, n)
+def danger(levels: np.ndarray, n: int) -> np.ndarray:
+    """D = N - l per sector: (B, 7) distance levels -> (B, 7) ints in 0..N."""
+    return n - levels
 
 
-def danger1(sector_range: list[float], q: float, n: int) -> list[int]:
-    """``danger`` of one world's sector ranges."""
-    return [n - distance_level1(d, q, n) for d in sector_range]
+def danger1(levels: list[int], n: int) -> list[int]:
+    """``danger`` of one world's sector levels."""
+    return [n - v for v in levels]
 
 
 # ----------------------------------------------------------------------------- V
@@ -97,13 +102,13 @@ def target_region(bearing: np.ndarray, mode: str = "front7") -> np.ndarray:
 def target_region1(bearing: float, mode: str = "front7") -> int:
     """``target_region`` of one bearing [rad]."""
     if mode == "uniform9":
-        v = int(math.floor((bearing + math.pi) / UNIFORM)) + 1
+        v = _floor((bearing + math.pi) / UNIFORM) + 1
         return 1 if v < 1 else (REGIONS if v > REGIONS else v)
     if bearing > FRONT_EDGE:
         return REAR_LEFT
     if bearing < -FRONT_EDGE:
         return REAR_RIGHT
-    v = int(math.floor((bearing + FRONT_EDGE) / SECTOR)) + 1
+    v = _floor((bearing + FRONT_EDGE) / SECTOR) + 1
     return 1 if v < 1 else (FRONT_REGIONS if v > FRONT_REGIONS else v)
 
 
@@ -143,7 +148,8 @@ def state_vector1(danger: list[int], n_levels: int, region: int, detected: bool,
     else:
         out.append(region * (1.0 / REGIONS))
     out.append(1.0 if detected else 0.0)
-    out += [1.0 if u else 0.0 for u in wall]
+    for u in wall:
+        out.append(1.0 if u else 0.0)
     return out
 
 
@@ -170,7 +176,7 @@ def state_class1(clearance: float, waypoint_distance: float, zone: int, d_col: f
     return FS if clearance <= d_col else (WS if waypoint_distance <= d_win else zone)
 
 
-__all__ = ["distance_levels", "distance_level1", "danger", "danger1", "target_region",
+__all__ = ["distance_levels", "distance_levels1", "danger", "danger1", "target_region",
            "target_region1", "state_vector", "state_vector1", "zone", "zone1", "state_class",
            "state_class1", "observation_size", "obs_layout", "ObsLayout", "SS", "CS", "DS",
            "WS", "FS"]

@@ -99,7 +99,7 @@ def reward_sum(table: np.ndarray) -> np.ndarray:
     return table.sum(0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Table1:
     """Table 1 for one world's options, as Python values (what ``reward_terms1`` reads)."""
 
@@ -113,6 +113,7 @@ class Table1:
         return cls(tuple(rule_values(opts).tolist()), th.d_warn, opts.step_cost, opts.progress)
 
 
+_N_TERMS = len(TERMS)
 _ZONE_RULE1 = ZONE_RULE.tolist()
 _APPROACH_VALUE1 = APPROACH_VALUE.tolist()
 _EVADE_VALUE1 = EVADE_VALUE.tolist()
@@ -122,7 +123,7 @@ def reward_terms1(t: Table1, prev_zone: int, cls: int, zone: int, prev_level: in
                   prev_dmin: float, dmin: float, progress_m: float) -> list[float]:
     """``reward_table`` for one transition in Python floats: its terms in ``TERMS`` order, the
     same bits."""
-    table = [0.0] * len(TERMS)
+    table = [0.0] * _N_TERMS
     fail = cls == FS
     delta = prev_level - level
     same = prev_zone == zone and zone != SS
@@ -145,9 +146,8 @@ def reward_terms1(t: Table1, prev_zone: int, cls: int, zone: int, prev_level: in
     return table
 
 
-def reward_sum1(terms: list[float]) -> float:
-    """``reward_sum`` for one transition: NumPy's summation order, the same bits."""
-    return pairwise_sum1(terms)
+#: ``reward_sum`` for one transition, (T,) terms -> float: NumPy's summation order, the same bits.
+reward_sum1 = pairwise_sum1
 
 
 @functools.lru_cache(maxsize=16)

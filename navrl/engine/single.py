@@ -33,7 +33,7 @@ import numpy as np
 
 from navrl.engine.perception import (
     danger1,
-    distance_level1,
+    distance_levels1,
     state_class1,
     state_vector1,
     target_region1,
@@ -166,14 +166,6 @@ class OneWorld(OneMotion, OneSensing):
             + [self.robot_step + self.stride[i] for i in range(self.m)]
         self.base = [-_INF] * (self.n_walls + self.m)
 
-    def _write_back(self) -> None:
-        sim = self.sim
-        sim.pose[0] = (self.x, self.y, self.h)
-        if self.moving:
-            c = sim.center[0]
-            c[:, 0] = self.cx
-            c[:, 1] = self.cy
-
     def flush(self) -> None:
         """Write the episode sums kept here back to the VecEnv (before anything reads them)."""
         if self.sim.epoch != self._epoch:
@@ -205,7 +197,8 @@ class OneWorld(OneMotion, OneSensing):
         clear, near_w, near_c, near_b = self._contact()
         sector, wall, visible, t_dist, bearing, rays = self._sense(near_w, near_c, near_b)
         d_min = min(sector)
-        level = distance_level1(d_min, self.q, self.n)
+        levels = distance_levels1(sector, self.q, self.n)
+        level = min(levels)  # the level of d_min (l is monotone)
         z = zone1(d_min, self.d_bou, self.d_cozy)
         cls = state_class1(clear, t_dist, z, self.d_col, self.d_win)
         table = reward_terms1(self.table1, self.zone, cls, z, self.level, level, self.dmin,
@@ -225,7 +218,12 @@ class OneWorld(OneMotion, OneSensing):
         if win and not success:  # the next waypoint: its line of sight, past every shape
             visible, t_dist, bearing = self._next_waypoint()
         self.t_dist = t_dist
-        obs = self._observe(sector, wall, visible, t_dist, bearing)
+
+        # observation (VecEnv._observe)
+        detected = t_dist <= self.d_bou and (visible or not self.line_of_sight)
+        obs = np.array([state_vector1(danger1(levels, self.n), self.n,
+                                      target_region1(bearing, self.regions), detected, wall,
+                                      self.encoding)])
 
         # episode sums (kept here: see flush), then the state back into the VecEnv's arrays
         self.ret += reward
@@ -238,7 +236,19 @@ class OneWorld(OneMotion, OneSensing):
         if clear < self.d_warn:
             self.near += 1
         self.zone, self.level, self.dmin = z, level, d_min
-        z_arr = self._publish(obs, z, level, d_min, clear, sector, wall, bearing, t_dist)
+        sim, env = self.sim, self.env
+        sim.pose[0] = (self.x, self.y, self.h)
+        if self.moving:
+            c = sim.center[0]
+            c[:, 0] = self.cx
+            c[:, 1] = self.cy
+        env.steps[0], env.wp[0] = self.steps, self.wp
+        env.obs = obs
+        env.zone = z_arr = np.array([z])
+        env.level[0], env.dmin[0], env.clearance[0] = level, d_min, clear
+        env.sector_range[0] = sector
+        env.wall[0] = wall
+        env.target_bearing[0], env.target_distance[0] = bearing, t_dist
         self._scan = (rays, sector, wall, visible, t_dist, bearing)
         return obs, reward, table, terminated, truncated, cls, z_arr, success, collision
 
@@ -252,24 +262,3 @@ class OneWorld(OneMotion, OneSensing):
         rng_ = self.d_bou
         visible = (v if v <= rng_ else rng_) >= (t_dist if t_dist <= rng_ else rng_)
         return visible, t_dist, (t_angle - self.h + _PI) % _TWO_PI - _PI
-
-    def _observe(self, sector: list, wall: list, visible: bool, t_dist: float,
-                 bearing: float) -> np.ndarray:
-        """VecEnv._observe for world 0: the state vector (1, D)."""
-        detected = t_dist <= self.d_bou and (visible or not self.line_of_sight)
-        return np.array([state_vector1(danger1(sector, self.q, self.n), self.n,
-                                       target_region1(bearing, self.regions), detected, wall,
-                                       self.encoding)])
-
-    def _publish(self, obs, z, level, d_min, clear, sector, wall, bearing, t_dist) -> np.ndarray:
-        """World 0's state into the VecEnv's and Sim's arrays; returns the zone as (1,)."""
-        env = self.env
-        self._write_back()
-        env.steps[0], env.wp[0] = self.steps, self.wp
-        env.obs = obs
-        env.zone = z_arr = np.array([z])
-        env.level[0], env.dmin[0], env.clearance[0] = level, d_min, clear
-        env.sector_range[0] = sector
-        env.wall[0] = wall
-        env.target_bearing[0], env.target_distance[0] = bearing, t_dist
-        return z_arr

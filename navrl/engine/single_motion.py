@@ -49,29 +49,8 @@ class OneMotion:
 
     # ------------------------------------------------------------------ obstacles
     def _move_obstacles(self) -> None:
-        """ObstacleMotion.step for world 0: propose every move, run the tests due, then
-        reflect, stay or take the next goal where a move was refused."""
-        nx, ny, arrive, blocked, edge_x, edge_y = self._propose()
-        hits_w, hits_o = self._run_due_tests(nx, ny, blocked)
-        motion, cx, cy = self.motion, self.cx, self.cy
-        stay = [i for i in self.moving if blocked[i]]
-        for i in stay:  # every reflection sees the proposed centres, so all before any stays
-            if motion[i] == BOUNCE:
-                self._reflect(i, nx, ny, edge_x[i], edge_y[i],
-                              hits_w.get(i, ()) if hits_w else (),
-                              hits_o.get(i, ()) if hits_o else ())
-            elif motion[i] == WANDER:
-                arrive[i] = True  # a blocked wanderer picks a new goal
-        for i in stay:
-            nx[i], ny[i] = cx[i], cy[i]
-        self.cx, self.cy = nx, ny
-        for i in self.moving:
-            if arrive[i]:
-                self._next_goal(i, blocked[i])
-
-    def _propose(self) -> tuple[list, list, list, list, list, list]:
-        """Every moving slot's proposed centre (nx, ny), whether it reaches its goal, and
-        whether the arena's edge refuses it (blocked, and which axis: edge_x, edge_y)."""
+        """ObstacleMotion.step for world 0: propose every move (refused at the arena's edge),
+        run the tests due, then reflect, stay or take the next goal where a move was refused."""
         cx, cy, gx, gy, vx, vy = self.cx, self.cy, self.gx, self.gy, self.vx, self.vy
         bound, speed, motion, dt = self.bound, self.speed, self.motion, self.dt
         w, h = self.arena
@@ -102,7 +81,21 @@ class OneMotion:
             ey = py < (b if b <= y else y) or py > (h - b if h - b >= y else y)
             if ex or ey:
                 edge_x[i], edge_y[i], blocked[i] = ex, ey, True
-        return nx, ny, arrive, blocked, edge_x, edge_y
+        hits_w, hits_o = self._run_due_tests(nx, ny, blocked)
+        stay = [i for i in self.moving if blocked[i]]
+        for i in stay:  # every reflection sees the proposed centres, so all before any stays
+            if motion[i] == BOUNCE:
+                self._reflect(i, nx, ny, edge_x[i], edge_y[i],
+                              hits_w.get(i, ()) if hits_w else (),
+                              hits_o.get(i, ()) if hits_o else ())
+            elif motion[i] == WANDER:
+                arrive[i] = True  # a blocked wanderer picks a new goal
+        for i in stay:
+            nx[i], ny[i] = cx[i], cy[i]
+        self.cx, self.cy = nx, ny
+        for i in self.moving:
+            if arrive[i]:
+                self._next_goal(i, blocked[i])
 
     def _run_due_tests(self, nx: list, ny: list, blocked: list) -> tuple[dict | None,
                                                                           dict | None]:

@@ -46,6 +46,13 @@ def pairwise_sum1(values: list[float]) -> float:
     """``np.add.reduce`` of a contiguous float64 run, in Python floats and NumPy's order, so
     the same bits: the identity 0.0 plus the pairwise sum (fewer than 8 values in turn; up to
     128 in 8 interleaved partial sums, combined pairwise, then the rest in turn; more, halved)."""
+    n = len(values)
+    if _PAIRWISE_UNROLL <= n < 2 * _PAIRWISE_UNROLL:  # one block: a step's reward terms
+        v = values
+        res = ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7]))
+        for i in range(_PAIRWISE_UNROLL, n):
+            res += v[i]
+        return 0.0 + res
     return 0.0 + _pairwise(values)
 
 

@@ -17,6 +17,7 @@ import numpy.typing as npt
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
+_floor, _sqrt, _cos, _sin = math.floor, math.sqrt, math.cos, math.sin  # the one-point forms'
 
 # Box half extents are widened by this fraction so a ray running exactly along a face, or through
 # a corner, touches the box whichever sign the nudge below gives its zero direction component.
@@ -53,7 +54,7 @@ def wrap_angle(a: npt.ArrayLike) -> np.ndarray:
 
 def wrap_angle1(a: float) -> float:
     """``wrap_angle`` of one float."""
-    r = a - _TWO_PI * float(math.floor((a + _PI) / _TWO_PI))
+    r = a - _TWO_PI * float(_floor((a + _PI) / _TWO_PI))
     return -_PI if (r < -_PI or r >= _PI) else r
 
 
@@ -87,8 +88,8 @@ def arc_endpoint1(turn: float, travel: float) -> tuple[float, float, float]:
     half = 0.5 * turn
     x = half / _PI
     y = _PI * (1.0e-20 if x == 0 else x)  # np.sinc's guard at 0
-    chord = travel * (math.sin(y) / y)
-    return 0.0 + chord * math.cos(half), 0.0 + chord * math.sin(half), wrap_angle1(0.0 + 2.0 * half)
+    chord = travel * (_sin(y) / y)
+    return 0.0 + chord * _cos(half), 0.0 + chord * _sin(half), wrap_angle1(0.0 + 2.0 * half)
 
 
 def wheel_speeds(
@@ -324,7 +325,7 @@ def segment_distance1(px: float, py: float, ax: float, ay: float, ex: float, ey:
     u = u if u <= 1.0 else 1.0
     x = wx - u * ex
     y = wy - u * ey
-    return math.sqrt(x * x + y * y)
+    return _sqrt(x * x + y * y)
 
 
 def point_segments(points: npt.ArrayLike, a: npt.ArrayLike, b: npt.ArrayLike) -> np.ndarray:

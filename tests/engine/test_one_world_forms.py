@@ -52,24 +52,27 @@ EDGE_BEARINGS = [b for deg in [-180, *range(-105, 106, 30), *range(-180, 181, 40
 # ----------------------------------------------------------------------------- D
 @pytest.mark.slow
 @settings(max_examples=400, deadline=None)
-@given(d=distances, q=st.sampled_from(Q_VALUES), n=st.integers(1, 20))
-def test_distance_level1_is_distance_levels(d, q, n):
-    assert per.distance_level1(d, q, n) == per.distance_levels(np.array([d]), q, n)[0]
+@given(d=st.lists(distances, min_size=1, max_size=9), q=st.sampled_from(Q_VALUES),
+       n=st.integers(1, 20))
+def test_distance_levels1_is_distance_levels(d, q, n):
+    levels = per.distance_levels1(d, q, n)
+    assert levels == per.distance_levels(np.array(d), q, n).tolist()
+    # the one-world engine takes the level of the nearest reading as the least level
+    assert min(levels) == per.distance_levels(np.array([min(d)]), q, n)[0]
 
 
 @pytest.mark.parametrize("q", Q_VALUES)
-def test_distance_level1_at_multiples_of_q(q):
+def test_distance_levels1_at_multiples_of_q(q):
     n = 10
     ds = [x for k in range(n + 3) for x in around(k * q) if x >= 0.0]
-    assert [per.distance_level1(d, q, n) for d in ds] == \
-        per.distance_levels(np.array(ds), q, n).tolist()
+    assert per.distance_levels1(ds, q, n) == per.distance_levels(np.array(ds), q, n).tolist()
 
 
 @pytest.mark.slow
 @settings(max_examples=200, deadline=None)
-@given(ranges=st.lists(distances, min_size=7, max_size=7), q=st.sampled_from(Q_VALUES))
-def test_danger1_is_danger(ranges, q):
-    assert per.danger1(ranges, q, 10) == per.danger(np.array([ranges]), q, 10)[0].tolist()
+@given(levels=st.lists(st.integers(0, 10), min_size=7, max_size=7))
+def test_danger1_is_danger(levels):
+    assert per.danger1(levels, 10) == per.danger(np.array([levels]), 10)[0].tolist()
 
 
 # ----------------------------------------------------------------------------- V
@@ -136,8 +139,8 @@ def transitions(draw):
     z = per.zone1(dmin, D_BOU, TH.d_cozy)
     cls = draw(st.sampled_from([z, WS, FS]))
     q, n = TH.level_width, 10
-    return (per.zone1(prev_dmin, D_BOU, TH.d_cozy), cls, z, per.distance_level1(prev_dmin, q, n),
-            per.distance_level1(dmin, q, n), prev_dmin, dmin,
+    return (per.zone1(prev_dmin, D_BOU, TH.d_cozy), cls, z, per.distance_levels1([prev_dmin], q, n)[0],
+            per.distance_levels1([dmin], q, n)[0], prev_dmin, dmin,
             draw(st.floats(-0.5, 0.5, allow_nan=False)))
 
 
@@ -241,8 +244,8 @@ EDGE_DMINS = [0.1, *around(TH.d_warn), 0.8, 1.2, *around(TH.d_cozy), 1.7, D_BOU]
 @pytest.mark.parametrize("opts", OPTIONS, ids=["paper", "shaped", "r1-r7"])
 def test_reward_terms1_on_every_pair_of_edge_distances(opts):
     q, n = TH.level_width, 10
-    cases = [(per.zone1(d0, D_BOU, TH.d_cozy), cls, z, per.distance_level1(d0, q, n),
-              per.distance_level1(d1, q, n), d0, d1, 0.125)
+    cases = [(per.zone1(d0, D_BOU, TH.d_cozy), cls, z, per.distance_levels1([d0], q, n)[0],
+              per.distance_levels1([d1], q, n)[0], d0, d1, 0.125)
              for d0 in EDGE_DMINS for d1 in EDGE_DMINS
              for z in [per.zone1(d1, D_BOU, TH.d_cozy)] for cls in (z, WS, FS)]
     table = reward_table(*(np.array(v) for v in zip(*cases)), TH, opts)
