@@ -83,7 +83,8 @@ def package_sources() -> dict[str, str]:
 
 
 def _config_split_pending() -> bool:
-    return bool(oversized((layers.PACKAGE / "world" / "config.py").read_text(), "config"))
+    config = layers.PACKAGE / "world" / "config.py"  # split into schema, loader, checks
+    return config.exists() and bool(oversized(config.read_text(), "config"))
 
 
 @pytest.mark.xfail(_config_split_pending(), reason="config split on another branch",
