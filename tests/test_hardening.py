@@ -21,6 +21,7 @@ from support import ROOT
 
 from navrl import cli
 from navrl.agent.weights import load_weights
+from navrl.cli import common
 from navrl.errors import OutputError, TrainingDiverged, WeightsError
 from navrl.run.train import Trainer
 from navrl.world.loader import apply_overrides, load_world
@@ -36,7 +37,7 @@ def navrl(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
 
 def run_main(capsys, monkeypatch, *args: str) -> tuple[int, str]:
     """``navrl ARGS`` in-process: (exit code, stderr). Signal handlers are left alone."""
-    monkeypatch.setattr(cli._StopFlag, "install", lambda self: None)
+    monkeypatch.setattr(common.StopFlag, "install", lambda self: None)
     with pytest.raises(SystemExit) as info:
         cli.main(list(args))
     return info.value.code or 0, capsys.readouterr().err

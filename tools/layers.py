@@ -36,7 +36,7 @@ def layer_of(module: str) -> str:
     """The layer of a dotted module name inside navrl."""
     if module in _BASE:
         return "base"
-    if module in _TOP:
+    if module in _TOP or module.startswith("navrl.cli."):
         return "top"
     parts = module.split(".")
     if len(parts) >= 2 and parts[1] in {name for name, _ in LAYERS}:

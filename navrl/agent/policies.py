@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from navrl import spaces
 from navrl.agent import mlp
 from navrl.agent.qlearning import hybrid_actions
 from navrl.agent.weights import load_weights
@@ -26,9 +27,7 @@ from navrl.world.schema import World
 POLICY_NAMES: tuple[str, ...] = ("learned", "random", "goal", "potential-field")
 BASELINES: tuple[str, ...] = ("random", "goal", "potential-field")
 
-_BACK = 5  # index of B in the action set
-_FRONT = 3  # sector centred on the heading (sectors are -90, -60, ..., 90 deg)
-_SECTOR_THETA = np.radians(-90.0 + 30.0 * np.arange(7))  # sector centres [rad]
+_SECTOR_THETA = np.radians(spaces.SECTOR_CENTRES_DEG)  # [rad]
 _SECTOR_COS, _SECTOR_SIN = np.cos(_SECTOR_THETA), np.sin(_SECTOR_THETA)
 
 
@@ -110,7 +109,8 @@ class PotentialFieldPolicy(Policy):
                              "PotentialFieldPolicy.for_world(world)")
         phi = self.heading_change(env.sector_range, env.target_bearing)
         actions = nearest_forward_action(phi)
-        return np.where(env.sector_range[:, _FRONT] < self.backoff, _BACK, actions)
+        return np.where(env.sector_range[:, spaces.FRONT_SECTOR] < self.backoff, spaces.BACK,
+                        actions)
 
 
 class LearnedPolicy(Policy):

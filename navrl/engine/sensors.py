@@ -1,6 +1,7 @@
 """The seven range sensors: ray casts against the same geometry contact uses.
 
-Sector i (0..6) is centred at -90 + 30 i deg from the heading (right to left) and casts
+Sector i (0..6) is centred at ``spaces.SECTOR_CENTRES_DEG[i]`` = -90 + 30 i deg from the heading
+(right to left) and casts
 ``rays_per_sector`` rays spread evenly across its width; it reports the nearest hit within
 range d_bou, and whether that hit is static wall geometry (the paper's U). One more ray,
 toward the current waypoint, tells whether the waypoint is in line of sight.
@@ -13,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from navrl import spaces
 from navrl.kernels import geometry as geo
 from navrl.kernels import rng as crng
 from navrl.kernels.folds import min_groups, min_last
@@ -34,7 +36,7 @@ class Scan:
 def ray_offsets(cfg: Sensors) -> np.ndarray:
     """(K,) ray angles relative to the heading [rad], sector by sector, right to left."""
     width = cfg.sector_width_deg
-    centres = -90.0 + 30.0 * np.arange(cfg.sectors)
+    centres = spaces.SECTOR_CENTRES_DEG[: cfg.sectors]
     k = cfg.rays_per_sector
     within = -width / 2 + width * (np.arange(k) + 0.5) / k
     return np.radians((centres[:, None] + within[None]).ravel())
@@ -75,9 +77,12 @@ class Scanner:
     def __init__(self, cfg: Sensors, wall_a: np.ndarray, wall_b: np.ndarray,
                  circles, boxes):
         self.cfg = cfg
-        self.offsets = ray_offsets(cfg)
+        self.offsets = ray_offsets(cfg)  # (K,) [rad], read-only, as the next two
         self.n_rays = self.offsets.size
-        self._cos, self._sin = np.cos(self.offsets), np.sin(self.offsets)
+        # each ray's direction in the robot's frame (rotated by the heading in every scan)
+        self.offset_cos, self.offset_sin = np.cos(self.offsets), np.sin(self.offsets)
+        for a in (self.offsets, self.offset_cos, self.offset_sin):
+            a.setflags(write=False)
         self.wall_a, self.wall_b = wall_a, wall_b
         self.ci, self.bi = circles, boxes
         self.range = cfg.range
@@ -100,8 +105,8 @@ class Scanner:
         # world, not per ray), then the line of sight (east when standing on the waypoint)
         dirs = np.empty((b, k + 1, 2))
         ch, sh = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
-        np.subtract(ch * self._cos, sh * self._sin, out=dirs[:, :k, 0])
-        np.add(sh * self._cos, ch * self._sin, out=dirs[:, :k, 1])
+        np.subtract(ch * self.offset_cos, sh * self.offset_sin, out=dirs[:, :k, 0])
+        np.add(sh * self.offset_cos, ch * self.offset_sin, out=dirs[:, :k, 1])
         there = t_dist == 0.0
         np.divide(to_t, (t_dist + there)[:, None], out=dirs[:, k])
         dirs[:, k, 0] += there

@@ -13,7 +13,7 @@ import time
 import pytest
 from run.test_sweep import read_csv, sweep_file, untimed
 
-from navrl import cli
+from navrl.cli import common
 from navrl.run.sweep import run_sweep
 from navrl.run.sweepfile import load_sweep
 
@@ -38,7 +38,7 @@ def trial_files(out):
 @pytest.fixture(autouse=True)
 def keep_pytests_signal_handlers(monkeypatch):
     """navrl sweep run in-process would install its Ctrl-C handler into pytest's process."""
-    monkeypatch.setattr(cli._StopFlag, "install", lambda self: None)
+    monkeypatch.setattr(common.StopFlag, "install", lambda self: None)
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,101 @@
+"""The navrl command line: each command parses, loads, calls one library function, presents it.
+
+The only package that imports click (or rich): the group and entry point here, one module per
+command beside it. Errors a user can fix (``NavrlError``) become one
+line ``error: <message>`` on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+
+# Ctrl-C while the modules below load (NumPy, click, rich: ~0.3 s) would print Python's
+# traceback; nothing has been written yet, so leave quietly. Restored once they are loaded.
+signal.signal(signal.SIGINT, lambda signum, frame: os._exit(130))
+
+# The networks here are tiny: BLAS threads only contend (a busy 2-core machine made 2-thread
+# OpenBLAS 30x slower in benchmarks/learner_speed.py). Set before NumPy is first imported.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import platform  # noqa: E402
+import sys  # noqa: E402
+
+import click  # noqa: E402
+import numpy as np  # noqa: E402
+
+from navrl import __version__  # noqa: E402
+from navrl.errors import NavrlError  # noqa: E402
+from navrl.world import bundled  # noqa: E402
+
+signal.signal(signal.SIGINT, signal.default_int_handler)
+
+CONTEXT = {"help_option_names": ["-h", "--help"], "max_content_width": 100}
+
+
+def example(*lines: str) -> str:
+    """A help epilog, so that --help ends with how to use the command."""
+    return "\b\nExample:\n" + "\n".join(f"  {line}" for line in lines)
+
+
+VERSION = (f"%(prog)s %(version)s (NumPy {np.__version__}, Python {platform.python_version()}"
+           f" {platform.python_implementation()})")
+
+
+@click.group(context_settings=CONTEXT, epilog=example(
+    "navrl worlds",
+    "navrl check a",
+    "navrl train tiny --episodes 50",
+    "navrl eval a --weights a-shaped --profile shaped --episodes 100"))
+@click.version_option(__version__, "--version", "-V", message=VERSION)
+def cli() -> None:
+    """Neural-network Q-learning for a mobile robot among moving obstacles.
+
+    WORLD is a world file or the name of a bundled world (a, b, tiny ...; `navrl worlds`
+    lists them); --weights likewise takes a file or a bundled weights name (a-shaped ...).
+    A path that exists always wins over a name. Shell completion (bash):
+    eval "$(_NAVRL_COMPLETE=bash_source navrl)"; zsh and fish in README.md.
+    """
+
+
+def _complete_names(names):
+    """Shell completion: the bundled names that start with what was typed, then files."""
+    from click.shell_completion import CompletionItem
+
+    def complete(ctx, param, incomplete: str):
+        return [CompletionItem(n) for n in names() if n.startswith(incomplete)] + \
+            [CompletionItem(incomplete, type="file")]
+    return complete
+
+
+WORLD_NAMES = _complete_names(bundled.world_names)
+WEIGHTS_NAMES = _complete_names(bundled.weights_names)
+
+
+def fail(message: str) -> None:
+    """Print one error line to stderr (the format main() uses too)."""
+    click.echo(f"error: {message}", err=True)
+
+
+# --------------------------------------------------------------------------- entry point
+def main(argv: list[str] | None = None) -> None:
+    """Console entry point: run the click group, turning NavrlError into one line and exit 2."""
+    try:
+        code = cli.main(args=argv, prog_name="navrl", standalone_mode=False)
+    except NavrlError as exc:
+        fail(str(exc))
+        sys.exit(2)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.ClickException as exc:  # usage errors: click's own message, exit 2
+        exc.show()
+        sys.exit(exc.exit_code)
+    except (KeyboardInterrupt, click.exceptions.Abort):
+        # Ctrl-C before a run could save anything: nothing was written, leave quietly
+        sys.exit(130)
+    sys.exit(code if isinstance(code, int) else 0)
+
+
+# the commands register themselves on the group as they are imported
+from navrl.cli import evaluate, plot, render, sweep, train, worlds  # noqa: E402, F401

@@ -1,0 +1,129 @@
+"""`navrl eval`: policies on the same cases, one table row each, JSON and CSV."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+from navrl.cli import CONTEXT, WEIGHTS_NAMES, WORLD_NAMES, cli, example
+from navrl.cli.common import (
+    console,
+    policy_world,
+    profile_option,
+)
+from navrl.world import bundled
+
+
+def _eval_progress(policy: str):
+    """A progress callback for evaluate: a live line on a terminal, nothing otherwise."""
+    if not sys.stderr.isatty():
+        return None, None
+    from rich.live import Live
+    from rich.text import Text
+
+    display = Live(Text(f"{policy}: starting ..."), console=console(stderr=True),
+                   refresh_per_second=8, transient=True)
+
+    def callback(done: int, total: int) -> None:
+        display.update(Text(f"{policy}: {done}/{total} cases"))
+
+    return display, callback
+
+
+def _pct_ci(s: dict, name: str) -> str:
+    lo, hi = s[f"{name}_ci95"]
+    return f"{100 * s[f'{name}_rate']:.1f}% [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
+def _opt(value, fmt: str) -> str:
+    return "-" if value is None else format(value, fmt)
+
+
+def _eval_table(summaries: list[dict], title: str):
+    from rich.table import Table
+
+    table = Table(title=title, show_header=True)
+    for col in ("policy", "success [95% CI]", "collision [95% CI]", "timeout", "SPL",
+                "path/opt", "steps (succ.)", "waypoints", "min clear", "near-miss",
+                "mean reward", "failed cases"):
+        table.add_column(col, justify="left" if col in ("policy", "failed cases") else "right")
+    for s in summaries:
+        failed = s["failed_cases"]
+        shown = " ".join(str(c) for c in failed[:4]) + (" ..." if len(failed) > 4 else "")
+        table.add_row(s["policy"], _pct_ci(s, "success"), _pct_ci(s, "collision"),
+                      f"{100 * s['timeout_rate']:.1f}%", f"{s['spl']:.3f}",
+                      _opt(s["path_over_optimal"], ".3f"), _opt(s["mean_steps_success"], ".1f"),
+                      f"{s['mean_waypoints_reached']:.2f}/{s['mean_waypoints_total']:.0f}",
+                      f"{s['min_clearance']:.2f} m", f"{100 * s['near_miss_rate']:.1f}%",
+                      f"{s['mean_total_reward']:.2f}",
+                      f"{len(failed)}" + (f": {shown}" if failed else ""))
+    return table
+
+
+@cli.command("eval", context_settings=CONTEXT, epilog=example(
+    "navrl eval a --weights a-shaped --profile shaped --policy learned "
+    "--policy potential-field --episodes 200 --csv eval.csv",
+    "navrl eval a --weights a-paper --episodes 200 --json",
+    "navrl eval a --episodes 100 --mission B"))
+@click.argument("world_file", metavar="WORLD", type=click.Path(),
+                shell_complete=WORLD_NAMES)
+@click.option("--weights", metavar="WEIGHTS", shell_complete=WEIGHTS_NAMES,
+              help="Weights for the learned policy: a file "
+              "(runs/a/weights.npz) or a bundled name (a-shaped).")
+@click.option("--policy", "policies", multiple=True, metavar="NAME",
+              help="learned, random, goal or potential-field (repeatable: one table row each, "
+                   "same cases). Default: learned with --weights, else the three baselines.")
+@click.option("--episodes", type=click.IntRange(1, 10_000_000), default=100, show_default=True,
+              help="Cases 0..N-1.")
+@click.option("--seed", type=click.IntRange(0), default=0, show_default=True,
+              help="Case i depends on (seed, i) alone.")
+@click.option("--mission", help="Mission for every case (default: the world's train.schedule).")
+@click.option("--worlds", type=click.IntRange(1, 65536), default=1000, show_default=True,
+              help="Worlds stepped at once.")
+@click.option("--json", "as_json", is_flag=True, help="One JSON object per policy on stdout.")
+@click.option("--csv", "csv_path", type=click.Path(), help="Write one row per episode here.")
+@profile_option("A preset over the world file (weights bring their own settings).")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+              help="Override any config field (repeatable), as for train.")
+def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...], episodes: int,
+                 seed: int, mission: str | None, worlds: int, as_json: bool,
+                 csv_path: str | None, profile: str | None, sets: tuple[str, ...]) -> None:
+    """Evaluate policies on the same N cases of WORLD: success, collision and timeout rates
+    with 95 % Wilson intervals, SPL, path over the optimal tour, clearance, near misses,
+    reward and the failed case ids (replay one with `navrl render --case N`)."""
+    from navrl.agent.policies import BASELINES, make_policy
+    from navrl.atomic import atomic_write_text
+    from navrl.run.evaluate import check_mission, csv_text, evaluate, summarize_eval
+
+    weights = str(bundled.weights_path(weights)) if weights else None
+    names = list(policies) or (["learned"] if weights else list(BASELINES))
+    world = policy_world(world_file, sets, profile, weights, names)
+    check_mission(world, mission)
+    chosen = [make_policy(name, world, weights) for name in names]  # every check first
+    results, summaries = [], []
+    for name, policy in zip(names, chosen):
+        display, callback = _eval_progress(name)
+        if display is not None:
+            with display:
+                res = evaluate(world, policy, episodes, seed, worlds, mission, callback)
+        else:
+            res = evaluate(world, policy, episodes, seed, worlds, mission)
+        res.policy = name
+        results.append(res)
+        summaries.append(summarize_eval(res))
+    if as_json:
+        for s in summaries:
+            click.echo(json.dumps(s, allow_nan=False))
+    else:
+        from rich.console import Console
+
+        title = (f"navrl eval {world_file}: {episodes} cases, seed {seed}, mission "
+                 f"{mission or 'per train.schedule'}")
+        # piped: wide enough that no column is cut (a terminal uses its own width)
+        wide = None if sys.stdout.isatty() else 180
+        Console(highlight=False, width=wide).print(_eval_table(summaries, title))
+    if csv_path:
+        atomic_write_text(csv_path, csv_text(results))
+        click.echo(f"wrote {csv_path} ({episodes * len(results)} rows)", err=True)

@@ -1,0 +1,140 @@
+"""`navrl render`: an episode as text frames, a picture or an animation."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from navrl.cli import CONTEXT, WEIGHTS_NAMES, WORLD_NAMES, cli, example
+from navrl.cli.common import (
+    console,
+    policy_world,
+    profile_option,
+)
+from navrl.world import bundled
+
+
+def _styled(frame):
+    from rich.text import Text
+
+    from navrl.run.render import STYLES
+
+    text = Text()
+    for i, line in enumerate(frame.header):
+        text.append(line + "\n", style="bold" if i == 0 or frame.final else "")
+    for j, row in enumerate(frame.rows):
+        start = 0
+        while start < len(row):  # one span per run of equally styled characters
+            style = STYLES.get(row[start], "")
+            end = start + 1
+            while end < len(row) and STYLES.get(row[end], "") == style:
+                end += 1
+            text.append(row[start:end], style=style)
+            start = end
+        if j < len(frame.rows) - 1:
+            text.append("\n")
+    return text
+
+
+PICTURE_SUFFIXES = (".png", ".gif")
+
+
+@cli.command("render", context_settings=CONTEXT, epilog=example(
+    "navrl render a --weights a-shaped --profile shaped --seed 2026 --mission A --case 3 "
+    "--every 50",
+    "navrl render a --policy potential-field --case 17 --every 10 --live",
+    "navrl render a --weights a-shaped --profile shaped --case 3 --out case3.png",
+    "navrl render a --policy potential-field --case 3 --every 20 --out case3.gif",
+    "navrl render tiny --policy goal --out frames.txt"))
+@click.argument("world_file", metavar="WORLD", type=click.Path(),
+                shell_complete=WORLD_NAMES)
+@click.option("--weights", metavar="WEIGHTS", shell_complete=WEIGHTS_NAMES,
+              help="Weights (policy learned): a file or a "
+              "bundled name.")
+@click.option("--policy", metavar="NAME", help="learned, random, goal or potential-field "
+              "(default: learned with --weights).")
+@click.option("--seed", type=click.IntRange(0), default=0, show_default=True)
+@click.option("--case", type=click.IntRange(0), default=0, show_default=True,
+              help="Replay evaluation case N exactly (same --seed and --mission as eval).")
+@click.option("--mission", help="Mission (default: the world's train.schedule).")
+@click.option("--steps", type=click.IntRange(1), help="Stop after this many steps.")
+@click.option("--every", type=click.IntRange(1), default=1, show_default=True,
+              help="Show every K-th step (the start and the end are always shown); a GIF gets "
+                   "one frame per shown step.")
+@click.option("--width", type=click.IntRange(8, 1000), default=60, show_default=True)
+@click.option("--height", type=click.IntRange(4, 1000), default=30, show_default=True)
+@click.option("--plain", is_flag=True, help="Plain ASCII, no colour (also when piped).")
+@click.option("--live", is_flag=True, help="Play the episode in place on the terminal "
+              "(piped: frames one after another).")
+@click.option("--delay", type=click.FloatRange(0), default=0.05, show_default=True,
+              help="--live: seconds between frames.")
+@click.option("--out", "out_path", type=click.Path(), help="Write to FILE: FILE.png the "
+              "episode as one picture, FILE.gif an animation of the shown steps (both need "
+              "navrl[plot]), any other name the plain text frames.")
+@click.option("--fps", type=click.FloatRange(0.1, 100), default=10.0, show_default=True,
+              help="--out FILE.gif: frames per second.")
+@profile_option("A preset over the world file (weights bring their own settings).")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+              help="Override any config field (repeatable), as for train.")
+def render_command(world_file: str, weights: str | None, policy: str | None, seed: int,
+                   case: int, mission: str | None, steps: int | None, every: int, width: int,
+                   height: int, plain: bool, live: bool, delay: float, out_path: str | None,
+                   fps: float, profile: str | None, sets: tuple[str, ...]) -> None:
+    """Draw an episode of WORLD as text frames: walls, boxes (X), cylinders (O), the robot (@)
+    and its heading, the seven sensor readings (.), waypoints (1-9, a-z; current *) and the
+    trail (,). The last frame says how the episode ended. With --out FILE.png or FILE.gif, a
+    picture instead: obstacles with their tracks, the robot's path coloured by state class,
+    numbered waypoints and the collision marked."""
+
+    from navrl.agent.policies import make_policy
+    from navrl.atomic import atomic_write_text
+    from navrl.run.evaluate import check_mission
+    from navrl.run.render import replay
+
+    if policy is None:
+        if weights is None:
+            raise click.UsageError("give --weights PATH or --policy NAME")
+        policy = "learned"
+    weights = str(bundled.weights_path(weights)) if weights else None
+    world = policy_world(world_file, sets, profile, weights, [policy])
+    check_mission(world, mission)
+    chosen = make_policy(policy, world, weights)
+    if out_path and Path(out_path).suffix.lower() in PICTURE_SUFFIXES:
+        from navrl.run import picture
+        from navrl.run.plot import matplotlib_figure
+
+        matplotlib_figure()  # a missing extra says so before the episode runs
+        title = f"navrl render {world_file}: {policy}, seed {seed}, case {case}"
+        episode = picture.record(world, chosen, seed, case, steps, every, mission, title)
+        n = picture.save(episode, out_path, fps)
+        click.echo(f"wrote {out_path} ({n} frame{'s' if n != 1 else ''}, {episode.steps} "
+                   f"steps)", err=True)
+        return
+    frames = replay(world, chosen, seed, case, steps, every, mission, width, height)
+    if out_path:
+        texts = [f.text() for f in frames]
+        atomic_write_text(out_path, "\n\n".join(texts) + "\n")
+        click.echo(f"wrote {out_path} ({len(texts)} frames)", err=True)
+        return
+    tty = sys.stdout.isatty()
+    colour = tty and not plain
+    if live and tty:
+        from rich.live import Live
+
+        with Live(console=console(), auto_refresh=False) as display:
+            for f in frames:
+                display.update(_styled(f) if colour else f.text(), refresh=True)
+                if not f.final:
+                    time.sleep(delay)
+        return
+    out = console() if colour else None
+    for f in frames:
+        if out is not None:
+            out.print(_styled(f))
+        else:
+            click.echo(f.text())
+        if not f.final:
+            click.echo("")

@@ -1,0 +1,219 @@
+"""`navrl train`: a training run with its progress display and final report."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from navrl.cli import CONTEXT, WEIGHTS_NAMES, WORLD_NAMES, cli, example
+from navrl.cli.common import (
+    StopFlag,
+    console,
+    profile_option,
+    resolve_world,
+    resumed_world,
+)
+from navrl.world import bundled
+from navrl.world.schema import World
+
+
+def _count(n: float) -> str:
+    """1,234 / 12.3k / 4.56M: a count short enough for a progress line."""
+    if n >= 10_000_000:
+        return f"{n / 1e6:.1f}M"
+    if n >= 1_000_000:
+        return f"{n / 1e6:.2f}M"
+    if n >= 100_000:
+        return f"{n / 1e3:.0f}k"
+    return f"{n:,.0f}"
+
+
+def _duration(s: float) -> str:
+    if s != s or s == float("inf"):
+        return "?"
+    s = int(round(s))
+    return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else \
+        f"{s // 60}m{s % 60:02d}s" if s >= 60 else f"{s}s"
+
+
+SPARK = "▁▂▃▄▅▆▇█"
+
+
+def _spark(values: list[float]) -> str:
+    """Success rates in [0, 1] as a bar per value."""
+    return "".join(SPARK[min(len(SPARK) - 1, int(v * len(SPARK)))] for v in values)
+
+
+def _progress_line(p) -> str:
+    """One line: budget done with ETA, speed, recent rates, loss, exploration, validation."""
+    if p.env_steps_total:
+        done = f"steps {_count(p.env_steps)}/{_count(p.env_steps_total)}"
+    else:
+        done = f"episode {p.episodes_done}/{p.episodes_total}"
+    parts = [f"{done} ({100 * p.fraction:3.0f}%)", f"ETA {_duration(p.eta_s)}",
+             f"{p.steps_per_s:,.0f} steps/s"]
+    if p.last is not None:
+        if not p.env_steps_total:
+            parts.append(f"[{p.last['mission']}] {p.last['outcome']:<9} reward "
+                         f"{p.last['total_reward']:8.2f} waypoints "
+                         f"{p.last['waypoints_reached']}/{p.last['waypoints_total']}")
+        else:
+            parts.append(f"episodes {p.episodes_done:,}")
+        parts.append(f"success/collision(last {p.window}) {100 * p.success_rate:5.1f}%/"
+                     f"{100 * p.collision_rate:5.1f}%")
+    parts.append(f"explore {p.explore:.3f}  loss {p.mean_loss:.4f}")
+    if p.replay_ratio is not None:
+        parts.append(f"replay ratio {p.replay_ratio:.2f}")
+    if p.validation:
+        steps, success = p.validation[-1]
+        parts.append(f"validation {_spark([v for _, v in p.validation[-20:]])} "
+                     f"{100 * success:.1f}% @ {_count(steps)}")
+    return "  ".join(parts)
+
+
+class _TrainDisplay:
+    """The progress of a run: a live line on a terminal (redrawn at most 8 times a second),
+    else one line per 1/40 of the budget and one per validation."""
+
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+        self.live = None
+        self.next_mark = 0.0
+        self.validations = 0
+        if not quiet and sys.stderr.isatty():
+            from rich.live import Live
+            from rich.text import Text
+
+            self.live = Live(Text("starting ..."), console=console(stderr=True),
+                             refresh_per_second=8, transient=True)
+
+    def __call__(self, p) -> None:
+        if self.quiet:
+            return
+        if self.live is not None:
+            from rich.text import Text
+
+            self.live.update(Text(_progress_line(p)))
+        elif p.fraction >= self.next_mark or len(p.validation) > self.validations \
+                or p.fraction >= 1.0:
+            click.echo(_progress_line(p), err=True)
+            while self.next_mark <= p.fraction:
+                self.next_mark += 1 / 40
+            self.validations = len(p.validation)
+
+    def __enter__(self):
+        if self.live is not None:
+            self.live.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.live is not None:
+            self.live.__exit__(*exc)
+
+
+@cli.command(context_settings=CONTEXT, epilog=example(
+    "navrl train a --out runs/a",
+    "navrl train tiny --episodes 200 --seed 3 --out runs/tiny",
+    "navrl train a --profile shaped --out runs/a-shaped",
+    "navrl train a --profile dqn --worlds 64 --steps 2000000 --set agent.hidden=64 "
+    "--out runs/a-dqn",
+    "navrl train --out runs/a --resume",
+    "navrl train b --init a-paper --out runs/b"))
+@click.argument("world_file", metavar="[WORLD]", type=click.Path(), required=False,
+                shell_complete=WORLD_NAMES)
+@click.option("--episodes", type=int, help="Training episodes (default: the world's train.episodes).")
+@click.option("--steps", type=int, help="Training budget in env steps (one world stepped once is "
+              "one step), instead of episodes.")
+@click.option("--seed", type=int, help="Run seed (default: the world's train.seed).")
+@click.option("--out", "out_dir", type=click.Path(), help="Run folder (default: runs/<world>, "
+              "numbered -2, -3 ... when it exists).")
+@profile_option("Preset applied over the world file (default: none, the file as written).")
+@click.option("--worlds", type=int, help="Worlds stepped at once, all feeding one network.")
+@click.option("--resume", is_flag=True, help="Continue the run in --out from its checkpoint.")
+@click.option("--force", is_flag=True, help="Overwrite an existing run folder.")
+@click.option("--init", "init_weights", metavar="WEIGHTS",
+              shell_complete=WEIGHTS_NAMES,
+              help="Start from these weights (a file or a bundled name).")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
+              help="Override any config field, e.g. --set agent.hidden=64 (repeatable).")
+@click.option("--checkpoint-every", type=int, help="Episodes between checkpoints.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress display, no chart.")
+def train(world_file: str, episodes: int | None, steps: int | None, seed: int | None,
+          out_dir: str | None, profile: str | None, worlds: int | None, resume: bool,
+          force: bool, init_weights: str | None, sets: tuple[str, ...],
+          checkpoint_every: int | None, quiet: bool) -> None:
+    """Train the Q-network on WORLD and write a run folder.
+
+    --resume continues the run in --out with the settings it was started with (WORLD and
+    options may be left out; any given must agree with them). The folder gets weights.npz, episodes.csv (one row per episode, every reward term),
+    config.yaml (the resolved settings), summary.json and checkpoint.npz; with
+    train.validate_every also validation.csv and best.npz. Ctrl-C or SIGTERM saves a
+    checkpoint; --resume continues it to the same result as an uninterrupted run. On
+    the bundled world a the defaults are the paper's protocol: 400 episodes, mission A then B.
+    """
+    from navrl.memory import tune_malloc
+    from navrl.run.train import Trainer, next_free_dir
+
+    tune_malloc()
+    options = {"episodes": episodes, "steps": steps, "seed": seed, "worlds": worlds,
+               "checkpoint_every": checkpoint_every}
+    if resume:
+        if out_dir is None and world_file is None:
+            raise click.UsageError("--resume needs --out RUN (or WORLD, for runs/<world>)")
+        out = Path(out_dir) if out_dir else Path("runs") / Path(world_file).stem
+        world = resumed_world(out, world_file, sets, profile, options)
+    else:
+        if world_file is None:
+            raise click.UsageError("missing argument WORLD")
+        world = resolve_world(world_file, sets, profile=profile, **options)
+        out = Path(out_dir) if out_dir else next_free_dir(Path("runs") / Path(world_file).stem)
+    stop = StopFlag()
+    stop.install()
+    display = _TrainDisplay(quiet)
+    trainer = Trainer(world, out, resume=resume, force=force,
+                      init_weights=bundled.weights_path(init_weights) if init_weights else None,
+                      callback=display, should_stop=stop)
+    with display:
+        result = trainer.run()
+    if result.interrupted:
+        click.echo(f"interrupted by {stop.signal} after {len(result.rows)} episodes: checkpoint "
+                   f"saved in {out}", err=True)
+        click.echo(f"resume with: navrl train --out {out} --resume", err=True)
+        sys.exit(130)
+    _train_report(result, world, quiet)
+
+
+def _train_report(result, world: World, quiet: bool) -> None:
+    from navrl.run.chart import reward_chart
+    from navrl.run.train import summarize
+
+    s = summarize(result.rows)
+    rows = sorted(result.rows, key=lambda r: r["episode"])
+    if not quiet:
+        rewards = [r["total_reward"] for r in rows]
+        click.echo(reward_chart(rewards, title="total reward"))
+        segments = []
+        for m, slope in s.get("trend_slope_by_mission", {}).items():
+            ep = [r["episode"] for r in rows if r["mission"] == m]
+            segments.append(f"episodes {ep[0]}-{ep[-1]} (mission {m}): slope {slope:+.4f}")
+        click.echo(f"trend slope, episodes 1-{len(rows)}: {s['trend_slope']:+.4f} per episode"
+                   + ("; " + "; ".join(segments) if segments else ""))
+        from rich.table import Table
+
+        table = Table(title=f"navrl train {world.source}", show_header=False)
+        table.add_column("measure")
+        table.add_column("value", justify="right")
+        for name, value in (
+                ("episodes", str(s["episodes"])),
+                ("success / collision / timeout",
+                 f"{100 * s['success_rate']:.1f}% / {100 * s['collision_rate']:.1f}% / "
+                 f"{100 * s['timeout_rate']:.1f}%"),
+                ("mean total reward", f"{s['mean_total_reward']:.2f}"),
+                ("mean waypoints reached", f"{s['mean_waypoints_reached']:.2f}"),
+                ("env steps", f"{result.env_steps:,}"),
+                ("wall time", f"{result.elapsed_s:.1f} s")):
+            table.add_row(name, value)
+        console().print(table)
+    click.echo(f"wrote {result.out_dir}/weights.npz, episodes.csv, summary.json")
