@@ -24,8 +24,11 @@ from navrl.kernels import rng as crng
 from navrl.spaces import ACTION_NAMES, GOAL, NUM_ACTIONS, nearest_forward_action
 from navrl.world.schema import World
 
-POLICY_NAMES: tuple[str, ...] = ("learned", "random", "goal", "potential-field")
+POLICY_NAMES: tuple[str, ...] = ("learned", "random", "goal", "potential-field",
+                                 "potential-field+shield")
 BASELINES: tuple[str, ...] = ("random", "goal", "potential-field")
+#: Every policy that needs no weights (the sweep's baselines may be any of these).
+WEIGHTLESS: tuple[str, ...] = BASELINES + ("potential-field+shield",)
 
 _SECTOR_THETA = np.radians(spaces.SECTOR_CENTRES_DEG)  # [rad]
 _SECTOR_COS, _SECTOR_SIN = np.cos(_SECTOR_THETA), np.sin(_SECTOR_THETA)
@@ -155,13 +158,18 @@ def make_policy(name: str, world: World, weights_path=None) -> Policy:
     if name == "learned":
         if weights_path is None:
             raise NavrlError("policy 'learned' needs a weights file (--weights PATH)")
+        params, meta = load_weights(weights_path)
+        if meta.get("encoding") == "navigator":  # its own sensing and shield (agent/navpolicy)
+            from navrl.agent.navpolicy import NavPolicy
+
+            return NavPolicy.load(weights_path, meta, params)
         try:
             params, meta = load_weights(weights_path, expect=expected_weights(world))
         except WeightsError as e:
             if "encoding" not in e.message:
                 raise
-            raise WeightsError(e.file, e.message + "; evaluate with the settings it was trained "
-                               "with (e.g. --profile shaped)") from None
+            raise WeightsError(e.file, e.message + "; evaluate it with navrl eval, which applies "
+                               "the settings the weights carry") from None
         trained = (meta.get("config") or {}).get("robot", {}).get("goal_turn_max_deg")
         if "config" in meta and trained != world.robot.goal_turn_max_deg:
             raise WeightsError(str(weights_path), f"trained with robot.goal_turn_max_deg="
@@ -175,6 +183,10 @@ def make_policy(name: str, world: World, weights_path=None) -> Policy:
         return GoToGoalPolicy()
     if name == "potential-field":
         return PotentialFieldPolicy.for_world(world)
+    if name == "potential-field+shield":  # behind the navigator's shield (world.navigator)
+        from navrl.agent.navpolicy import ShieldedField
+
+        return ShieldedField(world.navigator)
     close = difflib.get_close_matches(name, POLICY_NAMES, n=1)
     hint = f" (did you mean '{close[0]}'?)" if close else ""
     raise NavrlError(f"unknown policy '{name}'{hint}; choose from {', '.join(POLICY_NAMES)}")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -172,6 +173,9 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
     stop = StopFlag()
     stop.install()
     display = _TrainDisplay(quiet)
+    if world.train.profile == "navigator":
+        _train_navigator(world, out, resume, force, init_weights, display, stop, quiet)
+        return
     trainer = Trainer(world, out, resume=resume, force=force,
                       init_weights=bundled.weights_path(init_weights) if init_weights else None,
                       callback=display, should_stop=stop)
@@ -217,3 +221,27 @@ def _train_report(result, world: World, quiet: bool) -> None:
             table.add_row(name, value)
         console().print(table)
     click.echo(f"wrote {result.out_dir}/weights.npz, episodes.csv, summary.json")
+
+
+def _train_navigator(world: World, out: Path, resume: bool, force: bool,
+                     init_weights: str | None, display, stop, quiet: bool) -> None:
+    """The navigator's own trainer (run/navtrain.py): no resume, no --init."""
+    from navrl.run.navtrain import NavTrainer
+
+    if resume or init_weights:
+        raise click.UsageError("a navigator run starts from scratch: --resume and --init are "
+                               "not available for it")
+    trainer = NavTrainer(world, out, force=force, callback=display, should_stop=stop)
+    with display:
+        result = trainer.run()
+    if result.interrupted:
+        click.echo(f"interrupted by {stop.signal} after {result.env_steps:,} env steps; a "
+                   f"navigator run cannot be resumed (best.npz, if any, is in {out})", err=True)
+        sys.exit(130)
+    if not quiet:
+        summary = json.loads((out / "summary.json").read_text())
+        best = summary.get("best_validation")
+        click.echo(f"env steps {result.env_steps:,} in {result.elapsed_s:.1f} s"
+                   + (f"; best validation success {100 * best['success_rate']:.1f}% "
+                      f"(collisions {100 * best['collision_rate']:.1f}%)" if best else ""))
+    click.echo(f"wrote {out}/weights.npz, best.npz, validation.csv, progress.csv, summary.json")

@@ -24,6 +24,7 @@ from navrl.agent.weights import load_weights
 from navrl.engine.reward import TERMS
 from navrl.errors import NavrlError, one_line
 from navrl.run.evaluate import EvalStopped, evaluate, summarize_eval
+from navrl.run.navtrain import NavTrainer
 from navrl.run.train import Trainer, summarize
 from navrl.world.loader import parse_world
 
@@ -93,13 +94,15 @@ def run_trial(spec: TrialSpec, should_stop: Callable[[], bool] = lambda: False) 
         weights = None
         if spec.policy == "learned":
             t0 = time.perf_counter()
-            result = Trainer(parse_world(spec.world, spec.source), run,
-                             should_stop=should_stop).run()
+            trained = parse_world(spec.world, spec.source)
+            trainer = NavTrainer if trained.train.profile == "navigator" else Trainer
+            result = trainer(trained, run, should_stop=should_stop).run()
             out.timing["train_s"] = round(time.perf_counter() - t0, 3)
             if result.interrupted:
                 return TrialOutcome(spec.key, "interrupted")
             out.training = training_summary(result.rows, result.env_steps)
-            weights = run / "weights.npz"
+            # a run that validated is judged by the network it kept as its best
+            weights = run / "best.npz" if (run / "best.npz").is_file() else run / "weights.npz"
         t0 = time.perf_counter()
         for target in spec.evals:
             world = parse_world(target.data, target.source)

@@ -237,7 +237,9 @@ class Agent:
 @dataclass(frozen=True)
 class Train:
     profile: str = f("paper", "paper: online single-sample SGD on Eq. 4; dqn: replay, target "
-                              "network, minibatches.", choices=("paper", "dqn"))
+                              "network, minibatches; navigator: the navigator's trainer "
+                              "(run/navtrain.py, the navigator section).",
+                     choices=("paper", "dqn", "navigator"))
     episodes: int = f(400, "Training episodes.", ge=1, le=10_000_000)
     worlds: int = f(1, "Worlds stepped at once (B), all feeding one network.", ge=1, le=65536)
     seed: int = f(0, "Run seed.", ge=0)
@@ -260,6 +262,64 @@ class Train:
                                 "held out.", ge=0, omit_default=True)
 
 
+@dataclass(frozen=True)
+class Navigator:
+    """The navigator (``--profile navigator``): its sensing, shield, world mix, teacher and
+    reward. Beyond the paper: docs/paper.md says why each departs from it."""
+
+    rear_deg: tuple[float, ...] = f(tuple(float(a) for a in range(120, 241, 15)),
+                                    "Rear rays behind the +-105 deg front fan, relative to the "
+                                    "heading [deg]; [] = none.", max_len=64)
+    delta: bool = f(True, "Observe each ray's change since the previous step (obstacle motion).")
+    prev_action: bool = f(True, "Observe the previous action (one-hot).")
+    dist_clip: float = f(5.0, "The waypoint distance is observed as min(d, dist_clip) / "
+                              "dist_clip [m].", gt=0, le=1000)
+    pf_hint: bool = f(True, "Observe the potential field's action (one-hot), a hand-made "
+                            "feature of the same sensed values.")
+    shield: bool = f(True, "Mask actions whose predicted pose comes within d_col + margin of "
+                           "a sensed ray endpoint.")
+    margin: float = f(0.15, "Shield: clearance beyond d_col for the obstacles' own motion "
+                            "during a step [m].", ge=0, le=10)
+    prefer: float = f(0.15, "Shield: where some action keeps margin + prefer, only those [m]; "
+                            "0 = off.", ge=0, le=10)
+    depth: int = f(2, "Shield: 2 also keeps an escape (some second action keeps d_col + 2 "
+                      "margin), where one exists.", ge=1, le=2)
+    blind_deg: float = f(20.0, "Shield: an action heading farther than this from every ray "
+                               "goes into a blind spot and is refused [deg].", gt=0, le=180)
+    slot_worlds: int = f(48, "Worlds per group of the training mix.", ge=1, le=4096)
+    slots_own: int = f(2, "Groups on the world being trained on, one mission each in turn.",
+                       ge=0, le=64)
+    slots_room: int = f(2, "Groups on random tours in the world's own room.", ge=0, le=64)
+    slots_generated: int = f(4, "Groups on generated worlds (world/worldgen.py).", ge=0, le=64)
+    swap_every: int = f(400, "Batched steps between giving one room or generated group a new "
+                             "world.", ge=1, le=10**9)
+    legs: int = f(6, "Waypoints of a random or generated tour.", ge=1, le=100)
+    replay_steps: int = f(1500, "Replay capacity in batched steps (times the worlds).", ge=1,
+                          le=10**7)
+    tau: float = f(0.005, "Target network: Polyak step toward the online network per "
+                          "update.", gt=0, le=1)
+    safe_keep: float = f(0.3, "Replay: a Safe-State step is sampled with this probability "
+                              "(the rule, not the network, acts there).", ge=0, le=1)
+    teacher_start: float = f(0.5, "Probability of taking the potential field's action at the "
+                                  "start (falling linearly to 0).", ge=0, le=1)
+    teacher_fraction: float = f(0.8, "Fraction of the budget over which the teacher's "
+                                     "probability falls to 0.", ge=0, le=1)
+    margin_loss: float = f(0.5, "Weight of the DQfD large-margin loss on the teacher's steps.",
+                           ge=0, le=100)
+    margin_value: float = f(0.8, "The DQfD margin.", ge=0, le=100)
+    reward_waypoint: float = f(10.0, "Reward for reaching a waypoint.", ge=-1000, le=1000)
+    reward_collision: float = f(-20.0, "Reward for a collision.", ge=-1000, le=1000)
+    reward_progress: float = f(1.0, "Reward per metre gained toward the waypoint.", ge=0,
+                               le=1000)
+    reward_step: float = f(0.02, "Cost of every step.", ge=0, le=100)
+    reward_discomfort: float = f(1.0, "Cost at d_col, falling linearly to 0 at "
+                                      "discomfort_range.", ge=0, le=1000)
+    discomfort_range: float = f(0.8, "Sensed distance below which discomfort costs [m].",
+                                gt=0, le=100)
+    validate_from: float = f(0.4, "Fraction of the budget after which train.validate_every "
+                                  "validations start (best.npz).", ge=0, le=1)
+
+
 # --------------------------------------------------------------------------- the whole world
 @dataclass(frozen=True)
 class World:
@@ -278,6 +338,8 @@ class World:
     reward: Reward = f(factory=Reward, doc="Reward options beyond Table 1.")
     agent: Agent = f(factory=Agent, doc="Network and Q-learning settings.")
     train: Train = f(factory=Train, doc="Training run settings.")
+    navigator: Navigator = f(factory=Navigator, doc="The navigator's settings (--profile "
+                             "navigator).", omit_default=True)
     source: str = field(default="<memory>", compare=False, metadata={"doc": "", "internal": True})
 
     def mission(self, name: str | None = None) -> Mission:

@@ -1,0 +1,164 @@
+"""The navigator's observation: per-ray ranges, their change since the last step, rear rays,
+wall flags, the waypoint as cos/sin/distance, the previous action and the potential field's
+action.
+
+Beyond the paper (its 16-value state is ``perception.encoding``). A ``NavSensor`` reads a
+``VecEnv`` after each step (it never steps it) and keeps, per episode, what the last call saw:
+the ranges one step ago (so an approaching obstacle differs from a receding one) and the action
+taken. That memory is keyed by the episode key (``env.sim.keys``), so it survives
+``navrl.run.evaluate``'s shrinking of the env (``VecEnv.subset``), and a new episode starts with
+none (changes 0, no previous action).
+
+The front fan is the env's own scan (``env.last_scan.ray_range``); the rear rays (the
+``navigator.rear_deg`` angles, behind the +-105 deg fan) are cast here against the same
+geometry. Encoding, in order (D = 2 (K + R) + 7 + 3 + A + 6):
+
+    closeness 1 - r/d_bou of the K front rays and R rear rays          (K + R)
+    clip((r_prev - r) / (2 L), -1, 1): > 0 = closer than last step     (K + R)
+    the seven sector wall flags U                                      (7)
+    cos(bearing), sin(bearing), min(distance, dist_clip) / dist_clip  (3)
+    previous action, one-hot over the A = 7 actions (zeros at start)   (A)
+    the potential field's action, one-hot over its six                (6)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from navrl.agent.policies import PotentialFieldPolicy
+from navrl.engine.sensors import ray_offsets
+from navrl.kernels import geometry as geo
+from navrl.kernels.folds import min_last
+from navrl.spaces import NUM_ACTIONS
+from navrl.world.schema import Navigator, World
+
+#: The navigator's network outputs: the six actions, then GOAL (the Safe-State move).
+NAV_ACTIONS: tuple[str, ...] = ("F", "L30", "L60", "R30", "R60", "B", "G")
+N_NAV_ACTIONS = len(NAV_ACTIONS)
+GOAL_OUTPUT = NUM_ACTIONS  # GOAL's output index, the same id as spaces.GOAL
+
+
+def ray_angles(world: World, cfg: Navigator) -> np.ndarray:
+    """(K + R,) the front fan's ray angles, then the rear rays' [rad]."""
+    return np.concatenate([ray_offsets(world.sensors),
+                           np.radians(np.asarray(cfg.rear_deg, float))])
+
+
+def obs_size(world: World, cfg: Navigator) -> int:
+    n = world.sensors.sectors * world.sensors.rays_per_sector + len(cfg.rear_deg)
+    return (n * (2 if cfg.delta else 1) + world.sensors.sectors + 3
+            + (N_NAV_ACTIONS if cfg.prev_action else 0) + (NUM_ACTIONS if cfg.pf_hint else 0))
+
+
+def cast(env, rows: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """(R, A) ranges of rays at ``angles`` [rad] from the robots of worlds ``rows``, against the
+    walls and every obstacle, clipped to the sensor range."""
+    s, lay = env.sim, env.layout
+    pose = s.pose[rows]
+    # the scanner's angle-sum identity, so a rear ray is cast as a front one would be
+    ch, sh = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
+    ca, sa = np.cos(angles)[None], np.sin(angles)[None]
+    dirs = np.stack([ch * ca - sh * sa, sh * ca + ch * sa], -1)  # (R, A, 2)
+    origin = pose[:, :2]
+    hit = np.full(dirs.shape[:2], np.inf)
+    if lay.wall_a.size:
+        hit = np.minimum(hit, min_last(geo.ray_segments(origin, dirs, lay.wall_a, lay.wall_b)))
+    ci, bi = lay.circle_slots, lay.box_slots
+    if s.center[:, ci].shape[1]:
+        hit = np.minimum(hit, min_last(geo.ray_circles(origin, dirs, s.center[rows][:, ci],
+                                                       s.radius[rows][:, ci])))
+    if s.center[:, bi].shape[1]:
+        hit = np.minimum(hit, min_last(geo.ray_boxes(origin, dirs, s.center[rows][:, bi],
+                                                     s.half[rows][:, bi],
+                                                     s.heading[rows][:, bi])))
+    return np.minimum(hit, env.world.sensors.range)
+
+
+class NavSensor:
+    """Builds the navigator's observation of one VecEnv, with per-episode memory.
+
+    Call ``observe(env)`` once per step (after reset, then after every step), then
+    ``record(actions)`` with the actions taken. ``rays`` (B, K + R) holds the ranges of the
+    last call, front rays first, then rear (what the shield looks at).
+    """
+
+    def __init__(self, world: World, cfg: Navigator):
+        self.world, self.cfg = world, cfg
+        self.range = world.sensors.range
+        self.step_length = world.robot.step_length
+        self.k = world.sensors.sectors * world.sensors.rays_per_sector
+        self.angles = ray_angles(world, cfg)
+        self.rear = self.angles[self.k:]
+        self.pf = PotentialFieldPolicy.for_world(world) if cfg.pf_hint else None
+        self.pf_action = None
+        self.keys = np.zeros(0, np.uint64)
+        self.prev = np.zeros((0, self.angles.size))
+        self.prev_action = np.zeros(0, np.int64)
+        self.rays = np.zeros((0, self.angles.size))
+
+    def _front(self, env) -> np.ndarray:
+        b = env.num_worlds
+        scan = env.last_scan
+        if scan is None or scan.ray_range.shape != (b, self.k):
+            return cast(env, np.arange(b), self.angles[: self.k])
+        rays = scan.ray_range.copy()
+        fresh = np.flatnonzero(env.steps == 0)  # the scan was of the episode before
+        if fresh.size:
+            rays[fresh] = cast(env, fresh, self.angles[: self.k])
+        return rays
+
+    def _recall(self, env) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(previous rays, previous action, known) aligned with the env's rows by episode."""
+        keys = env.sim.keys
+        b = keys.size
+        known = env.steps > 0
+        if self.keys.size == b and np.array_equal(self.keys, keys):
+            return self.prev, self.prev_action, known
+        prev = np.zeros((b, self.angles.size))
+        act = np.full(b, -1, np.int64)
+        if self.keys.size:
+            order = np.argsort(self.keys)
+            pos = np.minimum(np.searchsorted(self.keys[order], keys), self.keys.size - 1)
+            hit = self.keys[order][pos] == keys
+            src = order[pos[hit]]
+            prev[hit] = self.prev[src]
+            act[hit] = self.prev_action[src]
+            known &= hit
+        else:
+            known &= False
+        return prev, act, known
+
+    def observe(self, env) -> np.ndarray:
+        cfg = self.cfg
+        b = env.num_worlds
+        rays = self._front(env)
+        if self.rear.size:
+            rays = np.concatenate([rays, cast(env, np.arange(b), self.rear)], 1)
+        prev, act, known = self._recall(env)
+        parts = [1.0 - rays / self.range]
+        if cfg.delta:
+            d = np.clip((prev - rays) / (2 * self.step_length), -1.0, 1.0)
+            d[~known] = 0.0
+            parts.append(d)
+        parts.append(env.wall.astype(float))
+        dist = np.minimum(env.target_distance, cfg.dist_clip) / cfg.dist_clip
+        parts.append(np.stack([np.cos(env.target_bearing), np.sin(env.target_bearing), dist], 1))
+        if cfg.prev_action:
+            oh = np.zeros((b, N_NAV_ACTIONS))
+            ok = known & (act >= 0)
+            oh[np.flatnonzero(ok), act[ok]] = 1.0
+            parts.append(oh)
+        if self.pf is not None:
+            self.pf_action = self.pf(env)
+            oh = np.zeros((b, NUM_ACTIONS))
+            oh[np.arange(b), self.pf_action] = 1.0
+            parts.append(oh)
+        self.rays = rays
+        self.keys = env.sim.keys.copy()
+        self.prev = rays
+        self.prev_action = np.where(known, act, -1)
+        return np.concatenate(parts, axis=1)
+
+    def record(self, actions: np.ndarray) -> None:
+        """The actions taken after the last ``observe`` (0..6)."""
+        self.prev_action = np.asarray(actions, np.int64).copy()

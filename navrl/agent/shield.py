@@ -1,0 +1,144 @@
+"""A safety shield over the navigator's seven actions (F, L30, L60, R30, R60, B, GOAL).
+
+For each action the robot's pose after the step (and halfway along its arc) is predicted in
+the robot's frame, as ``Sim`` moves it; the action is allowed when both points keep more than
+``d_col + margin`` from every sensed ray endpoint (rays that hit something within range).
+``margin`` covers the obstacles' own motion during the step (speed x dt). Directions no ray
+covers are unknown: an action heading more than ``blind_deg`` away from every ray is refused
+(without rear rays, B is). Depth 2 keeps an escape: where possible, only actions after which
+some second action still keeps ``d_col + 2 margin``. ``prefer`` keeps a buffer while one can:
+where some action keeps ``margin + prefer``, only those. When every action is refused, the one
+whose predicted points keep the largest clearance is allowed: the mask always allows one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from navrl.agent.navsense import GOAL_OUTPUT, N_NAV_ACTIONS
+from navrl.kernels import geometry as geo
+from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG, NUM_ACTIONS
+from navrl.world.schema import Navigator, World
+
+HIT_EPS = 1e-9  # a ray shorter than the range by more than this hit something
+
+
+class Shield:
+    """``mask(rays, bearing) -> (B, 7)`` allowed actions, from the rays at ``angles``."""
+
+    def __init__(self, world: World, angles: np.ndarray, cfg: Navigator):
+        self.cfg = cfg
+        self.on = cfg.shield
+        self.range = world.sensors.range
+        self.d_col = world.thresholds.d_col
+        self.d_safe = world.thresholds.d_col + cfg.margin
+        self.L = world.robot.step_length
+        lim = world.robot.goal_turn_max_deg
+        self.goal_turn_max = None if lim is None else math.radians(lim)
+        turn = np.radians(ACTION_TURN_DEG)
+        travel = ACTION_TRAVEL * self.L
+        ex, ey, _ = geo.arc_endpoint(0.0, 0.0, 0.0, turn, travel)
+        mx, my, _ = geo.arc_endpoint(0.0, 0.0, 0.0, turn / 2, travel / 2)
+        self.pts = np.stack([np.stack([ex, ey], -1), np.stack([mx, my], -1)], 1)  # (6, 2, 2)
+        self.end_h = turn  # heading change of each fixed action
+        self.ex, self.ey = ex, ey
+        self.angles = np.asarray(angles, float)
+        self.ca, self.sa = np.cos(self.angles), np.sin(self.angles)
+        # which fixed actions head into a blind spot (by their end point's direction)
+        self.fixed_blind = np.array([self._blind(math.atan2(ey[i], ex[i]))
+                                     for i in range(NUM_ACTIONS)])
+
+    def _blind(self, phi: float) -> bool:
+        gap = np.abs((self.angles - phi + math.pi) % (2 * math.pi) - math.pi)
+        return bool(gap.min() > math.radians(self.cfg.blind_deg))
+
+    def _goal_turn(self, bearing: np.ndarray) -> np.ndarray:
+        if self.goal_turn_max is None:
+            return bearing
+        return np.clip(bearing, -self.goal_turn_max, self.goal_turn_max)
+
+    def goal_points(self, bearing: np.ndarray) -> np.ndarray:
+        """(B, 2, 2): GOAL's end point and midpoint in the robot's frame."""
+        if self.goal_turn_max is None:  # face the waypoint, then step straight
+            c, s = np.cos(bearing), np.sin(bearing)
+            return np.stack([np.stack([c * self.L, s * self.L], -1),
+                             np.stack([c * self.L / 2, s * self.L / 2], -1)], 1)
+        turn = self._goal_turn(bearing)
+        ex, ey, _ = geo.arc_endpoint(0.0, 0.0, 0.0, turn, self.L)
+        mx, my, _ = geo.arc_endpoint(0.0, 0.0, 0.0, turn / 2, self.L / 2)
+        return np.stack([np.stack([ex, ey], -1), np.stack([mx, my], -1)], 1)
+
+    def _hits(self, rays: np.ndarray, none: float) -> tuple[np.ndarray, np.ndarray]:
+        hit = rays < self.range - HIT_EPS
+        return np.where(hit, rays * self.ca, none), np.where(hit, rays * self.sa, none)
+
+    def clearance(self, rays: np.ndarray, bearing: np.ndarray) -> np.ndarray:
+        """rays (B, K), bearing (B,) -> (B, 7) the smallest distance from each action's
+        predicted points to a sensed hit (inf when none)."""
+        b = rays.shape[0]
+        hx, hy = self._hits(rays, np.inf)
+        pts = np.concatenate([np.broadcast_to(self.pts, (b, NUM_ACTIONS, 2, 2)),
+                              self.goal_points(bearing)[:, None]], 1)  # (B, 7, 2, 2)
+        dx = pts[..., 0][..., None] - hx[:, None, None, :]  # (B, 7, 2, K)
+        dy = pts[..., 1][..., None] - hy[:, None, None, :]
+        with np.errstate(invalid="ignore"):  # inf - inf where no ray hit
+            d = np.sqrt(dx * dx + dy * dy)
+        d = np.where(np.isnan(d), np.inf, d)
+        return d.min(-1).min(-1)
+
+    def escape(self, rays: np.ndarray, bearing: np.ndarray) -> np.ndarray:
+        """(B, 7): for each first action, the best clearance over the six second actions of
+        the second end point from the current hits."""
+        b = rays.shape[0]
+        hx, hy = self._hits(rays, 1e6)
+        gh = self._goal_turn(bearing)
+        if self.goal_turn_max is None:
+            gx, gy = np.cos(bearing) * self.L, np.sin(bearing) * self.L
+        else:
+            gx, gy, _ = geo.arc_endpoint(0.0, 0.0, 0.0, gh, self.L)
+        x1 = np.concatenate([np.broadcast_to(self.ex, (b, NUM_ACTIONS)), gx[:, None]], 1)
+        y1 = np.concatenate([np.broadcast_to(self.ey, (b, NUM_ACTIONS)), gy[:, None]], 1)
+        h1 = np.concatenate([np.broadcast_to(self.end_h, (b, NUM_ACTIONS)), gh[:, None]], 1)
+        c, s = np.cos(h1)[..., None], np.sin(h1)[..., None]
+        x2 = x1[..., None] + c * self.ex - s * self.ey  # (B, 7, 6)
+        y2 = y1[..., None] + s * self.ex + c * self.ey
+        dx = x2[..., None] - hx[:, None, None, :]
+        dy = y2[..., None] - hy[:, None, None, :]
+        return np.sqrt(dx * dx + dy * dy).min(-1).max(-1)
+
+    def mask(self, rays: np.ndarray, bearing: np.ndarray) -> np.ndarray:
+        """(B, 7) bool: the allowed actions (at least one per row)."""
+        b = rays.shape[0]
+        if not self.on:
+            return np.ones((b, N_NAV_ACTIONS), bool)
+        cfg = self.cfg
+        clear = np.full((b, N_NAV_ACTIONS), np.inf)
+        reach = self.L + self.d_safe + cfg.prefer
+        if cfg.depth >= 2:
+            reach = max(reach, 2 * self.L + self.d_safe + cfg.margin)
+        near = np.flatnonzero(rays.min(1) < reach + 1e-6)  # only these can refuse anything
+        if near.size:
+            clear[near] = self.clearance(rays[near], bearing[near])
+        ok = clear > self.d_safe
+        ok[:, :NUM_ACTIONS] &= ~self.fixed_blind
+        if cfg.depth >= 2 and near.size:
+            esc = np.full((b, N_NAV_ACTIONS), np.inf)
+            esc[near] = self.escape(rays[near], bearing[near])
+            keep = ok & (esc > self.d_safe + cfg.margin)
+            ok = np.where(keep.any(1, keepdims=True), keep, ok)
+        if cfg.prefer > 0:
+            roomy = ok & (clear > self.d_safe + cfg.prefer)
+            ok = np.where(roomy.any(1, keepdims=True), roomy, ok)
+        # GOAL into a blind spot (its end point's direction)
+        gp = self.goal_points(bearing)[:, 0]
+        phi = np.arctan2(gp[:, 1], gp[:, 0])
+        gap = np.abs((self.angles[None] - phi[:, None] + math.pi) % (2 * math.pi) - math.pi)
+        ok[:, GOAL_OUTPUT] &= gap.min(1) <= math.radians(cfg.blind_deg)
+        none = ~ok.any(1)
+        if none.any():
+            c = np.where(np.concatenate([np.broadcast_to(self.fixed_blind, (b, NUM_ACTIONS)),
+                                         np.zeros((b, 1), bool)], 1), -1.0, clear)
+            ok[np.flatnonzero(none), c[none].argmax(1)] = True
+        return ok

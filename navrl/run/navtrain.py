@@ -1,0 +1,346 @@
+"""The navigator's training run (``--profile navigator``): many worlds -> NavSensor -> shield ->
+one n-step double DQN, with a potential-field teacher early on and greedy validation for model
+selection.
+
+The worlds are groups of ``navigator.slot_worlds``: the world being trained on (its missions
+in turn), random tours in its room, and generated worlds (``world/worldgen.py``); every
+``navigator.swap_every`` batched steps one room or generated group gets a new world. Every
+draw (worlds, obstacles, exploration, minibatches) comes from the run seed, and the budget is
+``train.steps`` env steps, so a run is the same bytes every time.
+
+Writes into the run folder (run/rundir.py): config.yaml, weights.npz (the last network),
+best.npz (the best on the validation cases, train.validate_seed), validation.csv,
+progress.csv (one row per ``PROGRESS_EVERY`` batched steps), summary.json and timing.json.
+A navigator run cannot be resumed (its replay grid is not checkpointed): Ctrl-C stops it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from navrl.agent.navlearner import GridReplay, NStepDQN
+from navrl.agent.navpolicy import NavPolicy
+from navrl.agent.navsense import GOAL_OUTPUT, N_NAV_ACTIONS, NavSensor, obs_size
+from navrl.agent.policies import PotentialFieldPolicy
+from navrl.agent.qlearning import linear_schedule
+from navrl.agent.shield import Shield
+from navrl.engine.env import VecEnv
+from navrl.errors import RunDirError
+from navrl.kernels.folds import min_last
+from navrl.run.evaluate import evaluate, summarize_eval
+from navrl.run.rundir import RunDir, csv_lines
+from navrl.run.train import VALIDATION_FIELDS, Progress, TrainResult
+from navrl.spaces import COLLISION, FS, SS, SUCCESS, TIMEOUT, WS
+from navrl.world import worldgen
+from navrl.world.schema import World
+
+PROGRESS_EVERY = 100  # batched steps per progress.csv row
+PROGRESS_WRITES = 10  # rows between rewrites of progress.csv
+PROGRESS_FIELDS = ["env_steps", "updates", "tours", "successes", "collisions", "timeouts",
+                   "waypoints", "collisions_per_waypoint", "epsilon", "teacher", "loss"]
+ENV_SEED = 1000  # training worlds' seeds start here: never an evaluation seed
+ENV_SEED_STRIDE = 97  # between run seeds
+GEN_SEED_STRIDE = 100_000  # generator seeds per run seed
+
+
+class Group:
+    """One group of worlds of the mix: its env, sensor, shield and teacher."""
+
+    def __init__(self, kind: str, world: World, b: int, seed: int,
+                 mission: str | None = None):
+        self.kind, self.world = kind, world
+        self.env = VecEnv(world, b, seed, mission=mission, engine="batched")
+        self.env.reset()
+        self.sensor = NavSensor(world, world.navigator)
+        self.shield = Shield(world, self.sensor.angles, world.navigator)
+        self.teacher = PotentialFieldPolicy.for_world(world)
+        self.obs = self.sensor.observe(self.env)  # of the state the worlds are in
+
+    def teacher_actions(self) -> np.ndarray:
+        """The potential field's actions in the current state (the sensor's, when it has
+        them as a feature)."""
+        if self.sensor.pf_action is not None:
+            return self.sensor.pf_action
+        return self.teacher(self.env)
+
+
+class NavTrainer:
+    """One navigator run; ``run()`` executes it."""
+
+    def __init__(self, world: World, out_dir: Path, *, force: bool = False,
+                 callback: Callable[[Progress], None] | None = None,
+                 should_stop: Callable[[], bool] = lambda: False):
+        if not world.train.steps:
+            raise RunDirError("the navigator trains for train.steps env steps: set --steps N "
+                              "(the navigator profile sets it)")
+        self.dir = RunDir(out_dir)
+        self.out = self.dir.path
+        self.dir.prepare(force)
+        self.world, self.nav, self.agent = world, world.navigator, world.agent
+        self.callback, self.should_stop = callback, should_stop
+        self.seed = world.train.seed
+        self.rng = np.random.default_rng(self.seed)
+        self.budget = int(world.train.steps)
+        self.gen_seed = self.seed * GEN_SEED_STRIDE
+        self.env_seed = ENV_SEED + ENV_SEED_STRIDE * self.seed
+        self.groups = self._initial_groups()
+        self.n_worlds = sum(g.env.num_worlds for g in self.groups)
+        self.d_in = obs_size(world, self.nav)
+        self.replay = GridReplay(self.nav.replay_steps, self.n_worlds, self.d_in)
+        self.learner = NStepDQN(self.d_in, self.agent.hidden, self.rng, self.agent.lr,
+                                self.agent.activation, self.nav.tau,
+                                huber=self.agent.loss == "huber",
+                                grad_clip=self.agent.grad_clip)
+        self.env_steps = self.batched_steps = 0
+        self.swaps = 0
+        self.validation: list[tuple[int, float]] = []
+        self.best = (-1.0, 0.0)
+        self.recent: list[int] = []  # outcomes of the latest tours, for the display
+        self.dir.write_config(world)
+
+    # ------------------------------------------------------------------ the world mix
+    def _new_world(self, kind: str) -> World:
+        self.gen_seed += 1
+        legs = self.nav.legs
+        w = worldgen.generate(self.gen_seed, legs) if kind == "generated" else \
+            worldgen.room_of(self.world, self.gen_seed, legs)
+        # the robot the network learns to be is the run's, in every world
+        robot = replace(w.robot, radius=self.world.robot.radius,
+                        wheel_base=self.world.robot.wheel_base,
+                        step_length=self.world.robot.step_length,
+                        goal_turn_max_deg=self.world.robot.goal_turn_max_deg)
+        return replace(w, sensors=self.world.sensors, thresholds=self.world.thresholds,
+                       navigator=self.nav, robot=robot)
+
+    def _initial_groups(self) -> list[Group]:
+        nav, b = self.nav, self.nav.slot_worlds
+        names = [m.name for m in self.world.missions]
+        groups = [Group("own", self.world, b, self.env_seed + i, mission=names[i % len(names)])
+                  for i in range(nav.slots_own)]
+        for kind, n in (("room", nav.slots_room), ("generated", nav.slots_generated)):
+            for _ in range(n):
+                self.env_seed += 1
+                groups.append(Group(kind, self._new_world(kind), b, self.env_seed + 50))
+        if not groups:
+            raise RunDirError("the navigator needs at least one group of worlds "
+                              "(navigator.slots_own, slots_room, slots_generated)")
+        return groups
+
+    def _swap(self) -> None:
+        """Give one room or generated group a new world; its last stored step leads nowhere."""
+        candidates = [i for i, g in enumerate(self.groups) if g.kind != "own"]
+        if not candidates:
+            return
+        i = candidates[self.swaps % len(candidates)]
+        self.swaps += 1
+        self.env_seed += 1
+        old = self.groups[i]
+        self.groups[i] = Group(old.kind, self._new_world(old.kind), old.env.num_worlds,
+                               self.env_seed + 50)
+        b = old.env.num_worlds
+        self.replay.cut[self.replay.t % self.replay.T, i * b:(i + 1) * b] = True
+
+    # ------------------------------------------------------------------ schedules
+    def fraction(self) -> float:
+        return self.env_steps / self.budget
+
+    def epsilon(self) -> float:
+        a = self.agent
+        return linear_schedule(self.env_steps, a.explore_start, a.explore_min,
+                               a.explore_decay_steps or self.budget)
+
+    def teacher(self) -> float:
+        nav = self.nav
+        if nav.teacher_fraction <= 0:
+            return 0.0
+        return nav.teacher_start * max(0.0, 1 - self.fraction() / nav.teacher_fraction)
+
+    # ------------------------------------------------------------------ the loop
+    def run(self) -> TrainResult:
+        try:
+            return self._loop()
+        except BaseException:
+            self.dir.abandon()
+            raise
+        finally:
+            self.dir.unlock()
+
+    def _loop(self) -> TrainResult:
+        t0 = time.perf_counter()
+        t = self.world.train
+        tally = dict.fromkeys(("tours", "successes", "collisions", "timeouts", "waypoints"), 0)
+        loss_sum = loss_n = 0
+        progress_rows: list[dict] = []
+        next_val = None
+        if t.validate_every:
+            first = max(self.nav.validate_from * self.budget, t.validate_every)
+            next_val = int(-(-first // t.validate_every) * t.validate_every)
+        interrupted = False
+        while self.env_steps < self.budget:
+            if self.should_stop():
+                interrupted = True
+                break
+            loss = self._step(tally)
+            if loss is not None:
+                loss_sum, loss_n = loss_sum + loss, loss_n + 1
+            if self.nav.swap_every and self.batched_steps % self.nav.swap_every == 0:
+                self._swap()
+            if self.batched_steps % PROGRESS_EVERY == 0:
+                progress_rows.append(self._progress_row(tally, loss_sum / max(loss_n, 1)))
+                tally = dict.fromkeys(tally, 0)
+                loss_sum = loss_n = 0
+                if len(progress_rows) % PROGRESS_WRITES == 0:  # visible while the run goes on
+                    self._write_progress(progress_rows)
+                self._report(t0, progress_rows[-1]["loss"])
+            if next_val is not None and self.env_steps >= next_val:
+                self._validate()
+                next_val += t.validate_every
+                self._report(t0, progress_rows[-1]["loss"] if progress_rows else 0.0)
+        elapsed = time.perf_counter() - t0
+        self._write_progress(progress_rows)
+        if not interrupted:
+            self._finish(elapsed)
+        self.dir.commit()
+        self.dir.write_timing(elapsed, self.env_steps)
+        return TrainResult(self.out, [], elapsed, self.env_steps, interrupted)
+
+    def _step(self, tally: dict) -> float | None:
+        """Act in every world (teacher, exploration, shield, Safe-State rule), step, store,
+        learn; returns the mean loss of the updates made (None before learning starts)."""
+        rng, nav, n = self.rng, self.nav, self.n_worlds
+        eps, p_teach = self.epsilon(), self.teacher()
+        groups = self.groups
+        obs = np.concatenate([g.obs for g in groups]).astype(np.float32)
+        mask = np.concatenate([g.shield.mask(g.sensor.rays, g.env.target_bearing)
+                               for g in groups])
+        ss = np.concatenate([g.env.zone == SS for g in groups]) & self.agent.hybrid
+        self.replay.add_state(obs, mask, ss)
+        greedy = np.where(mask, self.learner.q(obs), -np.inf).argmax(1)
+        random_allowed = (rng.random((n, N_NAV_ACTIONS)) * mask).argmax(1)
+        act = np.where(rng.random(n) < eps, random_allowed, greedy)
+        demo = np.zeros(n, bool)
+        if p_teach > 0:
+            pf = np.concatenate([g.teacher_actions() for g in groups])
+            use = (rng.random(n) < p_teach) & mask[np.arange(n), pf]
+            act = np.where(use, pf, act)
+            demo = use & ~ss
+        act = np.where(ss & mask[:, GOAL_OUTPUT], GOAL_OUTPUT, act)
+        reward, done, cut = np.zeros(n), np.zeros(n, bool), np.zeros(n, bool)
+        lo = 0
+        for g in groups:
+            hi = lo + g.env.num_worlds
+            dist_before = g.env.target_distance.copy()
+            g.sensor.record(act[lo:hi])
+            res = g.env.step(act[lo:hi])
+            g.obs = g.sensor.observe(g.env)  # the state reached (a new episode's, where reset)
+            reward[lo:hi] = self._reward(g, res, dist_before)
+            done[lo:hi] = res.terminated
+            cut[lo:hi] = res.truncated & ~res.terminated
+            tally["waypoints"] += int((res.state_class == WS).sum())
+            if res.episodes is not None:
+                oc = res.episodes.outcome
+                tally["tours"] += len(oc)
+                for name, code in (("successes", SUCCESS), ("collisions", COLLISION),
+                                   ("timeouts", TIMEOUT)):
+                    tally[name] += int((oc == code).sum())
+                self.recent = (self.recent + oc.tolist())[-200:]
+            lo = hi
+        self.replay.add_outcome(act, reward, done, cut, demo)
+        self.batched_steps += 1
+        self.env_steps += n
+        if not self.replay.ready(self.agent.n_step, self.agent.learning_starts):
+            return None
+        margin_weight = nav.margin_loss if nav.teacher_fraction > 0 else 0.0
+        losses = [self.learner.update(self.replay, self.agent.batch_size, self.agent.n_step,
+                                      self.agent.gamma, rng, nav.safe_keep, nav.margin_value,
+                                      margin_weight)
+                  for _ in range(self.agent.updates_per_step)]
+        return float(np.mean(losses))
+
+    def _reward(self, g: Group, res, dist_before: np.ndarray) -> np.ndarray:
+        """The navigator's reward: waypoints, collisions, progress, a step cost, discomfort
+        by the nearest sensed range of the state reached (front sectors and, where the
+        episode goes on, the rear rays too)."""
+        nav, th = self.nav, g.world.thresholds
+        scan = g.env.last_scan
+        win, col = res.state_class == WS, res.state_class == FS
+        progress = np.where(win, dist_before, dist_before - scan.target_distance)
+        nearest = min_last(scan.sector_range)
+        going = ~(res.terminated | res.truncated)
+        nearest = np.where(going, np.minimum(nearest, g.sensor.rays.min(1)), nearest)
+        discomfort = np.clip((nav.discomfort_range - nearest)
+                             / (nav.discomfort_range - th.d_col), 0.0, 1.0)
+        return (nav.reward_waypoint * win + nav.reward_collision * col
+                + nav.reward_progress * progress * ~col - nav.reward_step
+                - nav.reward_discomfort * discomfort * ~col)
+
+    # ------------------------------------------------------------------ logging
+    def _progress_row(self, tally: dict, loss: float) -> dict:
+        return {"env_steps": self.env_steps, "updates": self.learner.n_updates, **tally,
+                "collisions_per_waypoint": round(tally["collisions"]
+                                                 / max(tally["waypoints"], 1), 6),
+                "epsilon": round(self.epsilon(), 6), "teacher": round(self.teacher(), 6),
+                "loss": round(loss, 8)}
+
+    def _write_progress(self, rows: list[dict]) -> None:
+        from navrl.atomic import atomic_write_text
+
+        atomic_write_text(self.dir.file("progress.csv"),
+                          csv_lines(rows, PROGRESS_FIELDS, header=True))
+
+    def _report(self, t0: float, loss: float) -> None:
+        if self.callback is None:
+            return
+        recent = self.recent[-100:]
+        n = max(len(recent), 1)
+        elapsed = time.perf_counter() - t0
+        self.callback(Progress(
+            0, None, self.env_steps, self.budget, None,
+            sum(o == SUCCESS for o in recent) / n, sum(o == COLLISION for o in recent) / n,
+            0.0, loss, self.epsilon(), self.env_steps / max(elapsed, 1e-9), elapsed,
+            len(recent), list(self.validation), None))
+
+    def policy(self) -> NavPolicy:
+        return NavPolicy(self.learner.params, self.agent.activation, self.nav, self.agent.hybrid)
+
+    def _validate(self) -> None:
+        """Greedy success on the validation cases of every mission (train.validate_seed);
+        best.npz when the mean success is the best yet (ties: fewer collisions)."""
+        t = self.world.train
+        rows = []
+        for m in self.world.missions:
+            s = summarize_eval(evaluate(self.world, self.policy(), t.validate_cases,
+                                        t.validate_seed, worlds=t.validate_cases,
+                                        mission=m.name))
+            rows.append({"env_steps": self.env_steps, "mission": m.name,
+                         "cases": t.validate_cases, "success_rate": s["success_rate"],
+                         "collision_rate": s["collision_rate"],
+                         "timeout_rate": s["timeout_rate"], "spl": s["spl"],
+                         "mean_waypoints_reached": s["mean_waypoints_reached"]})
+        self.dir.append_validation(rows, VALIDATION_FIELDS)
+        success = float(np.mean([r["success_rate"] for r in rows]))
+        score = (success, -float(np.mean([r["collision_rate"] for r in rows])))
+        self.validation.append((self.env_steps, success))
+        if score > self.best:
+            self.best = score
+            self.policy().save(self.dir.file("best.npz"), self.world,
+                               {"validation": {"env_steps": self.env_steps,
+                                               "success_rate": success,
+                                               "collision_rate": -score[1]}})
+
+    def _finish(self, elapsed: float) -> None:
+        self.policy().save(self.dir.file("weights.npz"), self.world,
+                           {"env_steps": self.env_steps})
+        summary = {"profile": "navigator", "seed": self.seed, "env_steps": self.env_steps,
+                   "worlds": self.n_worlds, "updates": self.learner.n_updates,
+                   "world_swaps": self.swaps}
+        if self.validation:
+            summary["best_validation"] = {"success_rate": self.best[0],
+                                          "collision_rate": -self.best[1]}
+        self.dir.write_summary(summary)
+

@@ -1,0 +1,48 @@
+# The navigator's ingredients, each removed once (issue 14's ablation table): 3 training seeds
+# each, judged with each run's best.npz on 300 cases of missions A and B of worlds/a.yaml
+# (case seed 6000). About 15 minutes per trial on the project's 2-core machine, two at a time:
+# 27 trials, a long study; it resumes where it stopped.
+#   python benchmarks/navigator_study.py --ablations
+world: a
+seeds: [0, 1, 2]
+variants:
+  - name: navigator
+    profile: navigator
+    about: the navigator profile, as a reference with these cases
+  - name: no-shield
+    base: navigator
+    set: [navigator.shield=false]
+    about: no action mask, in training or evaluation
+  - name: shield-depth-1
+    base: navigator
+    set: [navigator.depth=1]
+    about: the one-step shield without the kept escape
+  - name: no-teacher
+    base: navigator
+    set: [navigator.teacher_start=0, navigator.margin_loss=0]
+    about: no potential-field steps and no margin loss
+  - name: no-pf-hint
+    base: navigator
+    set: [navigator.pf_hint=false]
+    about: the potential field's action is not observed
+  - name: no-rear
+    base: navigator
+    set: ["navigator.rear_deg=[]"]
+    about: no rear rays (B is blind, so the shield refuses it)
+  - name: no-delta
+    base: navigator
+    set: [navigator.delta=false]
+    about: the rays' change since the last step is not observed
+  - name: own-world-only
+    base: navigator
+    set: [navigator.slots_own=8, navigator.slots_room=0, navigator.slots_generated=0]
+    about: trained on worlds/a.yaml's tours only (no random tours, no generated worlds)
+  - name: no-safe-state-rule
+    base: navigator
+    set: [agent.hybrid=false]
+    about: the network acts in the Safe State too
+eval:
+  missions: [A, B]
+  cases: 300
+  seed: 6000
+  baselines: [potential-field]

@@ -1,0 +1,154 @@
+"""The navigator's pieces: the shield against closed-form geometry, its sensing memory against
+batching, the world generator, weights that carry their settings, and a short run that learns."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from support import WORLDS
+
+from navrl.agent import mlp
+from navrl.agent.navpolicy import NavPolicy
+from navrl.agent.navsense import N_NAV_ACTIONS, NavSensor, cast, obs_size, ray_angles
+from navrl.agent.policies import GoToGoalPolicy, make_policy
+from navrl.agent.settings import apply_weights_settings
+from navrl.agent.shield import Shield
+from navrl.agent.weights import load_weights
+from navrl.engine.env import VecEnv
+from navrl.run.evaluate import evaluate, summarize_eval
+from navrl.world import load_world, tour, worldgen
+from navrl.world.loader import apply_overrides
+from navrl.world.schema import Navigator
+
+F, B, G = 0, 5, 6
+
+
+def untrained(world, seed=0, **settings):
+    cfg = Navigator(**settings)
+    params = mlp.init_params(obs_size(world, cfg), 16, N_NAV_ACTIONS, "relu",
+                             np.random.default_rng(seed))
+    return NavPolicy(params, "relu", cfg)
+
+
+def test_shield_refuses_stepping_into_a_hit_and_always_allows_one():
+    world = load_world(WORLDS / "a.yaml")
+    angles = np.radians(np.concatenate([-90 + 10 * np.arange(19), [180.0]]))
+    shield = Shield(world, angles, Navigator(depth=1, prefer=0.0))
+    rays = np.full((3, angles.size), world.sensors.range)
+    # 0.45 m dead ahead: F's end point (0.2 m ahead) is 0.25 m from it, within d_col + margin
+    rays[0, 9] = 0.45
+    rays[1] = 0.26  # boxed in all round: nothing keeps the margin, one action is allowed
+    mask = shield.mask(rays, np.zeros(3))
+    assert not mask[0, F] and mask[0, B]  # no F into it; B (the rear ray sees free) is fine
+    assert mask[1].sum() == 1
+    assert mask[2].all()
+
+
+def test_shield_clearance_is_the_distance_from_the_predicted_pose():
+    # one hit 1 m dead ahead: F ends 0.2 m ahead (0.8 m from it), B 0.2 m behind (1.2 m)
+    world = load_world(WORLDS / "a.yaml")
+    angles = np.radians([0.0, 180.0])
+    shield = Shield(world, angles, Navigator())
+    rays = np.array([[1.0, world.sensors.range]])
+    clear = shield.clearance(rays, np.zeros(1))[0]
+    assert clear[F] == pytest.approx(0.8) and clear[B] == pytest.approx(1.1)  # B's midpoint
+
+
+def test_without_rear_rays_reverse_is_blind_and_refused():
+    world = load_world(WORLDS / "a.yaml")
+    cfg = Navigator(rear_deg=())
+    shield = Shield(world, ray_angles(world, cfg), cfg)
+    assert not shield.mask(np.full((1, 21), world.sensors.range), np.zeros(1))[0, B]
+
+
+def test_rear_rays_are_cast_like_the_front_fan():
+    # the env's own scan of its front rays, and this module's cast of the same angles, agree
+    world = load_world(WORLDS / "a.yaml")
+    env = VecEnv(world, 5, 3, engine="batched")
+    env.reset()
+    for _ in range(30):
+        env.step(np.full(5, G))
+    front = ray_angles(world, Navigator(rear_deg=()))
+    np.testing.assert_allclose(cast(env, np.arange(5), front), env.last_scan.ray_range,
+                               rtol=0, atol=1e-12)
+
+
+def test_sensor_memory_gives_the_range_change_and_previous_action():
+    world = load_world(WORLDS / "tiny.yaml")
+    env = VecEnv(world, 2, 0, engine="batched")
+    env.reset()
+    cfg = Navigator(pf_hint=False)
+    sensor = NavSensor(world, cfg)
+    first = sensor.observe(env)
+    n = len(sensor.angles)
+    assert (first[:, n:2 * n] == 0).all()  # no change seen at an episode's first step
+    before = sensor.rays.copy()
+    sensor.record(np.array([F, G]))
+    env.step(np.array([F, G]))
+    obs = sensor.observe(env)
+    want = np.clip((before - sensor.rays) / (2 * world.robot.step_length), -1, 1)
+    np.testing.assert_array_equal(obs[:, n:2 * n], want)
+    prev = obs[:, -N_NAV_ACTIONS:]
+    assert prev[0, F] == 1 and prev[1, G] == 1 and prev.sum() == 2
+
+
+@pytest.mark.slow
+def test_navigator_cases_do_not_depend_on_how_many_run_at_once():
+    # the memory (range changes, previous action) is keyed by episode: evaluate's batching and
+    # its shrinking of the env cannot change a case
+    world = load_world(WORLDS / "tiny.yaml")
+    a = evaluate(world, untrained(world), 6, seed=100, worlds=6).records
+    b = evaluate(world, untrained(world), 6, seed=100, worlds=2).records
+    assert np.array_equal(a.outcome, b.outcome) and np.array_equal(a.steps, b.steps)
+
+
+def test_worldgen_is_seeded_and_valid():
+    w1, w2 = worldgen.generate(7), worldgen.generate(7)
+    assert w1 == w2 and worldgen.generate(8) != w1
+    for s in range(4):
+        w = worldgen.generate(s)
+        assert 10 <= w.arena.width <= 32 and math.isfinite(tour.tour_length(w, "T"))
+    room = worldgen.room_of(load_world(WORLDS / "a.yaml"), 3)
+    assert room.walls == load_world(WORLDS / "a.yaml").walls
+
+
+def test_generated_tours_never_use_whole_metre_waypoints():
+    # the held-out worlds use whole-metre waypoints; the generator draws them continuously
+    for s in range(5):
+        pts = np.array(worldgen.generate(s).missions[0].waypoints)
+        assert not np.all(pts == np.round(pts))
+
+
+def test_navigator_weights_carry_their_settings(tmp_path):
+    world = apply_overrides(load_world(WORLDS / "a.yaml"), ["sensors.rays_per_sector=5"])
+    pol = untrained(world, margin=0.2, rear_deg=(150.0, 210.0))
+    path = tmp_path / "nav.npz"
+    pol.save(path, world)
+    _, meta = load_weights(path)
+    plain = apply_weights_settings(load_world(WORLDS / "a.yaml"), meta, str(path))
+    assert plain.sensors.rays_per_sector == 5  # the robot it was trained as
+    back = make_policy("learned", plain, path)
+    assert isinstance(back, NavPolicy) and back.cfg == pol.cfg
+
+
+@pytest.mark.slow
+def test_a_short_navigator_run_beats_its_untrained_self_and_the_goal_rule(tmp_path):
+    # 60 k env steps on the tiny room (margins well inside what was measured: trained 0.6-0.9
+    # success on these cases, untrained and the goal rule 0.0-0.1)
+    from navrl.run.navtrain import NavTrainer
+    from navrl.world.profiles import apply_preset
+
+    world = apply_preset(load_world(WORLDS / "tiny.yaml"), "navigator",
+                         ["train.steps=60000", "navigator.slot_worlds=16",
+                          "agent.learning_starts=2000", "agent.explore_decay_steps=40000",
+                          "train.validate_every=20000", "train.validate_cases=16"])
+    NavTrainer(world, tmp_path / "run").run()
+    cases = dict(episodes=40, seed=777, worlds=40)
+
+    def success(policy):
+        return summarize_eval(evaluate(world, policy, **cases))["success_rate"]
+    trained = success(make_policy("learned", world, tmp_path / "run" / "best.npz"))
+    assert trained >= success(untrained(world)) + 0.3
+    assert trained >= success(GoToGoalPolicy()) + 0.3
