@@ -24,7 +24,7 @@ from navrl.world.loader import (
 )
 from navrl.world.schema import REQUIRED, Robot, World, f
 
-WORLD_FILES = sorted(WORLDS.glob("*.yaml"))
+WORLD_FILES = sorted(WORLDS.glob("*.yaml")) + sorted((WORLDS / "heldout").glob("*.yaml"))
 BASE = "missions: {A: [[5, 5], [8, 5]]}\n"
 
 
@@ -38,7 +38,8 @@ def load_text(tmp_path: Path, text: str | bytes) -> World:
 
 
 # --------------------------------------------------------------------------- good files
-@pytest.mark.parametrize("path", WORLD_FILES, ids=[p.name for p in WORLD_FILES])
+@pytest.mark.parametrize("path", WORLD_FILES,
+                         ids=[str(p.relative_to(WORLDS)) for p in WORLD_FILES])
 def test_bundled_world_loads(path):
     world = load_world(path)
     assert world.source == str(path)
@@ -350,7 +351,8 @@ def test_no_overrides_returns_same_world(world):
 
 
 # --------------------------------------------------------------------------- round trip
-@pytest.mark.parametrize("path", WORLD_FILES, ids=[p.name for p in WORLD_FILES])
+@pytest.mark.parametrize("path", WORLD_FILES,
+                         ids=[str(p.relative_to(WORLDS)) for p in WORLD_FILES])
 def test_bundled_world_round_trips_through_yaml_and_json(path):
     world = load_world(path)
     data = world_to_dict(world)
