@@ -33,7 +33,7 @@ from navrl.errors import WorldError
 # The world loader's generic machinery: the strict YAML reader (no aliases, no duplicate keys,
 # bounded size and depth) and the dataclass walk (types, bounds, choices, did-you-mean). They
 # are private to the loader; this block is the one place to follow them when they move.
-from navrl.world.loader import MAX_FILE_BYTES, _convert_dataclass, _parse_yaml
+from navrl.world.loader import _convert_dataclass, _parse_yaml, read_limited
 from navrl.world.profiles import PRESETS
 from navrl.world.schema import REQUIRED, f
 
@@ -182,17 +182,7 @@ def sweep_path(arg: str) -> Path:
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; WorldError (file, dotted key, what is allowed) else."""
     file = str(path)
-    p = Path(path)
-    if not p.is_file():
-        raise WorldError(file, "", "is a directory, not a sweep file" if p.is_dir()
-                         else "no such file")
-    try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise WorldError(file, "", f"cannot read: {exc.strerror or exc}") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise WorldError(file, "", f"file is {len(raw)} bytes; sweep files are limited to "
-                                   f"{MAX_FILE_BYTES} bytes")
+    raw = read_limited(file, "sweep")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:

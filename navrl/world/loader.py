@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import errno
 import math
 import os
 import re
+import stat
 import types
 import typing
-from pathlib import Path
 from typing import Any
 
 import yaml
@@ -110,19 +111,7 @@ def _parse_yaml(text: str, file: str, key: str = "") -> Any:
 def load_world(path: str | os.PathLike[str]) -> World:
     """Read, parse and validate a world file; errors name the file and the dotted key."""
     file = str(path)
-    p = Path(path)
-    if not p.exists():
-        raise WorldError(file, "", "no such file")
-    if p.is_dir():
-        raise WorldError(file, "", "is a directory, not a world file")
-    try:
-        size = p.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise WorldError(file, "", f"file is {size} bytes; world files are limited to "
-                                       f"{MAX_FILE_BYTES} bytes")
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise WorldError(file, "", f"cannot read: {exc.strerror or exc}") from None
+    raw = read_limited(file)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -131,6 +120,66 @@ def load_world(path: str | os.PathLike[str]) -> World:
     if data is None:
         raise WorldError(file, "", "empty file (a world needs at least 'missions')")
     return parse_world(data, file)
+
+
+def read_limited(file: str, kind: str = "world") -> bytes:
+    """The bytes of a regular file of at most MAX_FILE_BYTES, read at most limit + 1 bytes.
+
+    Streams and special files (/dev/zero, a pipe, a FIFO, a socket) are refused before any
+    read: their size says nothing, and a FIFO's open would block. A regular file that grows
+    past its ``st_size`` is still read only up to the limit + 1 byte, and refused.
+    """
+    try:
+        # O_NONBLOCK: opening a FIFO with no writer must not hang; fstat of the open file
+        # (not a stat before it) so a file swapped for a stream in between is still seen
+        fd = os.open(file, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise WorldError(file, "", _open_error(file, exc, kind)) from None
+    st = os.fstat(fd)
+    problem = (f"is a directory, not a {kind} file" if stat.S_ISDIR(st.st_mode)
+               else f"is {_special_kind(st.st_mode)}, not a regular file; {kind} files must "
+                    f"be regular files" if not stat.S_ISREG(st.st_mode)
+               else f"file is {st.st_size} bytes; {kind} files are limited to "
+                    f"{MAX_FILE_BYTES} bytes" if st.st_size > MAX_FILE_BYTES
+               else "")
+    if problem:
+        os.close(fd)
+        raise WorldError(file, "", problem)
+    with os.fdopen(fd, "rb", buffering=0) as fh:
+        try:
+            os.set_blocking(fd, True)
+            raw = b""
+            while len(raw) <= MAX_FILE_BYTES:  # a file growing while read stops at limit + 1
+                chunk = fh.read(MAX_FILE_BYTES + 1 - len(raw))
+                if not chunk:
+                    break
+                raw += chunk
+        except OSError as exc:
+            raise WorldError(file, "", f"cannot read: {exc.strerror or exc}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise WorldError(file, "", f"file is over {MAX_FILE_BYTES} bytes; {kind} files are "
+                                   f"limited to {MAX_FILE_BYTES} bytes")
+    return raw
+
+
+def _open_error(file: str, exc: OSError, kind: str) -> str:
+    if exc.errno == errno.ELOOP:
+        return "symbolic link loop (the link leads back to itself)"
+    if exc.errno in (errno.ENOENT, errno.ENOTDIR):
+        if os.path.islink(file):
+            return "dangling symbolic link (its target does not exist)"
+        return "no such file"
+    if exc.errno == errno.EISDIR:
+        return f"is a directory, not a {kind} file"
+    return f"cannot read: {exc.strerror or exc}"
+
+
+def _special_kind(mode: int) -> str:
+    for test, name in ((stat.S_ISFIFO, "a pipe or FIFO"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "a special file"
 
 
 def parse_world(data: Any, source: str) -> World:

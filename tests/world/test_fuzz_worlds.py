@@ -457,3 +457,86 @@ def test_python_tags_are_refused_not_executed(tmp_path):
 def test_unmutated_bundled_worlds_run(path):
     # the fuzzers start from these: each must load and run, so mutants start from valid
     exercise(load_world(path))
+
+
+# --------------------------------------------------------------------------- streams and links
+def _pipe_path(tmp_path):
+    """A pipe whose writer never stops: /proc/self/fd/N of its read end."""
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(write_fd, False)
+    try:
+        while True:
+            os.write(write_fd, b"missions: {A: [[5, 5]]}\n" * 1000)
+    except BlockingIOError:
+        pass  # full: a reader that read it all would find more forever
+    return f"/proc/self/fd/{read_fd}", (read_fd, write_fd)
+
+
+def _fifo_path(tmp_path):
+    path = tmp_path / "fifo.yaml"
+    os.mkfifo(path)
+    return str(path), ()  # no writer: a blocking open would never return
+
+
+@pytest.mark.parametrize("make", [
+    lambda tmp: ("/dev/zero", ()), lambda tmp: ("/dev/urandom", ()), _pipe_path, _fifo_path],
+    ids=["dev-zero", "dev-urandom", "pipe", "fifo"])
+def test_streams_and_special_files_are_refused_without_reading_them(tmp_path, make):
+    path, fds = make(tmp_path)
+    if not os.path.exists(path):
+        pytest.skip(f"{path} does not exist here")
+    read = []
+    real_read = os.read
+
+    def watched_read(fd, n):
+        read.append(n)
+        return real_read(fd, n)
+
+    tracemalloc.start()
+    try:
+        with time_limit(HANG), mock.patch("os.read", watched_read), \
+                pytest.raises(WorldError, match="not a regular file") as info:
+            load_world(path)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+        for fd in fds:
+            os.close(fd)
+    assert "\n" not in str(info.value) and str(info.value).startswith(path)
+    assert peak < 1e6, f"{peak / 1e6:.0f} MB"
+
+
+def test_a_growing_file_is_read_only_to_the_limit_plus_one_byte(tmp_path):
+    path = tmp_path / "w.yaml"
+    path.write_bytes(BASE.encode())
+    real_fstat = os.fstat
+    blob = b"#" * (16 * 1024**2)
+    with open(path, "ab") as fh:
+        def grown_fstat(fd):  # the file grows after its size was seen, as a log would
+            st = real_fstat(fd)
+            fh.write(blob)
+            fh.flush()
+            return st
+
+        tracemalloc.start()
+        try:
+            with mock.patch("os.fstat", grown_fstat), \
+                    pytest.raises(WorldError, match="limited to"):
+                load_world(path)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    assert peak < 4 * MAX_FILE_BYTES, f"{peak} bytes held for a 16 MiB file"
+
+
+def test_a_symlink_loop_is_named_as_such(tmp_path):
+    link = tmp_path / "loop.yaml"
+    link.symlink_to(link)
+    with pytest.raises(WorldError, match="symbolic link loop"):
+        load_world(link)
+    dangling = tmp_path / "dangling.yaml"
+    dangling.symlink_to(tmp_path / "missing.yaml")
+    with pytest.raises(WorldError, match="dangling symbolic link"):
+        load_world(dangling)
+    with pytest.raises(WorldError, match="no such file"):
+        load_world(tmp_path / "missing.yaml")
