@@ -356,6 +356,8 @@ class ObstacleMotion:
         self.any_moving = bool(self.moving.any())
         self._any_bounce = bool((layout.motion == BOUNCE).any())
         self._seek = (layout.motion == WANDER) | (layout.motion == PATROL)
+        self._patrol = layout.motion == PATROL
+        self._any_patrol = bool(self._patrol.any())
         # the moving slots are the i of the wall and pair tests (static slots are never
         # blocked): slot of each, and the (j, i) of each slot with itself (never a contact)
         self._mv = np.flatnonzero(self.moving)
@@ -386,7 +388,13 @@ class ObstacleMotion:
         """Advance every moving obstacle of ``sim`` by dt; a move that would overlap the
         arena's edge, a wall or another obstacle (by bounding circles) is not made: bounce
         reflects, wander redraws its goal, patrol waits. Only moves that close in are refused,
-        so obstacles that start touching can always part."""
+        so obstacles that start touching can always part. Of two obstacles, one of them a
+        patrol, whose proposed centres close in below their bounding distance, each is held
+        only if its own move also closes in on the other's present centre: the one moving
+        away goes (a patrol behind a slower wanderer follows it instead of holding both for
+        good; without a patrol both are held, and turn away or redraw). So a patrol
+        waits for good only where its way stays barred: a static shape on its route, or
+        another patrol coming head-on along the same line."""
         if not self.any_moving:
             return
         lay, dt = self.layout, sim.dt
@@ -520,7 +528,20 @@ class ObstacleMotion:
             ox *= ox
             oy *= oy
             ox += oy
-            blocked.reshape(-1)[at_i[k[dx[k] < ox]]] = True
+            hold = dx[k] < ox
+            if self._any_patrol:
+                # with a patrol in the pair, i is held only when its own move closes in on j
+                # where j stands now, too: the one moving away goes (else a patrol pushing a
+                # slower wanderer from behind held both for good, as a patrol never turns)
+                patrol = self._patrol
+                with_patrol = patrol[j[k]] | patrol[self._mv[mi[k]]]
+                ux = new[..., 0].ravel().take(at_i[k]) - x.take(at_j[k])
+                uy = new[..., 1].ravel().take(at_i[k]) - y.take(at_j[k])
+                ux *= ux
+                uy *= uy
+                ux += uy
+                hold &= (ux < ox) | ~with_patrol
+            blocked.reshape(-1)[at_i[k[hold]]] = True
         run = stride.take(at_i) + stride.take(at_j)
         due.reshape(-1)[f] = self._next_due(np.sqrt(dx) - bb - SKIP_MARGIN - run, run)
 
@@ -550,7 +571,11 @@ class ObstacleMotion:
         og2 = (diff * diff).sum(-1)
         was = c[bw, bm][:, None] - c[bw]  # the same at the old centres
         reach = b[:, None] + bound[bw]
-        o_hit = (og2 < reach * reach) & (og2 < (was * was).sum(-1))
+        was2 = (was * was).sum(-1)
+        o_hit = (og2 < reach * reach) & (og2 < was2)
+        if self._any_patrol:  # a patrol holds it only if it closes in on the patrol's centre
+            own = p[:, None] - c[bw]  # the proposed centre to the others' old ones
+            o_hit &= ((own * own).sum(-1) < was2) | ~self._patrol
         o_hit[np.arange(b.size), bm] = False  # a slot and itself
         og2 = np.where(o_hit, og2, np.inf)
         oi = og2.argmin(-1)

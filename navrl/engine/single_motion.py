@@ -125,12 +125,20 @@ class OneMotion:
                 if d2 < bb * bb:
                     ox = cx[i] - cx[j]
                     oy = cy[i] - cy[j]
-                    if d2 < ox * ox + oy * oy:
-                        if hits_o is None:
-                            hits_o = {}
+                    was2 = ox * ox + oy * oy
+                    if d2 < was2:
+                        with_patrol = motion[i] == PATROL or motion[j] == PATROL
                         for a, o in ((i, j), (j, i)):
-                            if motion[a] != STATIC:
+                            if motion[a] == STATIC:
+                                continue
+                            # with a patrol in the pair, held only when its own move closes
+                            # in on o where o stands now, too
+                            ux = nx[a] - cx[o]
+                            uy = ny[a] - cy[o]
+                            if not with_patrol or ux * ux + uy * uy < was2:
                                 blocked[a] = True
+                                if hits_o is None:
+                                    hits_o = {}
                                 hits_o.setdefault(a, []).append((o, d2))
             else:
                 i, s = divmod(test - n_pairs, n_inner)
