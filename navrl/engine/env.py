@@ -27,7 +27,7 @@ from navrl.engine.sim import Layout, Sim, build_layout
 from navrl.engine.single import OneWorld, trig_agrees
 from navrl.kernels import rng as crng
 from navrl.kernels.folds import min_last
-from navrl.spaces import COLLISION, FS, SUCCESS, TIMEOUT, WS
+from navrl.spaces import COLLISION, FS, GOAL, SUCCESS, TIMEOUT, WS
 from navrl.world import tour
 from navrl.world.schema import World
 
@@ -86,7 +86,7 @@ class VecEnv:
                  mission: str | None = None, schedule: list[tuple[int, str]] | None = None,
                  episode_limit: int | None = None, autoreset: bool = True,
                  engine: str = "auto"):
-        if engine not in ENGINES:
+        if not isinstance(engine, str) or engine not in ENGINES:
             raise ValueError(f"engine must be one of {', '.join(ENGINES)} (got {engine!r})")
         if engine == "single" and num_worlds != 1:
             raise ValueError(f"engine 'single' steps one world (got num_worlds={num_worlds})")
@@ -94,8 +94,9 @@ class VecEnv:
             raise ValueError("engine 'single' needs math.cos / math.sin to give NumPy's bits, "
                              "which they do not on this platform; use engine='batched'")
         self.world = world
-        self.num_worlds = b = int(num_worlds)
-        self.seed = int(seed)
+        self.num_worlds = b = _count(num_worlds, "num_worlds", 1)
+        self.seed = _count(seed, "seed", 0)
+        self._started = False  # reset (or load_state_dict) before step
         self.layout: Layout = build_layout(world)
         self.sim = Sim(world, self.layout, b)
         self.scanner = Scanner(world.sensors, self.layout.wall_a, self.layout.wall_b,
@@ -210,6 +211,7 @@ class VecEnv:
         self.episode_terms = np.ascontiguousarray(np.array(d["terms"]).T)
         self.sim.invalidate_caches()
         self.next_episode = int(d["next_episode"])
+        self._started = True
 
     @property
     def last_scan(self) -> Scan | None:
@@ -268,6 +270,7 @@ class VecEnv:
         if self.episode_limit is not None:
             self.active[:] = episodes < self.episode_limit
         self._start(np.arange(self.num_worlds), episodes)
+        self._started = True
         return self.obs
 
     def reset_rows(self, rows: np.ndarray, episodes: np.ndarray) -> None:
@@ -275,6 +278,7 @@ class VecEnv:
         rows = np.asarray(rows, np.int64)
         self.active[rows] = True
         self._start(rows, np.asarray(episodes, np.int64))
+        self._started = True
 
     # what an episode's first state sets besides the obstacles (see first_states)
     _FIRST = ("obs", "sector_range", "wall", "target_bearing", "target_distance", "dmin",
@@ -328,11 +332,16 @@ class VecEnv:
 
     # ------------------------------------------------------------------ step
     def step(self, actions: np.ndarray) -> StepResult:
-        """Apply actions (B,) (0..5, or GOAL = 6) to every world; see StepResult."""
+        """Apply actions (B,) (0..5, or GOAL = 6) to every world; see StepResult.
+
+        ValueError (the same for both engines) for actions of another shape, a non-integer
+        dtype or out of range, and before the first ``reset``."""
+        if not self._started:
+            raise ValueError("call reset() before step()")
+        actions = check_actions(actions, self.num_worlds)
         if self._single is not None:
             return self._step_single(int(actions[0]))
         th, sim = self._th, self.sim
-        actions = np.asarray(actions)
         target = self.target
         to_t = target - sim.pose[:, :2]
         prev_dist = np.hypot(to_t[:, 0], to_t[:, 1])
@@ -457,3 +466,28 @@ class VecEnv:
         order = list(self._ahead_index) + list(range(lo, hi))
         self._ahead_index = {e: i for i, e in enumerate(order)}
         self._ahead_until = hi
+
+
+def _count(value: object, name: str, least: int) -> int:
+    """An integer argument (not a bool, not a float) of at least ``least``, or ValueError."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer (got {value!r})")
+    if value < least:
+        raise ValueError(f"{name} must be >= {least} (got {value})")
+    return int(value)
+
+
+def check_actions(actions: object, num_worlds: int) -> np.ndarray:
+    """actions (B,) of integers in 0..GOAL, as an int64 array; ValueError naming the fault."""
+    a = np.asarray(actions)
+    if a.shape != (num_worlds,):
+        raise ValueError(f"actions must have shape ({num_worlds},), one per world "
+                         f"(got shape {a.shape})")
+    if a.dtype.kind not in "iu":
+        what = (" with NaN" if a.dtype.kind in "fc" and np.isnan(a).any() else "")
+        raise ValueError(f"actions must be integers in 0..{GOAL} (got dtype {a.dtype}{what})")
+    bad = (a < 0) | (a > GOAL)
+    if bad.any():
+        raise ValueError(f"actions must be integers in 0..{GOAL} (got {a[bad][0]} for world "
+                         f"{int(np.flatnonzero(bad)[0])})")
+    return a.astype(np.int64, copy=False)
