@@ -19,6 +19,7 @@ from navrl.kernels import geometry
 from navrl.world.layout import StaticLayout, static_layout
 from navrl.world.quote import fmt, show
 from navrl.world.schema import Obstacle, Point, World
+from navrl.world.tour import check_graph_work
 
 # Slack in "inside the arena" and "a whole number of levels": far below any length a world file
 # means, far above the rounding of the numbers it writes.
@@ -69,10 +70,13 @@ def check_world(world: World, file: str) -> None:
     check_thresholds(world, file)
     check_walls(world, file, arena)
     check_obstacles(world, file, arena)
+    check_graph_work(world, file)  # before any check whose cost grows with the shapes
     check_random_obstacles(world, file)
     check_no_tunnelling(world, file)
     layout = static_layout(world)
     check_start(world, file, arena, layout)
+    check_dynamic_start(world, file)
+    check_patrol_routes(world, file, layout)
     check_missions(world, file, arena, layout)
     check_schedule(world, file)
 
@@ -223,6 +227,80 @@ def check_start(world: World, file: str, arena: _Arena, layout: StaticLayout) ->
             raise WorldError(file, "robot.start",
                              f"{show(start)} is {where} {what}; the clearance must be > "
                              f"thresholds.d_col = {fmt(d_col)} m")
+
+
+def _bounding_radius(o: Obstacle) -> float:
+    """The radius of the circle obstacle motion tests ``o`` by (the simulator's bound)."""
+    return o.radius if o.shape == "cylinder" else math.hypot(o.size[0] / 2, o.size[1] / 2)
+
+
+def _surface_distance(o: Obstacle, p: Point) -> float:
+    """Distance from p to obstacle ``o``'s surface at its listed centre (negative inside)."""
+    q = np.array([p], dtype=float)
+    c = np.array([[o.center]], dtype=float)
+    if o.shape == "cylinder":
+        return float(geometry.point_circles(q, c, np.array([[o.radius]]))[0, 0])
+    half = np.array([[[o.size[0] / 2, o.size[1] / 2]]])
+    return float(geometry.point_boxes(q, c, half, np.radians([[o.heading_deg]]))[0, 0])
+
+
+def check_dynamic_start(world: World, file: str) -> None:
+    """The robot starts more than d_col from every listed moving obstacle (else every episode
+    ends in a collision at its first step)."""
+    start = (world.robot.start.x, world.robot.start.y)
+    d_col = world.thresholds.d_col
+    for i, o in enumerate(world.dynamic.obstacles):
+        dist = _surface_distance(o, start)
+        if dist <= d_col:
+            where = "inside" if dist < 0 else f"{fmt(dist)} m from"
+            raise WorldError(file, f"dynamic.obstacles[{i}].center",
+                             f"{show(o.center)} puts robot.start {show(start)} {where} it; the "
+                             f"clearance must be > thresholds.d_col = {fmt(d_col)} m")
+
+
+def check_patrol_routes(world: World, file: str, layout: StaticLayout) -> None:
+    """A patrol's route (its centre, then its points in a loop) keeps the obstacle's bounding
+    radius from the arena's edge, every wall and every static obstacle: a move that closes in
+    below it is refused, so a patrol would stop there for good."""
+    w, h = world.arena.width, world.arena.height
+    s_center = np.array([s.center for s in world.obstacles], dtype=float).reshape(-1, 2)
+    s_bound = np.array([_bounding_radius(s) for s in world.obstacles], dtype=float)
+    wa, wb = layout.wall_a[layout.interior], layout.wall_b[layout.interior]
+    wall_keys = layout.wall_keys[layout.interior]
+    for i, o in enumerate(world.dynamic.obstacles):
+        if o.motion.kind != "patrol":
+            continue
+        key, bound = f"dynamic.obstacles[{i}].motion.points", _bounding_radius(o)
+        pts = np.array(o.motion.points, dtype=float)
+        margin = np.minimum(pts, [w, h] - pts).min(-1)
+        if (margin < bound - TOL).any():
+            j = int(np.flatnonzero(margin < bound - TOL)[0])
+            raise WorldError(file, f"{key}[{j}]",
+                             f"{show(o.motion.points[j])} is closer to the arena's edge than the "
+                             f"obstacle's bounding radius {fmt(bound)} m; it would stop there")
+        # the legs: centre -> points[0], then points[j] -> points[j + 1], the last back to 0
+        P = np.concatenate([[o.center], pts])[:, None, :]  # (L, 1, 2)
+        Q = np.concatenate([pts[:1], np.roll(pts, -1, 0)])[:, None, :]
+        near = np.zeros((len(P), 0), bool)
+        if len(wa):
+            d = np.minimum.reduce([geometry.segment_point_distance(P, Q, wa),
+                                   geometry.segment_point_distance(P, Q, wb),
+                                   geometry.segment_point_distance(wa, wb, P),
+                                   geometry.segment_point_distance(wa, wb, Q)])
+            near = geometry.segments_intersect(P, Q, wa, wb) | (d < bound - TOL)  # (L, S)
+        if len(s_center):
+            d = geometry.segment_point_distance(P, Q, s_center)
+            near = np.concatenate([near, d < bound + s_bound - TOL], axis=1)
+        if near.any():
+            leg, what = map(int, np.argwhere(near)[0])
+            name = (wall_keys[what] if what < len(wa) else f"obstacles[{what - len(wa)}]")
+            start = (f"dynamic.obstacles[{i}].center" if leg == 0 else f"{key}[{leg - 1}]")
+            end = leg % len(pts)
+            raise WorldError(file, f"{key}[{end}]",
+                             f"the leg from {start} {show(tuple(P[leg, 0].tolist()))} to "
+                             f"{show(tuple(Q[leg, 0].tolist()))} passes within the obstacle's "
+                             f"bounding radius {fmt(bound)} m of {name}; the patrol would stop "
+                             f"there for good")
 
 
 def check_missions(world: World, file: str, arena: _Arena, layout: StaticLayout) -> None:

@@ -13,6 +13,7 @@ import math
 import os
 import re
 import stat
+import sys
 import types
 import typing
 from typing import Any
@@ -29,6 +30,8 @@ from navrl.world.schema import REQUIRED, Mission, Point, World
 MAX_FILE_BYTES = 128 * 1024
 MAX_DEPTH = 32  # YAML nesting; a world needs 5, and deep nesting would exhaust the stack
 OVERRIDE_FILE = "--set"
+MAX_INT = 2**63 - 1  # an integer field fits NumPy's int64
+MAX_FLOAT_INT = int(sys.float_info.max)  # a larger integer has no float
 
 # A list of dataclasses written in YAML as a mapping: {name: value} -> Cls(name, value).
 _MAPPED = {Mission: ("name", "waypoints")}
@@ -106,6 +109,9 @@ def _parse_yaml(text: str, file: str, key: str = "") -> Any:
         return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as exc:
         raise WorldError(file, key, _yaml_message(exc)) from None
+    except ValueError as exc:  # an integer over Python's 4,300-digit conversion limit
+        problem = str(exc).split(";")[0]
+        raise WorldError(file, key, f"refused YAML: {problem}") from None
 
 
 def load_world(path: str | os.PathLike[str]) -> World:
@@ -357,7 +363,14 @@ def _convert_number(value: Any, tp: type, key: str, file: str) -> float | int:
     what = "an integer" if tp is int else "a number"
     if not _is_number(value):
         raise WorldError(file, key, f"must be {what} (got {show(value)})")
-    if not math.isfinite(value):
+    if isinstance(value, int) and not isinstance(value, bool):
+        if tp is int and not -MAX_INT <= value <= MAX_INT:
+            raise WorldError(file, key, f"must be an integer below 2^63 in size "
+                                        f"(got {show(value)})")
+        if tp is float and abs(value) > MAX_FLOAT_INT:
+            raise WorldError(file, key, f"must be a finite number; {show(value)} is too large "
+                                        f"for a float")
+    elif not math.isfinite(value):
         raise WorldError(file, key, f"must be a finite number (got {show(value)})")
     if tp is int:
         if isinstance(value, float):

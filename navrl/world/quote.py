@@ -22,6 +22,9 @@ def show(value: Any, limit: int = SHOWN_CHARS) -> str:
         text = "[" + ", ".join(show(v, limit) for v in value) + "]"
     elif isinstance(value, dict):
         text = "{" + ", ".join(f"{show(k)}: {show(v, limit)}" for k, v in value.items()) + "}"
+    elif isinstance(value, int) and abs(value) >= 10**18:
+        # a huge integer: its digit count (str() of one past 4,300 digits raises)
+        text = f"an integer of {_digits(value)} digits"
     else:
         text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
@@ -30,3 +33,14 @@ def show(value: Any, limit: int = SHOWN_CHARS) -> str:
 def fmt(x: float) -> str:
     """A computed number (a limit, a sum) in six significant digits: 0.25, 1.1, 204."""
     return f"{x:.6g}"
+
+
+def _digits(n: int) -> int:
+    """Decimal digits of |n| (n != 0), without converting it to a string."""
+    n = abs(n)
+    d = max(1, int(n.bit_length() * 0.30102999566398120))
+    while 10**d <= n:
+        d += 1
+    while d > 1 and 10 ** (d - 1) > n:
+        d -= 1
+    return d

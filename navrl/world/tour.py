@@ -22,8 +22,18 @@ from navrl.world.schema import Point, World
 SIDES = 32  # a multiple of 4, so polygon edges lie parallel to wall and box sides
 NUDGE = 1e-6  # vertices pushed outward so tangent edges clear their own shape
 TOL = 1e-9  # slack in the clearance test
-# Point pairs x shapes tested at once by visible_lengths: each temporary stays near 16 MB (float64).
-CHUNK_TESTS = 2_000_000
+TANGENT_TOL = 1e-12  # [m^4] an edge within rounding of tangent counts as tangent
+REACH_PAD = 1e-6  # [m] added to a bounding circle's reach, far above the rounding of the test
+# Segment x shape tests (or vertex pairs) at once: each temporary stays near 4 MB (float64).
+CHUNK_TESTS = 500_000
+# The graph's cost, in vertex-pair tests, that a world may ask for: its vertices n (at most
+# WALL_END_VERTS per wall end, BOX_CORNER_VERTS per box corner, SIDES per cylinder) cost n^2
+# tangent tests, and the pairs left a clearance test against each of the shapes (walls and
+# static obstacles). 1e9 is about 15 s and under 100 MB on a loaded 2-core machine: some 150
+# static boxes and cylinders, or 200 walls.
+MAX_TOUR_WORK = 1e9
+WALL_END_VERTS = SIDES // 2 + 2  # a wall end's polygon keeps its outer half (+ 2 at the sides)
+BOX_CORNER_VERTS = SIDES // 4 + 2  # a box corner's polygon keeps its outer quarter (+ 2)
 _CACHED_GRAPHS = 16  # distinct (layout, radius) graphs kept; a run needs one
 _CACHED_TOURS = 64  # (world, mission) tour lengths kept
 
@@ -45,6 +55,16 @@ class VisibilityGraph:
         box_corners = layout.box_corners
         self.seg_a = np.concatenate([wall_a, box_corners.reshape(-1, 2)])
         self.seg_b = np.concatenate([wall_b, np.roll(box_corners, -1, axis=1).reshape(-1, 2)])
+        # each wall and each box as one bounding circle, grown by r: the segments it holds
+        # (a wall: itself; a box: its 4 edges) can come within r of pq only when pq passes
+        # within _reach of _mid
+        n_walls, n_boxes = len(wall_a), len(box_corners)
+        half_wall = np.hypot(*(wall_b - wall_a).T) / 2
+        self._mid = np.concatenate([(wall_a + wall_b) / 2, layout.box_centers])
+        self._reach = np.concatenate([half_wall, np.hypot(*layout.box_half.T)]) + r + REACH_PAD
+        self._seg_first = np.concatenate([np.arange(n_walls), n_walls + 4 * np.arange(n_boxes)])
+        self._seg_count = np.concatenate([np.ones(n_walls, np.int64),
+                                          np.full(n_boxes, 4, np.int64)])
         self.circles = layout.circle_centers
         self.circle_r = layout.circle_radii + r
         self.box_c, self.box_half = layout.box_centers, layout.box_half
@@ -52,7 +72,6 @@ class VisibilityGraph:
         # polygons go round every wall end, box corner and cylinder, each turned to its shape
         wall_angle = [math.atan2(b[1] - a[1], b[0] - a[0])
                       for a, b in zip(wall_a.tolist(), wall_b.tolist())]
-        n_walls, n_boxes = len(wall_angle), len(self.box_c)
         corners = np.concatenate([np.stack([wall_a, wall_b], 1).reshape(-1, 2),
                                   box_corners.reshape(-1, 2), self.circles])
         corner_r = np.concatenate([np.full(2 * n_walls + 4 * n_boxes, r), self.circle_r])
@@ -65,16 +84,64 @@ class VisibilityGraph:
             c = corners[:, None, :]
             rad = (corner_r / math.cos(math.pi / SIDES) + NUDGE)[:, None]
             theta = corner_angle[:, None] + (k + 0.5) * 2 * math.pi / SIDES
-            verts = (c + rad[..., None] * np.stack([np.cos(theta), np.sin(theta)], -1))
-            verts = verts.reshape(-1, 2)
-            verts = verts[self.free(verts)]
+            poly = (c + rad[..., None] * np.stack([np.cos(theta), np.sin(theta)], -1))
+            keep = self.free(poly.reshape(-1, 2))
+            verts = poly.reshape(-1, 2)[keep]
+            # each vertex's neighbours on its own polygon, for the tangent test
+            self._prev = np.roll(poly, 1, axis=1).reshape(-1, 2)[keep]
+            self._next = np.roll(poly, -1, axis=1).reshape(-1, 2)[keep]
         else:
-            verts = np.zeros((0, 2))
+            verts = self._prev = self._next = np.zeros((0, 2))
         self.verts = verts
-        self.dist = self.visible_lengths(verts, verts)
+        self._edges = self._vertex_edges()
+
+    def _tangent(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Vertices u (K,) indices, points v (K,2) -> bool (K,): the line from vertex u to v
+        leaves u's polygon on one side (a shortest path turns only round a shape, so an edge
+        that enters its end vertex's own polygon is never on one)."""
+        w = self.verts[u]
+        dx, dy = v[:, 0] - w[:, 0], v[:, 1] - w[:, 1]
+        a, b = self._prev[u] - w, self._next[u] - w
+        side_a = dx * a[:, 1] - dy * a[:, 0]
+        side_b = dx * b[:, 1] - dy * b[:, 0]
+        return side_a * side_b >= -TANGENT_TOL
+
+    def _vertex_edges(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """For each vertex u: (vertices v, lengths |uv|) of the clear edges tangent at both
+        ends (the reduced visibility graph), tested a block of rows at a time."""
+        n = len(self.verts)
+        edges: list[tuple[np.ndarray, np.ndarray]] = []
+        rows = max(1, CHUNK_TESTS // max(1, n))
+        x, y = self.verts[:, 0], self.verts[:, 1]
+        ax, ay = self._prev[:, 0] - x, self._prev[:, 1] - y  # to each vertex's neighbours
+        bx, by = self._next[:, 0] - x, self._next[:, 1] - y
+        for s in range(0, n, rows):
+            u = slice(s, min(n, s + rows))
+            dx = x[None, :] - x[u, None]  # (r, n): from u to v
+            dy = y[None, :] - y[u, None]
+            # tangent at u (_tangent, broadcast), then at v (the direction v -> u is -d)
+            cand = ((dx * ay[u, None] - dy * ax[u, None]) * (dx * by[u, None] - dy * bx[u, None])
+                    >= -TANGENT_TOL)
+            cand &= ((dy * ax[None] - dx * ay[None]) * (dy * bx[None] - dx * by[None])
+                     >= -TANGENT_TOL)
+            cand[np.arange(u.stop - s), np.arange(s, u.stop)] = False  # u and itself
+            ui, vi = np.nonzero(cand)
+            ui += s
+            P, Q = self.verts[ui], self.verts[vi]
+            ok = self.clear(P, Q)
+            ui, vi = ui[ok], vi[ok]
+            length = np.linalg.norm(P[ok] - Q[ok], axis=-1)
+            cut = np.searchsorted(ui, np.arange(s, u.stop + 1))
+            edges += [(vi[a:b], length[a:b]) for a, b in zip(cut[:-1], cut[1:])]
+        return edges
 
     def free(self, points: np.ndarray) -> np.ndarray:
         """points (N,2) -> bool (N,): the robot's centre may stand there."""
+        width = max(1, len(self.seg_a), len(self.circles), len(self.box_c))
+        rows = max(1, CHUNK_TESTS // width)
+        if len(points) > rows:
+            return np.concatenate([self.free(points[s:s + rows])
+                                   for s in range(0, len(points), rows)])
         ok = np.all((points >= self.lo - TOL) & (points <= self.hi + TOL), axis=-1)
         if len(self.seg_a):
             d = geometry.point_segments(points, self.seg_a, self.seg_b)
@@ -91,31 +158,50 @@ class VisibilityGraph:
         return ok
 
     def visible_lengths(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """p (N,2), q (M,2) of free points -> (N,M): |pq| where segment pq stays clear, else inf.
+        """p (N,2), q (M,2) of free points -> (N,M): |pq| where segment pq stays clear, else inf."""
+        P = np.repeat(p, len(q), axis=0)
+        Q = np.tile(q, (len(p), 1))
+        out = np.where(self.clear(P, Q), np.linalg.norm(P - Q, axis=-1), np.inf)
+        return out.reshape(len(p), len(q))
+
+    def clear(self, P: np.ndarray, Q: np.ndarray) -> np.ndarray:
+        """Segments P[k] Q[k] (K,2) of free end points -> bool (K,): the segment stays clear.
 
         Free end points inside the (convex) arena box keep the whole segment inside it; a
         segment with free ends is clear of a wall or box edge when it does not cross it and
-        no end point of either lies within r of the other.
+        no end point of either lies within r of the other. A wall or a box can block pq only
+        when pq passes within (its bounding radius + r) of its centre: that cheap test runs
+        on every segment, the exact one only on those it leaves (the same values as testing
+        every pair, as each test is elementwise). Runs in blocks of CHUNK_TESTS tests.
         """
-        out = np.empty((len(p), len(q)))
-        rows = max(1, CHUNK_TESTS // max(1, len(q) * max(1, len(self.seg_a), len(self.circles))))
-        for s in range(0, len(p), rows):
-            pp = p[s:s + rows, None, :]  # (n,1,2)
-            qq = q[None, :, :]  # (1,M,2)
-            ok = np.ones((len(pp), len(q)), dtype=bool)
-            if len(self.seg_a):
-                P, Q = pp[..., None, :], qq[..., None, :]  # (n,M,1,2)
-                a, b = self.seg_a, self.seg_b  # (S,2)
-                cross = geometry.segments_intersect(P, Q, a, b)
-                near = np.minimum(geometry.segment_point_distance(P, Q, a),
-                                  geometry.segment_point_distance(P, Q, b))
-                ok &= ~np.any(cross | (near < self.r - TOL), axis=-1)
+        ok = np.ones(len(P), dtype=bool)
+        width = max(1, len(self.circles), len(self._reach))
+        rows = max(1, CHUNK_TESTS // width)
+        for s in range(0, len(P), rows):
+            pp, qq, part = P[s:s + rows], Q[s:s + rows], ok[s:s + rows]
+            if len(self._reach):
+                self._clear_of_segments(pp, qq, part)
             if len(self.circles):
-                d = geometry.segment_point_distance(pp[..., None, :], qq[..., None, :],
+                d = geometry.segment_point_distance(pp[:, None, :], qq[:, None, :],
                                                     self.circles)
-                ok &= np.all(d >= self.circle_r - TOL, axis=-1)
-            out[s:s + rows] = np.where(ok, np.linalg.norm(pp - qq, axis=-1), np.inf)
-        return out
+                part &= np.all(d >= self.circle_r - TOL, axis=-1)
+        return ok
+
+    def _clear_of_segments(self, P: np.ndarray, Q: np.ndarray, ok: np.ndarray) -> None:
+        """Segments P[k] Q[k] (K,2): clear ``ok`` (K,) where one crosses a wall or box edge or
+        passes within r of an end of one."""
+        d = geometry.segment_point_distance(P[:, None, :], Q[:, None, :], self._mid)  # (K,G)
+        k, g = np.nonzero(d < self._reach)
+        if not k.size:
+            return
+        first, count = self._seg_first[g], self._seg_count[g]
+        k = np.repeat(k, count)
+        seg = np.repeat(first - np.cumsum(count) + count, count) + np.arange(k.size)
+        Pk, Qk, a, b = P[k], Q[k], self.seg_a[seg], self.seg_b[seg]
+        cross = geometry.segments_intersect(Pk, Qk, a, b)
+        near = np.minimum(geometry.segment_point_distance(Pk, Qk, a),
+                          geometry.segment_point_distance(Pk, Qk, b))
+        ok[k[cross | (near < self.r - TOL)]] = False
 
     def path(self, p: Point, q: Point) -> tuple[float, list[Point]]:
         """Dijkstra over {p, vertices, q}; (inf, []) when q cannot be reached."""
@@ -125,8 +211,11 @@ class VisibilityGraph:
         if np.isfinite(self.visible_lengths(ends[:1], ends[1:])[0, 0]):
             return math.dist(p, q), [tuple(p), tuple(q)]
         n = len(self.verts)
-        # node 0 = p, 1..n = vertices, n+1 = q
+        # node 0 = p, 1..n = vertices, n+1 = q; a vertex's edge to p or q is tangent there
         to_ends = self.visible_lengths(self.verts, ends)  # (n,2)
+        every = np.arange(n)
+        for e in range(2):
+            to_ends[~self._tangent(every, np.broadcast_to(ends[e], (n, 2))), e] = np.inf
         dist = np.full(n + 2, np.inf)
         prev = np.full(n + 2, -1)
         done = np.zeros(n + 2, dtype=bool)
@@ -137,12 +226,14 @@ class VisibilityGraph:
                 break
             done[u] = True
             if u == 0:
-                edges = np.concatenate([[np.inf], to_ends[:, 0], [np.inf]])
+                to, length = every + 1, to_ends[:, 0]
             else:
-                edges = np.concatenate([[np.inf], self.dist[u - 1], [to_ends[u - 1, 1]]])
-            better = ~done & (dist[u] + edges < dist)
-            dist[better] = dist[u] + edges[better]
-            prev[better] = u
+                v, lv = self._edges[u - 1]
+                to, length = np.append(v + 1, n + 1), np.append(lv, to_ends[u - 1, 1])
+            via = dist[u] + length
+            better = ~done[to] & (via < dist[to])
+            dist[to[better]] = via[better]
+            prev[to[better]] = u
         if not np.isfinite(dist[n + 1]):
             return math.inf, []
         points, node = [], n + 1
@@ -153,8 +244,31 @@ class VisibilityGraph:
         return float(dist[n + 1]), points[::-1]
 
 
+def graph_work(world: World) -> tuple[int, float]:
+    """(vertices, work): an upper bound on the tour graph's vertex count for ``world``'s
+    static shapes, and its cost in vertex-pair tests (compared with MAX_TOUR_WORK)."""
+    n_boxes = sum(o.shape == "box" for o in world.obstacles)
+    n_cylinders = len(world.obstacles) - n_boxes
+    n = (2 * WALL_END_VERTS * len(world.walls) + 4 * BOX_CORNER_VERTS * n_boxes
+         + SIDES * n_cylinders)
+    return n, float(n) * n * (1 + (len(world.walls) + len(world.obstacles)) / 16)
+
+
+def check_graph_work(world: World, file: str) -> None:
+    """WorldError, before any of the work, when the tour graph would cost over MAX_TOUR_WORK."""
+    n, work = graph_work(world)
+    if work > MAX_TOUR_WORK:
+        from_walls = 2 * WALL_END_VERTS * len(world.walls)
+        key = "walls" if 2 * from_walls > n else "obstacles"
+        raise WorldError(file, key, f"{len(world.walls)} walls and {len(world.obstacles)} static "
+                                    f"obstacles make an optimal-tour graph of up to {n} vertices, "
+                                    f"{work:.2g} pair tests; the limit is {MAX_TOUR_WORK:.0g} "
+                                    f"(about 150 static obstacles or 200 walls)")
+
+
 def visibility_graph(world: World) -> VisibilityGraph:
     """The graph the robot's centre moves on among ``world``'s static shapes (built once)."""
+    check_graph_work(world, world.source)
     return _graph(static_layout(world), world.robot.radius)
 
 

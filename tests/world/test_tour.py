@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -234,3 +235,95 @@ def test_unknown_mission_name():
 def test_shortest_path_reports_unreachable_as_inf():
     w = world(walls=[{"start": [10, 0], "end": [10, 20]}])
     assert tour.shortest_path(w, (5, 5), (15, 5)) == (math.inf, [])
+
+
+# --------------------------------------------------------------------------- the graph's cost
+def dense_path_length(graph, p, q) -> float:
+    """A slow reference: Dijkstra over every clear vertex pair (no tangent pruning)."""
+    pts = np.concatenate([[p], graph.verts, [q]])
+    dist = graph.visible_lengths(pts, pts)
+    best = np.full(len(pts), np.inf)
+    best[0] = 0.0
+    done = np.zeros(len(pts), bool)
+    for _ in range(len(pts)):
+        u = int(np.argmin(np.where(done, np.inf, best)))
+        if not np.isfinite(best[u]):
+            break
+        done[u] = True
+        best = np.minimum(best, best[u] + dist[u])
+    return float(best[-1])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(6))
+def test_the_pruned_graph_finds_the_dense_graphs_lengths(seed):
+    # only edges tangent to their end vertices' polygons are kept: a shortest path turns
+    # round a shape, so the lengths equal those over every clear pair
+    rng = np.random.default_rng(100 + seed)
+    w = random_world(rng)
+    graph = tour.visibility_graph(w)
+    for _ in range(6):
+        p, q = tuple(rng.uniform(0.3, 19.7, 2)), tuple(rng.uniform(0.3, 19.7, 2))
+        length, _ = graph.path(p, q)
+        if graph.free(np.array([p, q])).all():
+            assert length == pytest.approx(dense_path_length(graph, p, q), rel=1e-12)
+
+
+def many_obstacles(n: int, seed: int = 0) -> dict:
+    rng = np.random.default_rng(seed)
+    obstacles = [{"shape": "cylinder" if i % 2 else "box",
+                  "center": [float(v) for v in rng.uniform(1.5, 18.5, 2)], "radius": 0.2,
+                  "size": [0.4, 0.3], "heading_deg": float(rng.uniform(0, 90))}
+                 for i in range(n)]
+    return {"obstacles": obstacles, "robot": {"start": {"x": 0.5, "y": 0.5, "heading_deg": 0}},
+            "missions": {"A": [[19.5, 19.5]]}}
+
+
+@pytest.mark.slow
+def test_a_hundred_static_obstacles_build_in_bounded_work_and_memory():
+    # before: ~32 vertices a shape, every vertex pair tested against every shape (100
+    # obstacles: over 2 minutes; 1,000: 8.8 GB). Work is counted as clearance tests.
+    import tracemalloc
+
+    w = parse_world(many_obstacles(100), "<test>")
+    tested = []
+    real_clear = tour.VisibilityGraph.clear
+
+    def counted(self, P, Q):
+        tested.append(len(P))
+        return real_clear(self, P, Q)
+
+    tracemalloc.start()
+    try:
+        with mock.patch.object(tour.VisibilityGraph, "clear", counted):
+            length = tour.tour_length(w)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    n = len(tour.visibility_graph(w).verts)
+    assert math.isfinite(length) and length >= math.dist((0.5, 0.5), (19.5, 19.5))
+    assert sum(tested) < n * n / 20, f"{sum(tested)} segments tested for {n} vertices"
+    assert peak < 150e6, f"{peak / 1e6:.0f} MB"
+
+
+@pytest.mark.parametrize("n, key", [(1000, "obstacles"),
+                                    pytest.param(10000, "obstacles", marks=pytest.mark.slow)])
+def test_too_many_static_obstacles_are_refused_at_load_in_one_line(n, key):
+    data = many_obstacles(n)
+    with mock.patch.object(tour.VisibilityGraph, "__init__",
+                           side_effect=AssertionError("the graph was built")):
+        with pytest.raises(WorldError, match=r"optimal-tour graph .* the limit is 1e\+09") as e:
+            parse_world(data, "<test>")
+    assert e.value.key == key and "\n" not in str(e.value)
+
+
+def test_too_many_walls_are_refused_at_load():
+    walls = [{"start": [1 + (i % 90) * 0.2, 1 + (i // 90) * 0.5],
+              "end": [1.1 + (i % 90) * 0.2, 1 + (i // 90) * 0.5]} for i in range(3000)]
+    with pytest.raises(WorldError, match="3000 walls") as e:
+        parse_world({"walls": walls, "missions": {"A": [[19.5, 19.5]]}}, "<test>")
+    assert e.value.key == "walls"
+
+
+def test_the_limit_admits_the_documented_sizes():
+    assert tour.graph_work(parse_world(many_obstacles(150), "<t>"))[1] <= tour.MAX_TOUR_WORK
