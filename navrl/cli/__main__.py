@@ -2,4 +2,5 @@
 
 from navrl.cli import main
 
-main()
+if __name__ == "__main__":  # importing the module (pkgutil.walk_packages) must not run it
+    main()
