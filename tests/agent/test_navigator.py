@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from support import WORLDS
+from support import WORLDS, make_world
 
 from navrl.agent import mlp
 from navrl.agent.navpolicy import NavPolicy
@@ -25,9 +25,9 @@ from navrl.world.schema import Navigator
 F, B, G = 0, 5, 6
 
 
-def untrained(world, seed=0, **settings):
+def untrained(world, seed=0, hidden=16, **settings):
     cfg = Navigator(**settings)
-    params = mlp.init_params(obs_size(world, cfg), 16, N_NAV_ACTIONS, "relu",
+    params = mlp.init_params(obs_size(world, cfg), hidden, N_NAV_ACTIONS, "relu",
                              np.random.default_rng(seed))
     return NavPolicy(params, "relu", cfg)
 
@@ -133,22 +133,34 @@ def test_navigator_weights_carry_their_settings(tmp_path):
     assert isinstance(back, NavPolicy) and back.cfg == pol.cfg
 
 
+# A 10 m room with six wanderers and a two-waypoint tour: the goal rule drives into the
+# wanderers (0.10 success on the cases below), untrained networks behind the shield reach the
+# tour's end 0.00-0.73 of the time (four initialisations), and 8,000 env steps with the teacher
+# throughout learned 0.98-1.00 (training seeds 0-2, about 15 s each).
+LEARNING_ROOM = {"arena": {"width": 10, "height": 10},
+                 "dynamic": {"random": {"count": 6, "speed": [0.15, 0.3]}},
+                 "robot": {"start": {"x": 1.5, "y": 1.5, "heading_deg": 45}},
+                 "missions": {"hop": [[8.5, 8.5], [1.5, 8.5]]}}
+
+
 @pytest.mark.slow
 def test_a_short_navigator_run_beats_its_untrained_self_and_the_goal_rule(tmp_path):
-    # 60 k env steps on the tiny room (margins well inside what was measured: trained 0.6-0.9
-    # success on these cases, untrained and the goal rule 0.0-0.1)
     from navrl.run.navtrain import NavTrainer
     from navrl.world.profiles import apply_preset
 
-    world = apply_preset(load_world(WORLDS / "tiny.yaml"), "navigator",
-                         ["train.steps=60000", "navigator.slot_worlds=16",
-                          "agent.learning_starts=2000", "agent.explore_decay_steps=40000",
-                          "train.validate_every=20000", "train.validate_cases=16"])
+    world = apply_preset(make_world({}, base=LEARNING_ROOM), "navigator", [
+        "train.steps=8000", "navigator.slot_worlds=8", "navigator.slots_generated=0",
+        "navigator.slots_room=0", "navigator.teacher_start=1.0", "navigator.teacher_fraction=1.0",
+        "agent.hidden=64", "agent.lr=0.001", "agent.batch_size=64", "agent.updates_per_step=1",
+        "agent.learning_starts=1000", "agent.explore_decay_steps=4000",
+        "train.validate_every=4000", "train.validate_cases=16"])
     NavTrainer(world, tmp_path / "run").run()
-    cases = dict(episodes=40, seed=777, worlds=40)
+    cases = {"episodes": 60, "seed": 777, "worlds": 60}
 
     def success(policy):
         return summarize_eval(evaluate(world, policy, **cases))["success_rate"]
     trained = success(make_policy("learned", world, tmp_path / "run" / "best.npz"))
-    assert trained >= success(untrained(world)) + 0.3
-    assert trained >= success(GoToGoalPolicy()) + 0.3
+    best_untrained = max(success(untrained(world, seed=s, hidden=h))
+                         for s in range(4) for h in (16, 64))
+    assert trained >= best_untrained + 0.15
+    assert trained >= success(GoToGoalPolicy()) + 0.6
