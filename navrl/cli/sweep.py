@@ -75,12 +75,16 @@ def _trial_line(p) -> str:
               "instead of the sweep file's budget.")
 @click.option("--cases", type=click.IntRange(1, 1_000_000), help="Evaluation cases per mission "
               "instead of the sweep file's.")
+@click.option("--seed", "seeds", type=click.IntRange(0), multiple=True, help="Run only this "
+              "training seed of the sweep file (repeatable): the same trials as the whole "
+              "sweep's, which a later run over the same folder skips.")
 @click.option("--retry-failed", is_flag=True, help="Run the failed trials again (by default "
               "a failed trial is finished, like one that succeeded).")
 @click.option("--quiet", "-q", is_flag=True, help="No line per finished trial.")
 def sweep_command(sweep_file: str, out_dir: str | None, jobs: int | None,
                   ray_address: str | None, episodes: int | None, steps: int | None,
-                  cases: int | None, retry_failed: bool, quiet: bool) -> None:
+                  cases: int | None, seeds: tuple[int, ...], retry_failed: bool,
+                  quiet: bool) -> None:
     """Train and evaluate every trial of a sweep file (each variant with each seed, then the
     baselines) and summarise them per variant, eval world and mission. SWEEP is a file, or
     the name of one in the checkout's sweeps/ (smoke, paper).
@@ -100,6 +104,8 @@ def sweep_command(sweep_file: str, out_dir: str | None, jobs: int | None,
     if episodes is not None and steps is not None:
         raise click.UsageError("give --episodes or --steps, not both")
     sweep = load_sweep(sweep_path(sweep_file)).with_budget(episodes, steps, cases)
+    if seeds:
+        sweep = sweep.with_seeds(seeds)
     out = Path(out_dir) if out_dir else Path("runs") / Path(sweep_file).stem
     stop = StopFlag()
     stop.install()

@@ -155,6 +155,17 @@ class Sweep:
             spec = dataclasses.replace(spec, eval=dataclasses.replace(spec.eval, cases=cases))
         return dataclasses.replace(self, spec=spec)
 
+    def with_seeds(self, seeds: tuple[int, ...]) -> Sweep:
+        """The same sweep with only ``seeds`` of its training seeds: the same trials as the
+        whole sweep's (a trial's key holds its own seed, not the list), so a later run of
+        the whole sweep over the same folder skips them. WorldError for a seed not listed."""
+        for s in seeds:
+            if s not in self.spec.seeds:
+                raise WorldError(self.file, "seeds", f"--seed {s} is not one of its seeds "
+                                                     f"({', '.join(map(str, self.spec.seeds))})")
+        kept = tuple(s for s in self.spec.seeds if s in seeds)
+        return dataclasses.replace(self, spec=dataclasses.replace(self.spec, seeds=kept))
+
     def _own(self, v: Variant, named: dict[str, Variant]) -> tuple[str | None, tuple[str, ...]]:
         if v.base is None:
             return (v.profile or self.spec.profile), v.set

@@ -179,6 +179,17 @@ def test_a_trial_key_is_its_resolved_settings_not_the_spelling(tmp_path):
     assert not {s.key for s in a} & {s.key for s in c}  # another protocol, other trials
 
 
+def test_seed_picks_the_whole_sweeps_trials_of_that_seed(tmp_path, capsys):
+    sweep = load_sweep(sweep_file(tmp_path))
+    whole = plan(sweep)
+    one = plan(sweep.with_seeds((1,)))
+    assert [s.key for s in one] == [s.key for s in whole if s.seed in (1, None)]
+    code, out, err = run_navrl(["sweep", str(sweep.file), "--seed", "5", "--out",
+                                str(tmp_path / "out")], capsys)
+    assert code == 2 and out == "" and not (tmp_path / "out").exists()
+    assert err.strip() == f"error: {sweep.file}: seeds: --seed 5 is not one of its seeds (0, 1)"
+
+
 def test_a_grid_is_every_combination_crossed_with_the_variants(tmp_path):
     sweep = load_sweep(sweep_file(tmp_path, variants=[{"name": "p", "set": ["agent.lr=0.02"]}],
                                   grid={"agent.hidden": [16, 32], "agent.activation": ["relu"]}))
