@@ -31,8 +31,41 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results.md"
 BEGIN, END = "<!-- navigator: written by benchmarks/navigator_study.py -->", "<!-- /navigator -->"
-HELDOUT_CASES, CASE_SEED = 200, 6000
+HELDOUT_CASES, CASE_SEED, A_CASES = 200, 6000, 1000
 BASELINES = ("potential-field", "potential-field+shield")
+# The shipped weights of the other learned profiles, judged beside the navigator.
+SHIPPED = (("shaped", ROOT / "worlds" / "weights" / "a-shaped.npz"),
+           ("paper", ROOT / "worlds" / "weights" / "a-paper.npz"))
+
+
+# How the recipe was found: the research runs of the branch exp-nav (its commands and every
+# number in `git show exp-nav:experiments/LOG.md`), tuned on validation seeds 100-101 only.
+TRIED = """### How the recipe was found, and what did not help
+
+Each step was measured on validation cases (seeds 100 and 101, never the report seeds) with
+the branch `exp-nav`'s `experiments/nav_train.py`; its log (`git show
+exp-nav:experiments/LOG.md`) has the command and the numbers of every run. Mission A/B
+success on 200 validation cases of seed 100 unless noted; the potential field there: A 95.5 %,
+B 81.5 %.
+
+| step | what changed | A | B |
+|---|---|---|---|
+| e1 | DQN on 384 worlds (own missions, random tours in the room, generated rooms), every ray, its change, rear rays, the previous action, a one-step shield; 3.3 M env steps | 85.4 % (48 cases) | 87.5 % (48 cases) |
+| e2 | + the potential field as a teacher for the first 40 % (DQfD margin loss) and its action as an input | 77.1 % (48 cases) | 79.2 % (48 cases) |
+| e3 | 4 updates per env step, a discomfort penalty below 0.8 m, a graded shield (prefer 0.15 m more) | 90.5 % | - |
+| e4 | e3 + the teacher at 0.5 falling to 0 over 80 % (margin 0.5) | 96.0 % | 94.0 % |
+| e5 | e4 + a depth-2 shield in training (keep an escape) = the profile | 98.5 % | 95.0 % |
+
+Tried and left out: a shield memory of the last 4 observations' hits (no gain within noise:
+A 97.5 %, B 94.5 %); evaluating without the Safe-State rule (A 97.5 %, B 93.5 %: better on
+A, worse on B); no buffer (prefer 0) or a depth-1 shield at evaluation (A 94.5 %, B 91.5-94.5 %).
+With the shield off at evaluation the same weights collide on about 69 % of tours: the shield
+is what keeps them safe, the network is what gets them there. The remaining collisions on A
+are mostly side approaches where no action keeps the shield's clearance (the obstacle closes
+in faster than the robot can turn away) and wall stubs seen end-on (a zero-thickness segment
+seen edge-on drops out of every ray); the held-out failures are timeouts where a waypoint lies
+behind a wall, a trap for every reactive policy here, the navigator more often than the field.
+"""
 
 
 def sweep(name: str, out: Path, jobs: int) -> None:
@@ -81,7 +114,7 @@ def heldout(out: Path, trials: dict[int, Path]) -> dict:
         got = cache.setdefault(path.stem, {})
         base = load_world(path)
         jobs = [(f"navigator s{s}", folder / "best.npz") for s, folder in trials.items()]
-        jobs += [(b, None) for b in BASELINES]
+        jobs += [(b, None) for b in BASELINES] + list(SHIPPED)
         for label, weights in jobs:
             if label in got:
                 continue
@@ -93,6 +126,36 @@ def heldout(out: Path, trials: dict[int, Path]) -> dict:
                                         worlds=HELDOUT_CASES))
             got[label] = [s["success_rate"], s["collision_rate"], s["timeout_rate"]]
             print(f"{path.stem} {label}: {got[label]}", flush=True)
+            cache_path.write_text(json.dumps(cache, indent=1))
+    return cache
+
+
+def shipped_on_a(out: Path) -> dict:
+    """{mission: {label: eval summary}} of the shipped shaped and paper weights on the sweep's
+    cases of worlds/a.yaml, cached in OUT/shipped.json."""
+    from navrl.agent.policies import make_policy
+    from navrl.agent.settings import apply_weights_settings
+    from navrl.agent.weights import load_weights
+    from navrl.run.evaluate import evaluate, summarize_eval
+    from navrl.world import load_world
+
+    cache_path = out / "shipped.json"
+    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    base = load_world(ROOT / "worlds" / "a.yaml")
+    for mission in ("A", "B"):
+        got = cache.setdefault(mission, {})
+        for label, weights in SHIPPED:
+            if label in got:
+                continue
+            world = apply_weights_settings(base, load_weights(weights)[1], str(weights))
+            s = summarize_eval(evaluate(world, make_policy("learned", world, weights),
+                                        A_CASES, CASE_SEED, worlds=250,
+                                        mission=mission))
+            got[label] = {k: s[k] for k in ("success_rate", "collision_rate", "timeout_rate",
+                                            "spl", "mean_waypoints_reached",
+                                            "success_count", "collision_count",
+                                            "timeout_count")}
+            print(f"a {mission} {label}: {got[label]['success_rate']}", flush=True)
             cache_path.write_text(json.dumps(cache, indent=1))
     return cache
 
@@ -141,7 +204,7 @@ def mean_sd(values: list[float]) -> str:
     return f"{100 * statistics.fmean(values):.1f} ± {100 * statistics.stdev(values):.1f}%"
 
 
-def main_table(rows: list[dict]) -> list[str]:
+def main_table(rows: list[dict], shipped: dict) -> list[str]:
     lines = ["| policy | mission | success | collision | timeout | collisions per leg | "
              "timeouts per leg | SPL |", "|---|---|---|---|---|---|---|---|"]
     for mission in ("A", "B"):
@@ -169,11 +232,63 @@ def main_table(rows: list[dict]) -> list[str]:
                                  f"{pct(float(r['collision_rate']))} | "
                                  f"{pct(float(r['timeout_rate']))} | {100 * c:.2f}% | "
                                  f"{100 * t:.2f}% | {float(r['spl']):.3f} |")
+        for label, _ in SHIPPED:
+            r = {k: str(v) for k, v in shipped[mission][label].items()} | {"cases": A_CASES}
+            c, t = per_leg(r)
+            lines.append(f"| {label} (worlds/weights/a-{label}.npz) | {mission} | "
+                         f"{pct(float(r['success_rate']))} | {pct(float(r['collision_rate']))} | "
+                         f"{pct(float(r['timeout_rate']))} | {100 * c:.2f}% | {100 * t:.2f}% | "
+                         f"{float(r['spl']):.3f} |")
+    return lines
+
+
+def targets(rows: list[dict]) -> list[str]:
+    """Issue 14's targets on worlds/a.yaml against what the sweep measured, with the gaps."""
+    lines = []
+    for mission in ("A", "B"):
+        nav = [r for r in rows if r["variant"] == "navigator" and r["mission"] == mission
+               and r["status"] == "ok"]
+        pf = next((r for r in rows if r["variant"] == "potential-field"
+                   and r["mission"] == mission), None)
+        if not nav or pf is None:
+            continue
+        succ = [float(r["success_rate"]) for r in nav]
+        coll = [float(r["collision_rate"]) for r in nav]
+        pf_s, pf_c = float(pf["success_rate"]), float(pf["collision_rate"])
+        beats = sum(s >= pf_s and c <= pf_c for s, c in zip(succ, coll))
+        lines.append(
+            f"- Mission {mission}: success {pct(min(succ))}-{pct(max(succ))} over the seeds "
+            f"(target >= 97 %: {'met' if min(succ) >= 0.97 else 'not met'}, the worst seed "
+            f"{100 * (0.97 - min(succ)):+.1f} points short), collisions "
+            f"{pct(min(coll))}-{pct(max(coll))} (target <= 2 %: "
+            f"{'met' if max(coll) <= 0.02 else 'not met'}); mean success "
+            f"{pct(statistics.fmean(succ))} (target >= 95 %: "
+            f"{'met' if statistics.fmean(succ) >= 0.95 else 'not met'}); at least the "
+            f"potential field's success ({pct(pf_s)}) with no more collisions ({pct(pf_c)}) "
+            f"on {beats} of {len(nav)} seeds.")
+    return lines
+
+
+def heldout_verdict(results: dict, seeds: list[int]) -> list[str]:
+    """Per held-out world: does the navigator (mean over seeds) meet issue 14's bar, success at
+    least the potential field's and collisions at most max(3 %, the potential field's)?"""
+    lines = ["| world | navigator mean success / collision | potential field | bar met |",
+             "|---|---|---|---|"]
+    for world, got in sorted(results.items()):
+        nav = [got[f"navigator s{s}"] for s in seeds if f"navigator s{s}" in got]
+        pf = got.get("potential-field")
+        if not nav or pf is None:
+            continue
+        succ = statistics.fmean(x[0] for x in nav)
+        coll = statistics.fmean(x[1] for x in nav)
+        met = succ >= pf[0] and coll <= max(0.03, pf[1])
+        lines.append(f"| {world} | {pct(succ)} / {pct(coll)} | {pct(pf[0])} / {pct(pf[1])} | "
+                     f"{'yes' if met else 'no'} |")
     return lines
 
 
 def heldout_table(results: dict, seeds: list[int]) -> list[str]:
-    labels = [f"navigator s{s}" for s in seeds] + list(BASELINES)
+    labels = [f"navigator s{s}" for s in seeds] + list(BASELINES) + [n for n, _ in SHIPPED]
     lines = ["| world | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
     for world, got in sorted(results.items()):
         cells = [f"{pct(got[lab][0])} / {pct(got[lab][1])}" if lab in got else "-"
@@ -203,17 +318,21 @@ def ablation_table(rows: list[dict]) -> list[str]:
     return lines
 
 
-def document(rows, held, curve, img, seeds, ablations, timing) -> str:
+def document(rows, shipped, held, curve, img, seeds, ablations, timing) -> str:
     out = [BEGIN, "", "## The navigator", "",
            "Written by `python benchmarks/navigator_study.py` (the sweep `sweeps/navigator.yaml`"
            ", then the held-out worlds). Training: `navrl train a --profile navigator --seed S`"
            f" ({timing}). Every table judges each seed's best.npz, chosen on validation seed "
            "101; the report cases (seed 6000) were not used while tuning.", "",
            "### worlds/a.yaml, 1,000 cases per mission (case seed 6000)", ""]
-    out += main_table(rows)
+    out += main_table(rows, shipped)
+    out += ["", "Issue 14's targets on these cases:", ""] + targets(rows)
     out += ["", "### Held-out worlds (worlds/heldout/, never trained or tuned on), "
             f"{HELDOUT_CASES} cases each: success / collision", ""]
     out += heldout_table(held, seeds)
+    out += ["", "Issue 14's bar on each held-out world: success at least the potential field's, "
+            "collisions at most 3 % (or the potential field's rate where that is higher).", ""]
+    out += heldout_verdict(held, seeds)
     out += ["", "### Learning curves: greedy success on the validation cases against env steps",
             ""]
     steps = sorted({s for pts in curve.values() for s, _ in pts})
@@ -224,6 +343,12 @@ def document(rows, held, curve, img, seeds, ablations, timing) -> str:
             next((pct(v) for s2, v in curve[s] if s2 == k), "-") for s in sorted(curve)) + " |")
     if img:
         out += ["", f"![validation success against env steps]({img})"]
+    out += ["", TRIED]
+    if not ablations:
+        out += ["", "The training ablations (`sweeps/navigator-ablations.yaml`, each ingredient "
+                "removed once, 3 seeds each: 27 trainings of about 10 minutes on both cores) "
+                "are not in this document yet: `python benchmarks/navigator_study.py "
+                "--ablations` runs them and adds their table."]
     if ablations:
         out += ["", "### Ablations: each ingredient removed once (sweeps/navigator-ablations.yaml)",
                 ""] + ablation_table(ablations)
@@ -242,6 +367,7 @@ def main(argv: list[str] | None = None) -> None:
     sweep("navigator", out, args.jobs)
     rows = rows_of(out)
     trials = trial_folders(out, "navigator")
+    shipped = shipped_on_a(out)
     held = heldout(out, trials)
     curve = curves(trials)
     img = picture(curve, ROOT / "docs" / "img" / "navigator-validation.png")
@@ -256,7 +382,7 @@ def main(argv: list[str] | None = None) -> None:
     timing = (f"{', '.join(sorted(steps))} env steps, {min(train_s):.0f}-{max(train_s):.0f} s "
               "of training per seed here, two at a time on the 2 cores")
     text = RESULTS.read_text()
-    section = document(rows, held, curve, img, sorted(trials), ablations, timing)
+    section = document(rows, shipped, held, curve, img, sorted(trials), ablations, timing)
     if BEGIN in text:
         head, rest = text.split(BEGIN, 1)
         text = head + section + rest.split(END, 1)[1]
