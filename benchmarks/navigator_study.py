@@ -243,7 +243,7 @@ def main_table(rows: list[dict], shipped: dict) -> list[str]:
 
 
 def targets(rows: list[dict]) -> list[str]:
-    """Issue 14's targets on worlds/a.yaml against what the sweep measured, with the gaps."""
+    """The navigator's targets on worlds/a.yaml against what the sweep measured, with the gaps."""
     lines = []
     for mission in ("A", "B"):
         nav = [r for r in rows if r["variant"] == "navigator" and r["mission"] == mission
@@ -270,7 +270,7 @@ def targets(rows: list[dict]) -> list[str]:
 
 
 def heldout_verdict(results: dict, seeds: list[int]) -> list[str]:
-    """Per held-out world: does the navigator (mean over seeds) meet issue 14's bar, success at
+    """Per held-out world: does the navigator (mean over seeds) meet the bar, success at
     least the potential field's and collisions at most max(3 %, the potential field's)?"""
     lines = ["| world | navigator mean success / collision | potential field | bar met |",
              "|---|---|---|---|"]
@@ -326,11 +326,11 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing) -> str:
            "101; the report cases (seed 6000) were not used while tuning.", "",
            "### worlds/a.yaml, 1,000 cases per mission (case seed 6000)", ""]
     out += main_table(rows, shipped)
-    out += ["", "Issue 14's targets on these cases:", ""] + targets(rows)
+    out += ["", "The navigator's targets on these cases:", ""] + targets(rows)
     out += ["", "### Held-out worlds (worlds/heldout/, never trained or tuned on), "
             f"{HELDOUT_CASES} cases each: success / collision", ""]
     out += heldout_table(held, seeds)
-    out += ["", "Issue 14's bar on each held-out world: success at least the potential field's, "
+    out += ["", "The bar on each held-out world: success at least the potential field's, "
             "collisions at most 3 % (or the potential field's rate where that is higher).", ""]
     out += heldout_verdict(held, seeds)
     out += ["", "### Learning curves: greedy success on the validation cases against env steps",

@@ -296,7 +296,7 @@ def test_bounce_reverses_at_the_arena_edge_and_keeps_its_speed():
 
 def test_bounce_off_the_arena_edge_keeps_the_other_component_with_a_wall_elsewhere():
     # heading 150 deg toward the left edge, under a wall it never reaches: only vx reverses.
-    # (The old code took the normal of wall 0 even when no wall blocked: vy flipped too.)
+    # (taking wall 0's normal when no wall blocked would flip vy too)
     world = make_world({"walls": [{"start": [0.5, 8], "end": [3, 8]}],
                         "dynamic": {"obstacles": [{"shape": "cylinder", "center": [1.5, 5],
                                                    "radius": 0.3, "motion": {

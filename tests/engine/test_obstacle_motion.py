@@ -21,7 +21,7 @@ def _wanderer(x: float, y: float) -> dict:
             "motion": {"kind": "wander", "speed": 0.1}}
 
 
-# four patrols, each with a slower wanderer on its route (the room of issue 17)
+# four patrols, each with a slower wanderer on its route
 ROOM = make_world({
     "walls": [], "obstacles": [],
     "dynamic": {"obstacles": [_patrol(y) for y in (2, 4, 6, 8)]
