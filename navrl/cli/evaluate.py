@@ -53,11 +53,11 @@ def _eval_table(summaries: list[dict], title: str):
         failed = s["failed_cases"]
         shown = " ".join(str(c) for c in failed[:4]) + (" ..." if len(failed) > 4 else "")
         table.add_row(s["policy"], _pct_ci(s, "success"), _pct_ci(s, "collision"),
-                      f"{100 * s['timeout_rate']:.1f}%", f"{s['spl']:.3f}",
+                      f"{100 * s['timeout_rate']:.1f}%", _opt(s["spl"], ".3f"),
                       _opt(s["path_over_optimal"], ".3f"), _opt(s["mean_steps_success"], ".1f"),
                       f"{s['mean_waypoints_reached']:.2f}/{s['mean_waypoints_total']:.0f}",
-                      f"{s['min_clearance']:.2f} m", f"{100 * s['near_miss_rate']:.1f}%",
-                      f"{s['mean_total_reward']:.2f}",
+                      _opt(s["min_clearance"], ".2f") + " m",
+                      f"{100 * s['near_miss_rate']:.1f}%", _opt(s["mean_total_reward"], ".2f"),
                       f"{len(failed)}" + (f": {shown}" if failed else ""))
     return table
 

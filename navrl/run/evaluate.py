@@ -141,7 +141,8 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
 def spl_terms(records: Episodes) -> np.ndarray:
     """(N,) success * optimal / max(path, optimal): SPL is their mean."""
     success = records.outcome == SUCCESS
-    ratio = records.optimal_length / np.maximum(records.path_length, records.optimal_length)
+    with np.errstate(divide="ignore", invalid="ignore"):  # 0 / 0: a tour of length 0
+        ratio = records.optimal_length / np.maximum(records.path_length, records.optimal_length)
     return np.where(success, ratio, 0.0)
 
 
@@ -149,8 +150,26 @@ def _mean(values: np.ndarray) -> float | None:
     return float(values.mean()) if values.size else None
 
 
+def _finite(value):
+    """``value`` with every float that is not finite (inf, NaN) replaced by None, so that the
+    summary is valid JSON (a waypoint at the start has an optimal length of 0)."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
 def summarize_eval(result: EvalResult) -> dict:
-    """The metrics of one policy; undefined means (e.g. no success) are None."""
+    """The metrics of one policy; undefined means (e.g. no success) and values that are not
+    finite (path over an optimal length of 0) are None."""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        return _finite(_summary(result))
+
+
+def _summary(result: EvalResult) -> dict:
     r = result.records
     n = len(r)
     out: dict = {"policy": result.policy, "episodes": n, "seed": result.seed}

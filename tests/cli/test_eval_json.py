@@ -1,0 +1,56 @@
+"""`navrl eval --json` is strict JSON: a value that is not finite is null, never Infinity/NaN."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import pytest
+import yaml
+from support import run_navrl
+
+from navrl.agent.policies import make_policy
+from navrl.run.evaluate import evaluate, summarize_eval
+from navrl.world.loader import parse_world
+
+# the only waypoint is the robot's start: the optimal tour has length 0
+AT_START = {"arena": {"width": 10, "height": 10}, "robot": {"start": {"x": 1, "y": 1}},
+            "missions": {"main": [[1, 1]]}}
+
+
+def strict(text: str):
+    def refuse(name):
+        raise ValueError(f"non-compliant JSON constant {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_eval_json_with_a_tour_of_length_zero_writes_null(tmp_path, capsys):
+    path = tmp_path / "w.yaml"
+    path.write_text(yaml.safe_dump(AT_START))
+    code, out, err = run_navrl(["eval", str(path), "--policy", "goal", "--episodes", "3",
+                                "--json"], capsys)
+    assert code == 0, err
+    assert "Traceback" not in err and "Warning" not in err
+    summary = strict(out)
+    assert summary["success_count"] == 3
+    assert summary["path_over_optimal"] is None
+    json.dumps(summary, allow_nan=False)
+
+
+def test_summary_is_finite_or_none_and_warns_nothing():
+    world = parse_world(AT_START, "<test>")
+    result = evaluate(world, make_policy("goal", world, None), 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        summary = summarize_eval(result)
+    json.dumps(summary, allow_nan=False)
+
+
+@pytest.mark.parametrize("policy", ["goal", "random"])
+def test_eval_table_with_null_fields_prints(tmp_path, capsys, policy):
+    path = tmp_path / "w.yaml"
+    path.write_text(yaml.safe_dump(AT_START))
+    code, out, err = run_navrl(["eval", str(path), "--policy", policy, "--episodes", "2"],
+                               capsys)
+    assert code == 0, err
+    assert "path/opt" in out
