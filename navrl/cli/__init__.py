@@ -79,6 +79,9 @@ def fail(message: str) -> None:
 
 
 # --------------------------------------------------------------------------- entry point
+def _command_name(argv: list[str] | None) -> str:
+    args = sys.argv[1:] if argv is None else argv
+    return next((a for a in args if a in cli.commands), "")
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: run the click group, turning NavrlError into one line and exit 2."""
     try:
@@ -91,6 +94,11 @@ def main(argv: list[str] | None = None) -> None:
     except click.ClickException as exc:  # usage errors: click's own message, exit 2
         exc.show()
         sys.exit(exc.exit_code)
+    except MemoryError:
+        # anywhere in a command (a big --worlds, --episodes or world): one line, not a traceback
+        fail(f"out of memory while running navrl {_command_name(argv)}; try fewer --worlds / "
+             "--episodes (or a smaller world)")
+        sys.exit(2)
     except (KeyboardInterrupt, click.exceptions.Abort):
         # Ctrl-C before a run could save anything: nothing was written, leave quietly
         sys.exit(130)
