@@ -58,6 +58,22 @@ def policy_world(world_file: str, sets: tuple[str, ...], profile: str | None,
     return apply_weights_settings(world, meta, weights, explicit)
 
 
+MAX_INDEX = 2**63 - 1  # seeds and case ids: what the simulator's int64 counters hold
+INDEX = click.IntRange(0, MAX_INDEX)
+
+
+class FiniteRange(click.FloatRange):
+    """A FloatRange that also refuses NaN (every comparison with NaN is false, so a plain
+    range lets it through)."""
+
+    def convert(self, value, param, ctx):
+        rv = super().convert(value, param, ctx)
+        if rv != rv:
+            self.fail(f"{value!r} is not a number; give one from {self.min} to {self.max}.",
+                      param, ctx)
+        return rv
+
+
 def profile_option(what: str):
     from navrl.world.profiles import PRESETS
 

@@ -9,6 +9,7 @@ import click
 
 from navrl.cli import CONTEXT, WEIGHTS_NAMES, WORLD_NAMES, cli, example
 from navrl.cli.common import (
+    INDEX,
     console,
     policy_world,
     profile_option,
@@ -77,7 +78,7 @@ def _eval_table(summaries: list[dict], title: str):
                    "same cases). Default: learned with --weights, else the three baselines.")
 @click.option("--episodes", type=click.IntRange(1, 10_000_000), default=100, show_default=True,
               help="Cases 0..N-1.")
-@click.option("--seed", type=click.IntRange(0), default=0, show_default=True,
+@click.option("--seed", type=INDEX, default=0, show_default=True,
               help="Case i depends on (seed, i) alone.")
 @click.option("--mission", help="Mission for every case (default: the world's train.schedule).")
 @click.option("--worlds", type=click.IntRange(1, 65536), default=1000, show_default=True,

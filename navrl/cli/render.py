@@ -10,6 +10,8 @@ import click
 
 from navrl.cli import CONTEXT, WEIGHTS_NAMES, WORLD_NAMES, cli, example
 from navrl.cli.common import (
+    INDEX,
+    FiniteRange,
     console,
     policy_world,
     profile_option,
@@ -56,8 +58,8 @@ PICTURE_SUFFIXES = (".png", ".gif")
               "bundled name.")
 @click.option("--policy", metavar="NAME", help="learned, random, goal or potential-field "
               "(default: learned with --weights).")
-@click.option("--seed", type=click.IntRange(0), default=0, show_default=True)
-@click.option("--case", type=click.IntRange(0), default=0, show_default=True,
+@click.option("--seed", type=INDEX, default=0, show_default=True)
+@click.option("--case", type=INDEX, default=0, show_default=True,
               help="Replay evaluation case N exactly (same --seed and --mission as eval).")
 @click.option("--mission", help="Mission (default: the world's train.schedule).")
 @click.option("--steps", type=click.IntRange(1), help="Stop after this many steps.")
@@ -69,12 +71,12 @@ PICTURE_SUFFIXES = (".png", ".gif")
 @click.option("--plain", is_flag=True, help="Plain ASCII, no colour (also when piped).")
 @click.option("--live", is_flag=True, help="Play the episode in place on the terminal "
               "(piped: frames one after another).")
-@click.option("--delay", type=click.FloatRange(0), default=0.05, show_default=True,
+@click.option("--delay", type=FiniteRange(0, 60), default=0.05, show_default=True,
               help="--live: seconds between frames.")
 @click.option("--out", "out_path", type=click.Path(), help="Write to FILE: FILE.png the "
               "episode as one picture, FILE.gif an animation of the shown steps (both need "
               "navrl[plot]), any other name the plain text frames.")
-@click.option("--fps", type=click.FloatRange(0.1, 100), default=10.0, show_default=True,
+@click.option("--fps", type=FiniteRange(0.1, 100), default=10.0, show_default=True,
               help="--out FILE.gif: frames per second.")
 @profile_option("A preset over the world file (weights bring their own settings).")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",

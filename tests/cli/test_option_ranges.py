@@ -1,0 +1,46 @@
+"""Options out of range are refused by click before any work: --delay / --fps that are NaN,
+infinite or huge, a --case or --seed past 2^63 - 1."""
+
+from __future__ import annotations
+
+import pytest
+from support import run_navrl
+
+
+def refused(code: int, err: str, option: str) -> None:
+    assert code == 2
+    assert "Traceback" not in err
+    errors = [line for line in err.splitlines() if line.startswith("Error:")]
+    assert len(errors) == 1 and option in errors[0], err
+
+
+@pytest.mark.parametrize("value", ["nan", "NaN", "inf", "-inf", "1e10", "-1"])
+def test_render_live_delay_must_be_a_finite_number_of_seconds(capsys, value):
+    code, _, err = run_navrl(["render", "tiny", "--policy", "goal", "--live", "--steps", "1",
+                              "--delay", value], capsys)
+    refused(code, err, "--delay")
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "1e10"])
+def test_render_fps_must_be_finite(tmp_path, capsys, value):
+    code, _, err = run_navrl(["render", "tiny", "--policy", "goal", "--out",
+                              str(tmp_path / "x.gif"), "--fps", value], capsys)
+    refused(code, err, "--fps")
+    assert not (tmp_path / "x.gif").exists()
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["render", "tiny", "--policy", "goal", "--case", "99999999999999999999"], "--case"),
+    (["render", "tiny", "--policy", "goal", "--case", str(2**63)], "--case"),
+    (["render", "tiny", "--policy", "goal", "--seed", str(2**63)], "--seed"),
+    (["eval", "tiny", "--policy", "goal", "--episodes", "1", "--seed", "9" * 30], "--seed"),
+    (["eval", "tiny", "--policy", "goal", "--episodes", "1", "--seed", "9" * 5000], "--seed"),
+])
+def test_an_index_past_2_63_is_refused(capsys, argv, option):
+    refused(*run_navrl(argv, capsys)[::2], option)
+
+
+def test_the_largest_case_still_renders(capsys):
+    code, out, err = run_navrl(["render", "tiny", "--policy", "goal", "--steps", "1",
+                                "--plain", "--case", str(2**63 - 1)], capsys)
+    assert code == 0, err
