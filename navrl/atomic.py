@@ -6,9 +6,11 @@ writing fails the old file is left as it was and the temporary file is removed.
 
 from __future__ import annotations
 
+import errno
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import IO
 
@@ -17,8 +19,12 @@ import numpy as np
 from navrl.errors import OutputError
 
 
-def _atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
-    """Raises OutputError (a NavrlError and an OSError) when the file cannot be written."""
+@contextmanager
+def atomic_open(path: str | os.PathLike) -> Iterator[IO[bytes]]:
+    """A binary file to write ``path`` through, a piece at a time: a temporary file in the
+    same folder, renamed over ``path`` when the block ends without an exception (and removed
+    when it raises). Raises OutputError (a NavrlError and an OSError) when it cannot be
+    written."""
     path = Path(path)
     folder = path.parent
     try:
@@ -27,7 +33,7 @@ def _atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -
         raise OutputError(str(path), e, path.exists()) from e
     try:
         with os.fdopen(fd, "wb") as fh:
-            write(fh)
+            yield fh
             fh.flush()
             os.fsync(fh.fileno())
         # mkstemp makes the file 0600; keep an existing file's mode, else the usual 0644
@@ -46,6 +52,28 @@ def _atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -
             raise OutputError(str(path), e, path.exists()) from e
         raise
     _fsync_dir(folder)
+
+
+def _atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
+    """Raises OutputError (a NavrlError and an OSError) when the file cannot be written."""
+    with atomic_open(path) as fh:
+        write(fh)
+
+
+def check_writable(path: str | os.PathLike) -> None:
+    """OutputError now, before any work, when ``path`` could not be written later: its
+    folder is missing or read-only, or a folder stands where the file would go. (A temporary
+    file is created in the folder and removed, as the write itself will.)"""
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(str(path), IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR)),
+                          True)
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as e:
+        raise OutputError(str(path), e, path.exists()) from e
+    os.close(fd)
+    os.unlink(tmp)
 
 
 def _fsync_dir(folder: Path) -> None:

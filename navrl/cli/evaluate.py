@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from contextlib import ExitStack
 
 import click
 
@@ -14,6 +15,7 @@ from navrl.cli.common import (
     policy_world,
     profile_option,
 )
+from navrl.errors import NavrlError
 from navrl.world import bundled
 
 
@@ -95,25 +97,36 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     with 95 % Wilson intervals, SPL, path over the optimal tour, clearance, near misses,
     reward and the failed case ids (replay one with `navrl render --case N`)."""
     from navrl.agent.policies import BASELINES, make_policy
-    from navrl.atomic import atomic_write_text
-    from navrl.run.evaluate import check_mission, csv_text, evaluate, summarize_eval
+    from navrl.atomic import atomic_open, check_writable
+    from navrl.run.evaluate import CsvStream, check_mission, evaluate, summarize_eval
 
+    if weights and policies and "learned" not in policies:
+        raise NavrlError(f"--weights: only the learned policy uses weights, and --policy "
+                         f"{', '.join(policies)} does not include it (drop --weights, or add "
+                         f"--policy learned)")
     weights = str(bundled.weights_path(weights)) if weights else None
     names = list(policies) or (["learned"] if weights else list(BASELINES))
     world = policy_world(world_file, sets, profile, weights, names)
     check_mission(world, mission)
     chosen = [make_policy(name, world, weights) for name in names]  # every check first
-    results, summaries = [], []
-    for name, policy in zip(names, chosen):
-        display, callback = _eval_progress(name)
-        if display is not None:
-            with display:
-                res = evaluate(world, policy, episodes, seed, worlds, mission, callback)
-        else:
-            res = evaluate(world, policy, episodes, seed, worlds, mission)
-        res.policy = name
-        results.append(res)
-        summaries.append(summarize_eval(res))
+    if csv_path:
+        check_writable(csv_path)
+    summaries = []
+    with ExitStack() as files:  # the CSV streams to a temporary file, renamed at the end
+        stream = CsvStream(files.enter_context(atomic_open(csv_path))) if csv_path else None
+        for name, policy in zip(names, chosen):
+            display, callback = _eval_progress(name)
+            if display is not None:
+                with display:
+                    res = evaluate(world, policy, episodes, seed, worlds, mission, callback)
+            else:
+                res = evaluate(world, policy, episodes, seed, worlds, mission)
+            res.policy = name
+            summaries.append(summarize_eval(res))
+            if stream is not None:
+                stream.write(res)
+        if stream is not None:
+            stream.flush()
     if as_json:
         for s in summaries:
             click.echo(json.dumps(s, allow_nan=False))
@@ -126,5 +139,4 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
         wide = None if sys.stdout.isatty() else 180
         Console(highlight=False, width=wide).print(_eval_table(summaries, title))
     if csv_path:
-        atomic_write_text(csv_path, csv_text(results))
-        click.echo(f"wrote {csv_path} ({episodes * len(results)} rows)", err=True)
+        click.echo(f"wrote {csv_path} ({episodes * len(names)} rows)", err=True)

@@ -16,6 +16,7 @@ from navrl.cli.common import (
     policy_world,
     profile_option,
 )
+from navrl.errors import NavrlError
 from navrl.world import bundled
 
 
@@ -92,7 +93,7 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
     numbered waypoints and the collision marked."""
 
     from navrl.agent.policies import make_policy
-    from navrl.atomic import atomic_write_text
+    from navrl.atomic import atomic_open, check_writable
     from navrl.run.evaluate import check_mission
     from navrl.run.render import replay
 
@@ -100,10 +101,15 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
         if weights is None:
             raise click.UsageError("give --weights PATH or --policy NAME")
         policy = "learned"
+    elif weights is not None and policy != "learned":
+        raise NavrlError(f"--weights: only the learned policy uses weights, not --policy "
+                         f"{policy} (drop --weights, or use --policy learned)")
     weights = str(bundled.weights_path(weights)) if weights else None
     world = policy_world(world_file, sets, profile, weights, [policy])
     check_mission(world, mission)
     chosen = make_policy(policy, world, weights)
+    if out_path:
+        check_writable(out_path)  # a missing folder or a folder in the way: before the episode
     if out_path and Path(out_path).suffix.lower() in PICTURE_SUFFIXES:
         from navrl.run import picture
         from navrl.run.plot import matplotlib_figure
@@ -116,10 +122,14 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
                    f"steps)", err=True)
         return
     frames = replay(world, chosen, seed, case, steps, every, mission, width, height)
-    if out_path:
-        texts = [f.text() for f in frames]
-        atomic_write_text(out_path, "\n\n".join(texts) + "\n")
-        click.echo(f"wrote {out_path} ({len(texts)} frames)", err=True)
+    if out_path:  # one frame at a time into a temporary file, renamed at the end
+        n = 0
+        with atomic_open(out_path) as fh:
+            for f in frames:
+                fh.write(((b"\n\n" if n else b"") + f.text().encode("utf-8")))
+                n += 1
+            fh.write(b"\n")
+        click.echo(f"wrote {out_path} ({n} frames)", err=True)
         return
     tty = sys.stdout.isatty()
     colour = tty and not plain

@@ -11,8 +11,9 @@ import difflib
 import io
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, fields
+from typing import IO
 
 import numpy as np
 
@@ -197,9 +198,14 @@ def _summary(result: EvalResult) -> dict:
 
 def eval_rows(result: EvalResult) -> list[dict]:
     """One dict per case with the CSV_FIELDS keys."""
+    return list(iter_eval_rows(result))
+
+
+def iter_eval_rows(result: EvalResult) -> Iterator[dict]:
+    """The rows of ``eval_rows`` one at a time (a CSV of millions of cases never holds them
+    all)."""
     r = result.records
     spl = spl_terms(r)
-    rows = []
     for i in range(len(r)):
         row = {"case": int(r.episode[i]), "policy": result.policy,
                "mission": result.mission_names[int(r.mission[i])],
@@ -212,19 +218,46 @@ def eval_rows(result: EvalResult) -> list[dict]:
                "near_miss_steps": int(r.near_miss_steps[i]),
                "total_reward": float(r.total_reward[i])}
         row.update({f"r_{t}": float(r.terms[t][i]) for t in TERMS})
-        rows.append(row)
-    return rows
+        yield row
 
 
 def csv_text(results: list[EvalResult]) -> str:
     """Every case of every policy as CSV (header + one row per episode)."""
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=CSV_FIELDS, lineterminator="\n")
-    writer.writeheader()
+    buf = io.BytesIO()
+    stream = CsvStream(buf)
     for res in results:
-        writer.writerows(eval_rows(res))
-    return buf.getvalue()
+        stream.write(res)
+    stream.flush()
+    return buf.getvalue().decode("utf-8")
+
+
+class CsvStream:
+    """The CSV of ``csv_text`` written to a binary file as results come: the header at once,
+    then each result's rows, at most about 1 MiB of text held at a time."""
+
+    FLUSH = 1 << 20
+
+    def __init__(self, fh: IO[bytes]):
+        self.fh = fh
+        self.rows = 0
+        self.buf = io.StringIO()
+        self.writer = csv.DictWriter(self.buf, fieldnames=CSV_FIELDS, lineterminator="\n")
+        self.writer.writeheader()
+
+    def write(self, result: EvalResult) -> None:
+        for row in iter_eval_rows(result):
+            self.writer.writerow(row)
+            self.rows += 1
+            if self.buf.tell() >= self.FLUSH:
+                self.flush()
+        self.flush()
+
+    def flush(self) -> None:
+        self.fh.write(self.buf.getvalue().encode("utf-8"))
+        self.buf.seek(0)
+        self.buf.truncate()
 
 
 __all__ = ["evaluate", "EvalStopped", "check_mission", "EvalResult", "summarize_eval", "wilson",
-           "spl_terms", "eval_rows", "csv_text", "CSV_FIELDS", "Z95"]
+           "spl_terms", "eval_rows", "iter_eval_rows", "csv_text", "CsvStream", "CSV_FIELDS",
+           "Z95"]
