@@ -88,3 +88,34 @@ def apply_weights_settings(world: World, meta: dict, file: str,
     except WorldError as e:
         raise WeightsError(file, f"carries a setting this navrl cannot apply ({e.key}: "
                                  f"{e.message})") from None
+
+
+def check_init_weights(world: World, meta: dict, file: str) -> None:
+    """Weights a run starts from (``--init``) must be the network this run builds: the same
+    hidden layer (``agent.hidden``), activation and every carried setting (sensors, target
+    regions, Safe-State move ...); else WeightsError naming the first field that differs."""
+    _, hidden, _ = meta["layer_sizes"]
+    if hidden != world.agent.hidden:
+        raise WeightsError(file, f"has {hidden} hidden units, this run has agent.hidden="
+                                 f"{world.agent.hidden}; --init needs the same (--set "
+                                 f"agent.hidden={hidden})")
+    activation = meta.get("activation")
+    if activation is not None and activation != world.agent.activation:
+        raise WeightsError(file, f"trained with agent.activation={json.dumps(activation)}, this "
+                                 f"run has {json.dumps(world.agent.activation)}; --init needs the "
+                                 f"same (--set agent.activation={activation})")
+    have = carried_settings(world)
+    for key, value in sorted(settings_of(meta).items()):
+        if have.get(key) != value and _changes(world, key, value):
+            raise WeightsError(file, f"trained with {key}={json.dumps(value)}, this run has "
+                                     f"{key}={json.dumps(have[key])}; --init needs the same "
+                                     f"(--set {key}={json.dumps(value)})")
+
+
+def _changes(world: World, key: str, value: Any) -> bool:
+    """Whether setting ``key`` to ``value`` changes ``world`` (a key ``world_to_dict`` leaves
+    out at its default may be written in the weights at that default)."""
+    try:
+        return apply_overrides(world, [f"{key}={json.dumps(value)}"]) != world
+    except WorldError:
+        return True

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from navrl import __version__
-from navrl.agent.mlp import PARAM_KEYS
+from navrl.agent.mlp import ACTIVATIONS, PARAM_KEYS
 from navrl.atomic import atomic_save_npz
 from navrl.errors import OutputError, WeightsError
 
@@ -155,7 +155,41 @@ def _read_metadata(path, raw: np.ndarray | None) -> dict:
             or not all(isinstance(s, int) and s > 0 for s in sizes)):
         raise WeightsError(path, f"metadata layer_sizes {sizes!r}: expected [inputs, hidden, "
                                  "outputs], three positive integers")
+    _check_fields(path, meta)
     return meta
+
+
+#: Sections of ``config`` (the resolved world) that must be mappings when present.
+CONFIG_SECTIONS = ("arena", "robot", "sensors", "perception", "thresholds", "agent", "train",
+                   "episode", "reward", "dynamic", "navigator")
+
+
+def _check_fields(path, meta: dict) -> None:
+    """The metadata entries a network is run by: a known activation, as many outputs as
+    actions, a config that is a world (a mapping of mappings)."""
+    activation = meta.get("activation")
+    if activation is not None and activation not in ACTIVATIONS:
+        raise WeightsError(path, f"metadata activation {activation!r} is not one of "
+                                 f"{', '.join(ACTIVATIONS)}")
+    actions = meta.get("actions")
+    if actions is not None:
+        if not isinstance(actions, list) or not all(isinstance(a, str) for a in actions):
+            raise WeightsError(path, f"metadata actions {actions!r}: expected a list of action "
+                                     "names")
+        if len(actions) != meta["layer_sizes"][2]:
+            raise WeightsError(path, f"the network has {meta['layer_sizes'][2]} outputs "
+                                     f"(layer_sizes), but metadata actions lists "
+                                     f"{len(actions)}: {', '.join(actions)}")
+    config = meta.get("config")
+    if config is None:
+        return
+    if not isinstance(config, dict):
+        raise WeightsError(path, f"metadata config is a {type(config).__name__}; expected a "
+                                 "mapping (the resolved world the network was trained on)")
+    for section in CONFIG_SECTIONS:
+        if section in config and not isinstance(config[section], dict):
+            raise WeightsError(path, f"metadata config.{section} is a "
+                                     f"{type(config[section]).__name__}; expected a mapping")
 
 
 def _check_params(path, arrays: dict[str, np.ndarray], meta: dict) -> dict[str, np.ndarray]:

@@ -26,6 +26,7 @@ from navrl.agent.qlearning import (
     exploration_value,
     linear_schedule,
 )
+from navrl.agent.settings import check_init_weights
 from navrl.engine.env import Episodes, VecEnv
 from navrl.engine.reward import TERMS
 from navrl.errors import RunDirError, TrainingDiverged, WeightsError
@@ -173,7 +174,8 @@ class Trainer:
         self.best = (-1.0, 0.0)  # (success, -collisions) of best.npz
         self.obs = self.env.reset()
         if init_weights is not None and not resume:
-            params, _ = wfile.load_weights(init_weights, expect=expected_weights(world))
+            params, meta = wfile.load_weights(init_weights, expect=expected_weights(world))
+            check_init_weights(world, meta, str(init_weights))
             for k, p in self.learner.params.items():
                 p[...] = params[k]
         self.explore_at_start[:] = self.explore_value()
