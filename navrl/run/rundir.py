@@ -155,7 +155,19 @@ class RunDir:
             raise RunDirError(f"{p}: run folder exists; use --resume to continue it, "
                               "--force to overwrite it, or another --out")
         if force and present:
+            self._check_replaceable()
             self._move_aside()
+
+    def _check_replaceable(self) -> None:
+        """--force replaces a run's own files only: a folder (or a link, a pipe ...) where one
+        of them belongs is not a run's, and the new run would delete it."""
+        for name in RUN_FILES + ("config.yaml",):
+            q = self.file(name)
+            if q.is_symlink() or (q.exists() and not q.is_file()):
+                what = "a folder" if q.is_dir() and not q.is_symlink() else "not a regular file"
+                self.unlock()
+                raise RunDirError(f"{q}: is {what}, not a file of a navrl run; --force replaces "
+                                  "only a run's own files: move it away, or use another --out")
 
     def _move_aside(self) -> None:
         aside = self.file(REPLACED)
@@ -167,8 +179,15 @@ class RunDir:
                 if self.file(name).exists():
                     os.replace(self.file(name), aside / name)
         except OSError as e:
+            kept = "the previous run is unchanged"
+            try:  # put back what was moved: the previous run stays as it was
+                if aside.is_dir():
+                    self._restore_from(aside)
+            except OSError:  # what is left waits in .replaced/, where a later --force finds it
+                kept = f"the previous run's files are in {aside}"
+            self.unlock()
             raise RunDirError(f"{self.path}: cannot move the previous run aside "
-                              f"({e.strerror})") from e
+                              f"({e.strerror}); {kept}") from e
         self.replacing = True
 
     def _restore_from(self, aside: Path) -> None:
