@@ -21,6 +21,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import platform  # noqa: E402
 import sys  # noqa: E402
+import warnings  # noqa: E402
 
 import click  # noqa: E402
 import numpy as np  # noqa: E402
@@ -82,10 +83,18 @@ def fail(message: str) -> None:
 def _command_name(argv: list[str] | None) -> str:
     args = sys.argv[1:] if argv is None else argv
     return next((a for a in args if a in cli.commands), "")
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Console entry point: run the click group, turning NavrlError into one line and exit 2."""
+    """Console entry point: run the click group, turning NavrlError into one line and exit 2.
+
+    Warnings (NumPy's overflow / invalid value ...) are held while the command runs: when it
+    fails, its one line is all that is printed (a diverged run warns before navrl catches it);
+    when it succeeds, they are shown after it."""
+    caught: list = []
     try:
-        code = cli.main(args=argv, prog_name="navrl", standalone_mode=False)
+        with warnings.catch_warnings(record=True) as caught:
+            code = cli.main(args=argv, prog_name="navrl", standalone_mode=False)
     except NavrlError as exc:
         fail(str(exc))
         sys.exit(2)
@@ -102,6 +111,8 @@ def main(argv: list[str] | None = None) -> None:
     except (KeyboardInterrupt, click.exceptions.Abort):
         # Ctrl-C before a run could save anything: nothing was written, leave quietly
         sys.exit(130)
+    for w in caught:
+        warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     sys.exit(code if isinstance(code, int) else 0)
 
 
