@@ -85,6 +85,12 @@ def _command_name(argv: list[str] | None) -> str:
     return next((a for a in args if a in cli.commands), "")
 
 
+def _terminate(signum, frame) -> None:  # noqa: ARG001
+    """SIGTERM outside a training run: leave through the normal clean-up path (a live display
+    shows the cursor again, a temporary file is removed), exit code 143."""
+    raise SystemExit(128 + signal.SIGTERM)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Console entry point: run the click group, turning NavrlError into one line and exit 2.
 
@@ -92,6 +98,7 @@ def main(argv: list[str] | None = None) -> None:
     fails, its one line is all that is printed (a diverged run warns before navrl catches it);
     when it succeeds, they are shown after it."""
     caught: list = []
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         with warnings.catch_warnings(record=True) as caught:
             code = cli.main(args=argv, prog_name="navrl", standalone_mode=False)
@@ -111,6 +118,8 @@ def main(argv: list[str] | None = None) -> None:
     except (KeyboardInterrupt, click.exceptions.Abort):
         # Ctrl-C before a run could save anything: nothing was written, leave quietly
         sys.exit(130)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     for w in caught:
         warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     sys.exit(code if isinstance(code, int) else 0)
