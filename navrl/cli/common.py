@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import click
@@ -68,7 +69,7 @@ class FiniteRange(click.FloatRange):
 
     def convert(self, value, param, ctx):
         rv = super().convert(value, param, ctx)
-        if rv != rv:
+        if math.isnan(rv):
             self.fail(f"{value!r} is not a number; give one from {self.min} to {self.max}.",
                       param, ctx)
         return rv

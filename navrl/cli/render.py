@@ -126,7 +126,7 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
         n = 0
         with atomic_open(out_path) as fh:
             for f in frames:
-                fh.write(((b"\n\n" if n else b"") + f.text().encode("utf-8")))
+                fh.write((b"\n\n" if n else b"") + f.text().encode("utf-8"))
                 n += 1
             fh.write(b"\n")
         click.echo(f"wrote {out_path} ({n} frames)", err=True)

@@ -41,6 +41,6 @@ def test_an_index_past_2_63_is_refused(capsys, argv, option):
 
 
 def test_the_largest_case_still_renders(capsys):
-    code, out, err = run_navrl(["render", "tiny", "--policy", "goal", "--steps", "1",
+    code, _, err = run_navrl(["render", "tiny", "--policy", "goal", "--steps", "1",
                                 "--plain", "--case", str(2**63 - 1)], capsys)
     assert code == 0, err

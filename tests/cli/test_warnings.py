@@ -53,8 +53,8 @@ def test_through_the_console_script_stderr_is_one_line(tmp_path):
         "evaluate.evaluate = run\n"
         "from navrl.cli import main\n"
         f"main(['eval', {TINY!r}, '--policy', 'goal', '--episodes', '2'])\n")
-    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                         timeout=120, cwd=tmp_path)
+    res = subprocess.run([sys.executable, "-c", script], check=False, capture_output=True,
+                         text=True, timeout=120, cwd=tmp_path)
     assert res.returncode == 2
     assert res.stderr.splitlines() == ["error: training diverged in episode 3"]
 
@@ -70,7 +70,7 @@ def test_a_command_that_succeeds_shows_its_warnings_after_it(tmp_path):
         "evaluate.evaluate = run\n"
         "from navrl.cli import main\n"
         f"main(['eval', {TINY!r}, '--policy', 'goal', '--episodes', '2', '--json'])\n")
-    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                         timeout=120, cwd=tmp_path)
+    res = subprocess.run([sys.executable, "-c", script], check=False, capture_output=True,
+                         text=True, timeout=120, cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     assert "overflow" in res.stderr and res.stdout.startswith("{")
