@@ -404,6 +404,9 @@ def _convert_point(value: Any, key: str, file: str) -> Point:
     if (not isinstance(value, (list, tuple)) or len(value) != 2
             or not all(_is_number(v) for v in value)):
         raise WorldError(file, key, f"must be a list of 2 numbers [x, y] (got {show(value)})")
+    if any(isinstance(v, int) and abs(v) > MAX_FLOAT_INT for v in value):
+        raise WorldError(file, key, f"must be a list of 2 finite numbers; {show(value)} holds "
+                                    "an integer too large for a float")
     if not all(math.isfinite(v) for v in value):
         raise WorldError(file, key, f"must be a list of 2 finite numbers (got {show(value)})")
     return (float(value[0]), float(value[1]))
