@@ -21,6 +21,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import platform  # noqa: E402
 import sys  # noqa: E402
+import warnings  # noqa: E402
 
 import click  # noqa: E402
 import numpy as np  # noqa: E402
@@ -79,10 +80,28 @@ def fail(message: str) -> None:
 
 
 # --------------------------------------------------------------------------- entry point
+def _command_name(argv: list[str] | None) -> str:
+    args = sys.argv[1:] if argv is None else argv
+    return next((a for a in args if a in cli.commands), "")
+
+
+def _terminate(signum, frame) -> None:  # noqa: ARG001
+    """SIGTERM outside a training run: leave through the normal clean-up path (a live display
+    shows the cursor again, a temporary file is removed), exit code 143."""
+    raise SystemExit(128 + signal.SIGTERM)
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Console entry point: run the click group, turning NavrlError into one line and exit 2."""
+    """Console entry point: run the click group, turning NavrlError into one line and exit 2.
+
+    Warnings (NumPy's overflow / invalid value ...) are held while the command runs: when it
+    fails, its one line is all that is printed (a diverged run warns before navrl catches it);
+    when it succeeds, they are shown after it."""
+    caught: list = []
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        code = cli.main(args=argv, prog_name="navrl", standalone_mode=False)
+        with warnings.catch_warnings(record=True) as caught:
+            code = cli.main(args=argv, prog_name="navrl", standalone_mode=False)
     except NavrlError as exc:
         fail(str(exc))
         sys.exit(2)
@@ -91,9 +110,18 @@ def main(argv: list[str] | None = None) -> None:
     except click.ClickException as exc:  # usage errors: click's own message, exit 2
         exc.show()
         sys.exit(exc.exit_code)
+    except MemoryError:
+        # anywhere in a command (a big --worlds, --episodes or world): one line, not a traceback
+        fail(f"out of memory while running navrl {_command_name(argv)}; try fewer --worlds / "
+             "--episodes (or a smaller world)")
+        sys.exit(2)
     except (KeyboardInterrupt, click.exceptions.Abort):
         # Ctrl-C before a run could save anything: nothing was written, leave quietly
         sys.exit(130)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    for w in caught:
+        warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     sys.exit(code if isinstance(code, int) else 0)
 
 

@@ -4,15 +4,18 @@ from __future__ import annotations
 
 import json
 import sys
+from contextlib import ExitStack
 
 import click
 
 from navrl.cli import CONTEXT, WEIGHTS_NAMES, WORLD_NAMES, cli, example
 from navrl.cli.common import (
+    INDEX,
     console,
     policy_world,
     profile_option,
 )
+from navrl.errors import NavrlError
 from navrl.world import bundled
 
 
@@ -53,11 +56,11 @@ def _eval_table(summaries: list[dict], title: str):
         failed = s["failed_cases"]
         shown = " ".join(str(c) for c in failed[:4]) + (" ..." if len(failed) > 4 else "")
         table.add_row(s["policy"], _pct_ci(s, "success"), _pct_ci(s, "collision"),
-                      f"{100 * s['timeout_rate']:.1f}%", f"{s['spl']:.3f}",
+                      f"{100 * s['timeout_rate']:.1f}%", _opt(s["spl"], ".3f"),
                       _opt(s["path_over_optimal"], ".3f"), _opt(s["mean_steps_success"], ".1f"),
                       f"{s['mean_waypoints_reached']:.2f}/{s['mean_waypoints_total']:.0f}",
-                      f"{s['min_clearance']:.2f} m", f"{100 * s['near_miss_rate']:.1f}%",
-                      f"{s['mean_total_reward']:.2f}",
+                      _opt(s["min_clearance"], ".2f") + " m",
+                      f"{100 * s['near_miss_rate']:.1f}%", _opt(s["mean_total_reward"], ".2f"),
                       f"{len(failed)}" + (f": {shown}" if failed else ""))
     return table
 
@@ -77,7 +80,7 @@ def _eval_table(summaries: list[dict], title: str):
                    "same cases). Default: learned with --weights, else the three baselines.")
 @click.option("--episodes", type=click.IntRange(1, 10_000_000), default=100, show_default=True,
               help="Cases 0..N-1.")
-@click.option("--seed", type=click.IntRange(0), default=0, show_default=True,
+@click.option("--seed", type=INDEX, default=0, show_default=True,
               help="Case i depends on (seed, i) alone.")
 @click.option("--mission", help="Mission for every case (default: the world's train.schedule).")
 @click.option("--worlds", type=click.IntRange(1, 65536), default=1000, show_default=True,
@@ -94,25 +97,36 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     with 95 % Wilson intervals, SPL, path over the optimal tour, clearance, near misses,
     reward and the failed case ids (replay one with `navrl render --case N`)."""
     from navrl.agent.policies import BASELINES, make_policy
-    from navrl.atomic import atomic_write_text
-    from navrl.run.evaluate import check_mission, csv_text, evaluate, summarize_eval
+    from navrl.atomic import atomic_open, check_writable
+    from navrl.run.evaluate import CsvStream, check_mission, evaluate, summarize_eval
 
+    if weights and policies and "learned" not in policies:
+        raise NavrlError(f"--weights: only the learned policy uses weights, and --policy "
+                         f"{', '.join(policies)} does not include it (drop --weights, or add "
+                         f"--policy learned)")
     weights = str(bundled.weights_path(weights)) if weights else None
     names = list(policies) or (["learned"] if weights else list(BASELINES))
     world = policy_world(world_file, sets, profile, weights, names)
     check_mission(world, mission)
     chosen = [make_policy(name, world, weights) for name in names]  # every check first
-    results, summaries = [], []
-    for name, policy in zip(names, chosen):
-        display, callback = _eval_progress(name)
-        if display is not None:
-            with display:
-                res = evaluate(world, policy, episodes, seed, worlds, mission, callback)
-        else:
-            res = evaluate(world, policy, episodes, seed, worlds, mission)
-        res.policy = name
-        results.append(res)
-        summaries.append(summarize_eval(res))
+    if csv_path:
+        check_writable(csv_path)
+    summaries = []
+    with ExitStack() as files:  # the CSV streams to a temporary file, renamed at the end
+        stream = CsvStream(files.enter_context(atomic_open(csv_path))) if csv_path else None
+        for name, policy in zip(names, chosen):
+            display, callback = _eval_progress(name)
+            if display is not None:
+                with display:
+                    res = evaluate(world, policy, episodes, seed, worlds, mission, callback)
+            else:
+                res = evaluate(world, policy, episodes, seed, worlds, mission)
+            res.policy = name
+            summaries.append(summarize_eval(res))
+            if stream is not None:
+                stream.write(res)
+        if stream is not None:
+            stream.flush()
     if as_json:
         for s in summaries:
             click.echo(json.dumps(s, allow_nan=False))
@@ -125,5 +139,4 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
         wide = None if sys.stdout.isatty() else 180
         Console(highlight=False, width=wide).print(_eval_table(summaries, title))
     if csv_path:
-        atomic_write_text(csv_path, csv_text(results))
-        click.echo(f"wrote {csv_path} ({episodes * len(results)} rows)", err=True)
+        click.echo(f"wrote {csv_path} ({episodes * len(names)} rows)", err=True)

@@ -10,10 +10,13 @@ import click
 
 from navrl.cli import CONTEXT, WEIGHTS_NAMES, WORLD_NAMES, cli, example
 from navrl.cli.common import (
+    INDEX,
+    FiniteRange,
     console,
     policy_world,
     profile_option,
 )
+from navrl.errors import NavrlError
 from navrl.world import bundled
 
 
@@ -56,8 +59,8 @@ PICTURE_SUFFIXES = (".png", ".gif")
               "bundled name.")
 @click.option("--policy", metavar="NAME", help="learned, random, goal or potential-field "
               "(default: learned with --weights).")
-@click.option("--seed", type=click.IntRange(0), default=0, show_default=True)
-@click.option("--case", type=click.IntRange(0), default=0, show_default=True,
+@click.option("--seed", type=INDEX, default=0, show_default=True)
+@click.option("--case", type=INDEX, default=0, show_default=True,
               help="Replay evaluation case N exactly (same --seed and --mission as eval).")
 @click.option("--mission", help="Mission (default: the world's train.schedule).")
 @click.option("--steps", type=click.IntRange(1), help="Stop after this many steps.")
@@ -69,12 +72,12 @@ PICTURE_SUFFIXES = (".png", ".gif")
 @click.option("--plain", is_flag=True, help="Plain ASCII, no colour (also when piped).")
 @click.option("--live", is_flag=True, help="Play the episode in place on the terminal "
               "(piped: frames one after another).")
-@click.option("--delay", type=click.FloatRange(0), default=0.05, show_default=True,
+@click.option("--delay", type=FiniteRange(0, 60), default=0.05, show_default=True,
               help="--live: seconds between frames.")
 @click.option("--out", "out_path", type=click.Path(), help="Write to FILE: FILE.png the "
               "episode as one picture, FILE.gif an animation of the shown steps (both need "
               "navrl[plot]), any other name the plain text frames.")
-@click.option("--fps", type=click.FloatRange(0.1, 100), default=10.0, show_default=True,
+@click.option("--fps", type=FiniteRange(0.1, 100), default=10.0, show_default=True,
               help="--out FILE.gif: frames per second.")
 @profile_option("A preset over the world file (weights bring their own settings).")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
@@ -90,7 +93,7 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
     numbered waypoints and the collision marked."""
 
     from navrl.agent.policies import make_policy
-    from navrl.atomic import atomic_write_text
+    from navrl.atomic import atomic_open, check_writable
     from navrl.run.evaluate import check_mission
     from navrl.run.render import replay
 
@@ -98,10 +101,15 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
         if weights is None:
             raise click.UsageError("give --weights PATH or --policy NAME")
         policy = "learned"
+    elif weights is not None and policy != "learned":
+        raise NavrlError(f"--weights: only the learned policy uses weights, not --policy "
+                         f"{policy} (drop --weights, or use --policy learned)")
     weights = str(bundled.weights_path(weights)) if weights else None
     world = policy_world(world_file, sets, profile, weights, [policy])
     check_mission(world, mission)
     chosen = make_policy(policy, world, weights)
+    if out_path:
+        check_writable(out_path)  # a missing folder or a folder in the way: before the episode
     if out_path and Path(out_path).suffix.lower() in PICTURE_SUFFIXES:
         from navrl.run import picture
         from navrl.run.plot import matplotlib_figure
@@ -114,10 +122,14 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
                    f"steps)", err=True)
         return
     frames = replay(world, chosen, seed, case, steps, every, mission, width, height)
-    if out_path:
-        texts = [f.text() for f in frames]
-        atomic_write_text(out_path, "\n\n".join(texts) + "\n")
-        click.echo(f"wrote {out_path} ({len(texts)} frames)", err=True)
+    if out_path:  # one frame at a time into a temporary file, renamed at the end
+        n = 0
+        with atomic_open(out_path) as fh:
+            for f in frames:
+                fh.write((b"\n\n" if n else b"") + f.text().encode("utf-8"))
+                n += 1
+            fh.write(b"\n")
+        click.echo(f"wrote {out_path} ({n} frames)", err=True)
         return
     tty = sys.stdout.isatty()
     colour = tty and not plain
