@@ -98,6 +98,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     reward and the failed case ids (replay one with `navrl render --case N`)."""
     from navrl.agent.policies import BASELINES, make_policy
     from navrl.atomic import atomic_open, check_writable
+    from navrl.engine.footprint import check_worlds_fit
     from navrl.run.evaluate import CsvStream, check_mission, evaluate, summarize_eval
 
     if weights and policies and "learned" not in policies:
@@ -111,6 +112,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     chosen = [make_policy(name, world, weights) for name in names]  # every check first
     if csv_path:
         check_writable(csv_path)
+    check_worlds_fit(world, min(worlds, episodes), "--worlds")
     summaries = []
     with ExitStack() as files:  # the CSV streams to a temporary file, renamed at the end
         stream = CsvStream(files.enter_context(atomic_open(csv_path))) if csv_path else None

@@ -170,6 +170,10 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
             raise click.UsageError("missing argument WORLD")
         world = resolve_world(world_file, sets, profile=profile, **options)
         out = Path(out_dir) if out_dir else next_free_dir(Path("runs") / Path(world_file).stem)
+    from navrl.engine.footprint import check_worlds_fit
+
+    if world.train.profile != "navigator":  # the navigator's worlds are its groups, bounded
+        check_worlds_fit(world, world.train.worlds, "--worlds")
     stop = StopFlag()
     stop.install()
     display = _TrainDisplay(quiet)
