@@ -234,6 +234,10 @@ def png_bytes(ep: Episode, step: int | None = None, dpi: int = 100) -> bytes:
     return buf.getvalue()
 
 
+# The frames of a GIF are held until it is written (one byte a pixel, after quantising).
+MAX_GIF_BYTES = 2**30
+
+
 def gif_bytes(ep: Episode, fps: float = 10.0, dpi: int = 80) -> bytes:
     """An animated GIF of the steps ``ep.shown`` (the text replay's frames)."""
     try:
@@ -247,6 +251,13 @@ def gif_bytes(ep: Episode, fps: float = 10.0, dpi: int = 80) -> bytes:
     for artist in fig.scene.moved:
         artist.set_animated(True)
     canvas = fig.canvas
+    width, height = canvas.get_width_height()
+    frames = len(ep.shown or [ep.steps])
+    if frames * width * height > MAX_GIF_BYTES:
+        raise NavrlError(f"--out GIF: {frames} frames of {width} x {height} px would hold "
+                         f"{frames * width * height / 2**30:.1f} GiB in memory; at most "
+                         f"{MAX_GIF_BYTES // (width * height)} frames fit: a larger --every "
+                         f"shows fewer")
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
     images = []

@@ -70,6 +70,19 @@ def test_the_png_is_a_png_of_the_figures_size(episode):
     assert png_size(data) == (round(w), round(h))
 
 
+def test_a_gif_too_big_to_hold_is_refused_and_nothing_is_written(episode, tmp_path,
+                                                                  monkeypatch):
+    from navrl.errors import NavrlError
+
+    fig = picture.figure(episode)
+    pixels = int(fig.get_size_inches().prod() * 80 * 80)
+    monkeypatch.setattr(picture, "MAX_GIF_BYTES", pixels * (len(episode.shown) - 1))
+    with pytest.raises(NavrlError, match=rf"{len(episode.shown)} frames .* at most "
+                                         rf"{len(episode.shown) - 1} frames fit"):
+        picture.save(episode, tmp_path / "big.gif")
+    assert not (tmp_path / "big.gif").exists()
+
+
 def test_the_gif_has_one_frame_per_text_frame(room, case, episode, tmp_path):
     path = tmp_path / "case.gif"
     frames = picture.save(episode, path)
