@@ -155,7 +155,8 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
     the bundled world a the defaults are the paper's protocol: 400 episodes, mission A then B.
     """
     from navrl.memory import tune_malloc
-    from navrl.run.train import Trainer, next_free_dir
+    from navrl.run.rundir import removed_if_left_empty
+    from navrl.run.train import next_free_dir
 
     tune_malloc()
     options = {"episodes": episodes, "steps": steps, "seed": seed, "worlds": worlds,
@@ -169,8 +170,17 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
         if world_file is None:
             raise click.UsageError("missing argument WORLD")
         world = resolve_world(world_file, sets, profile=profile, **options)
+        existed = out_dir is not None and Path(out_dir).exists()
         out = Path(out_dir) if out_dir else next_free_dir(Path("runs") / Path(world_file).stem)
+    with removed_if_left_empty(out, existed=resume or existed):
+        _start(world, out, resume, force, init_weights, quiet)
+
+
+def _start(world: World, out: Path, resume: bool, force: bool, init_weights: str | None,
+           quiet: bool) -> None:
+    """Check what a run needs, then train (the navigator by its own trainer) and report."""
     from navrl.engine.footprint import check_worlds_fit
+    from navrl.run.train import Trainer
 
     if world.train.profile != "navigator":  # the navigator's worlds are its groups, bounded
         check_worlds_fit(world, world.train.worlds, "--worlds")

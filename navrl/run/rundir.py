@@ -19,6 +19,7 @@ the new run has saved its first checkpoint; a new run that fails before that put
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -64,6 +65,24 @@ def next_free_dir(base: Path) -> Path:
             i += 1
         except OSError as e:
             raise RunDirError(f"{path}: cannot create the run folder ({e.strerror})") from e
+
+
+@contextlib.contextmanager
+def removed_if_left_empty(path: Path, existed: bool):
+    """Run the body; if it fails and ``path``, a folder this run created (``existed`` False),
+    holds nothing but its lock, remove it (a refused start leaves no empty run behind)."""
+    try:
+        yield
+    except BaseException:
+        path = Path(path)
+        if not existed and path.is_dir():
+            left = list(path.iterdir())
+            if all(p.name == LOCK and p.is_file() for p in left):
+                for p in left:
+                    p.unlink(missing_ok=True)
+                with contextlib.suppress(OSError):
+                    path.rmdir()
+        raise
 
 
 def _alive(pid: int) -> bool:

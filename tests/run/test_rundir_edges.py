@@ -119,3 +119,19 @@ def test_read_only_folder_really_refused_when_not_root(finished, capsys):
         finished.chmod(0o755)
     one_line(code, err)
     assert snapshot(finished) == before
+
+
+def test_a_refused_start_leaves_no_empty_run_folder(tmp_path, capsys, monkeypatch):
+    # --init of another hidden size is refused after the folder was claimed: it goes again
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_navrl(["train", "tiny", "--episodes", "1", "--set", "agent.hidden=8",
+                              "--init", "a-paper", "-q"], capsys)
+    assert code == 2 and err.startswith("error: ")
+    assert not (tmp_path / "runs" / "tiny").exists()
+    code, _, _ = run_navrl(["train", "tiny", "--episodes", "1", "--set", "agent.hidden=8",
+                            "--init", "a-paper", "--out", str(tmp_path / "mine"), "-q"], capsys)
+    assert code == 2 and not (tmp_path / "mine").exists()
+    (tmp_path / "kept").mkdir()  # a folder the user made stays, empty or not
+    code, _, _ = run_navrl(["train", "tiny", "--episodes", "1", "--set", "agent.hidden=8",
+                            "--init", "a-paper", "--out", str(tmp_path / "kept"), "-q"], capsys)
+    assert code == 2 and (tmp_path / "kept").is_dir()
