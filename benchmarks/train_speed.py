@@ -20,6 +20,7 @@ a note says so.
     python benchmarks/train_speed.py                      # B = 1 ... 4,096, table
     python benchmarks/train_speed.py --worlds 1024 --json # one JSON object per row
     python benchmarks/train_speed.py --replay-sizes 10000,100000,1000000 --worlds 1024
+    python benchmarks/train_speed.py --worlds 1024 --two-cores   # both cores, at most
 """
 
 from __future__ import annotations
@@ -237,6 +238,34 @@ def run_child(learner: str, b: int, replay_size: int, seconds: float) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
+def run_pair(learner: str, b: int, replay_size: int, seconds: float) -> dict:
+    """Two children of B/2 worlds at once, one per core: the most a loop split over the two
+    cores could reach (it leaves out what sharing one learner between them would cost)."""
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, __file__, "--one", learner, str(b // 2), str(replay_size // 2),
+           str(seconds)]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                              env=env) for _ in range(2)]
+    got = []
+    for proc in procs:
+        out, err = proc.communicate()
+        if proc.returncode:
+            raise SystemExit(f"configuration {learner} 2 x B={b // 2} failed:\n{err}")
+        got.append(json.loads(out.strip().splitlines()[-1]))
+    return {"worlds": b, "learner": f"{learner}, 2 processes of {b // 2}",
+            "replay_size": replay_size,
+            "env_steps_per_s": round(sum(g["env_steps_per_s"] for g in got), 1),
+            "sim_env_steps_per_s": round(sum(g["sim_env_steps_per_s"] for g in got), 1),
+            "share_of_sim": round(sum(g["env_steps_per_s"] for g in got)
+                                  / sum(g["sim_env_steps_per_s"] for g in got), 4),
+            "updates_per_s": round(sum(g["updates_per_s"] for g in got), 2),
+            "samples_per_update": got[0]["samples_per_update"],
+            "replay_ratio": got[0]["replay_ratio"],
+            "peak_rss_mb": round(sum(g["peak_rss_mb"] for g in got), 1),
+            "phases": {k: round((got[0]["phases"][k] + got[1]["phases"][k]) / 2, 4)
+                       for k in got[0]["phases"]}}
+
+
 def _table(rows: list[dict]) -> str:
     head = ("| worlds B | learner | replay | env-steps/s | sim env-steps/s | share of sim | "
             "updates/s | samples/update | replay ratio | peak RSS [MB] | "
@@ -264,6 +293,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seconds", type=float, default=10.0, help="timed seconds per row")
     ap.add_argument("--json", action="store_true", help="one JSON object per row")
     ap.add_argument("--no-sb3", action="store_true", help="skip the SB3 / torch rows")
+    ap.add_argument("--two-cores", action="store_true", help="also: the largest --worlds as "
+                    "two processes of half the worlds at once (what splitting the loop over "
+                    "both cores could reach at most)")
     ap.add_argument("--one", nargs=4, metavar=("LEARNER", "B", "REPLAY", "SECONDS"),
                     help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -276,6 +308,10 @@ def main(argv: list[str] | None = None) -> None:
     for learner in args.learner.split(","):
         for b in worlds:
             rows.append(run_child(learner, b, args.replay_size, args.seconds))
+            if args.json:
+                print(json.dumps(rows[-1]), flush=True)
+        if args.two_cores:
+            rows.append(run_pair(learner, worlds[-1], args.replay_size, args.seconds))
             if args.json:
                 print(json.dumps(rows[-1]), flush=True)
         for size in (int(s) for s in args.replay_sizes.split(",") if s):
