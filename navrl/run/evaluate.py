@@ -258,6 +258,31 @@ class CsvStream:
         self.buf.truncate()
 
 
+# validation.csv's columns: one row per mission at each validation
+VALIDATION_FIELDS = ["env_steps", "mission", "cases", "success_rate", "collision_rate",
+                     "timeout_rate", "spl", "mean_waypoints_reached"]
+
+
+def validation_rows(world: World, policy, env_steps: int, worlds: int) -> list[dict]:
+    """Greedy evaluation of ``policy`` on the validation cases of every mission of ``world``
+    (train.validate_cases of case seed train.validate_seed): one validation.csv row each."""
+    t = world.train
+    rows = []
+    for m in world.missions:
+        s = summarize_eval(evaluate(world, policy, t.validate_cases, t.validate_seed,
+                                    worlds=worlds, mission=m.name))
+        rows.append({"env_steps": env_steps, "mission": m.name, "cases": t.validate_cases,
+                     **{k: s[k] for k in VALIDATION_FIELDS[3:]}})
+    return rows
+
+
+def validation_score(rows: list[dict]) -> tuple[float, float]:
+    """(mean success, minus mean collision rate) of a validation's rows: the larger is better,
+    so best.npz is the best success, ties going to fewer collisions."""
+    return (float(np.mean([r["success_rate"] for r in rows])),
+            -float(np.mean([r["collision_rate"] for r in rows])))
+
+
 __all__ = ["evaluate", "EvalStopped", "check_mission", "EvalResult", "summarize_eval", "wilson",
            "spl_terms", "eval_rows", "iter_eval_rows", "csv_text", "CsvStream", "CSV_FIELDS",
-           "Z95"]
+           "Z95", "VALIDATION_FIELDS", "validation_rows", "validation_score"]

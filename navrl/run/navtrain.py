@@ -32,9 +32,9 @@ from navrl.agent.shield import Shield
 from navrl.engine.env import VecEnv
 from navrl.errors import RunDirError
 from navrl.kernels.folds import min_last
-from navrl.run.evaluate import evaluate, summarize_eval
+from navrl.run.evaluate import VALIDATION_FIELDS, validation_rows, validation_score
 from navrl.run.rundir import RunDir, csv_lines
-from navrl.run.train import VALIDATION_FIELDS, Progress, TrainResult
+from navrl.run.train import Progress, TrainResult
 from navrl.spaces import COLLISION, FS, SS, SUCCESS, TIMEOUT, WS
 from navrl.world import worldgen
 from navrl.world.schema import World
@@ -311,20 +311,11 @@ class NavTrainer:
     def _validate(self) -> None:
         """Greedy success on the validation cases of every mission (train.validate_seed);
         best.npz when the mean success is the best yet (ties: fewer collisions)."""
-        t = self.world.train
-        rows = []
-        for m in self.world.missions:
-            s = summarize_eval(evaluate(self.world, self.policy(), t.validate_cases,
-                                        t.validate_seed, worlds=t.validate_cases,
-                                        mission=m.name))
-            rows.append({"env_steps": self.env_steps, "mission": m.name,
-                         "cases": t.validate_cases, "success_rate": s["success_rate"],
-                         "collision_rate": s["collision_rate"],
-                         "timeout_rate": s["timeout_rate"], "spl": s["spl"],
-                         "mean_waypoints_reached": s["mean_waypoints_reached"]})
+        rows = validation_rows(self.world, self.policy(), self.env_steps,
+                               worlds=self.world.train.validate_cases)
         self.dir.append_validation(rows, VALIDATION_FIELDS)
-        success = float(np.mean([r["success_rate"] for r in rows]))
-        score = (success, -float(np.mean([r["collision_rate"] for r in rows])))
+        score = validation_score(rows)
+        success = score[0]
         self.validation.append((self.env_steps, success))
         if score > self.best:
             self.best = score

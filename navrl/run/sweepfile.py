@@ -31,9 +31,9 @@ from navrl.agent.policies import WEIGHTLESS
 from navrl.errors import WorldError
 
 # The world loader's generic machinery: the strict YAML reader (no aliases, no duplicate keys,
-# bounded size and depth) and the dataclass walk (types, bounds, choices, did-you-mean). They
-# are private to the loader; this block is the one place to follow them when they move.
-from navrl.world.loader import _convert_dataclass, _parse_yaml, read_limited
+# bounded size and depth) and the dataclass walk (types, bounds, choices, did-you-mean). The
+# walk is private to the loader; this import is the one place to follow it when it moves.
+from navrl.world.loader import _convert_dataclass, read_yaml_file
 from navrl.world.profiles import PRESETS
 from navrl.world.schema import REQUIRED, f
 
@@ -193,15 +193,7 @@ def sweep_path(arg: str) -> Path:
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; WorldError (file, dotted key, what is allowed) else."""
     file = str(path)
-    raw = read_limited(file, "sweep")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise WorldError(file, "", f"not UTF-8 text (bad byte at offset {exc.start})") from None
-    data = _parse_yaml(text, file)
-    if data is None:
-        raise WorldError(file, "", "empty file (a sweep needs at least 'world')")
-    return parse_sweep(data, file)
+    return parse_sweep(read_yaml_file(file, "sweep", "world"), file)
 
 
 def parse_sweep(data: Any, file: str) -> Sweep:

@@ -32,7 +32,7 @@ from navrl.engine.reward import TERMS
 from navrl.errors import RunDirError, TrainingDiverged, WeightsError
 from navrl.kernels import rng as crng
 from navrl.run.chart import trend
-from navrl.run.evaluate import evaluate, summarize_eval
+from navrl.run.evaluate import VALIDATION_FIELDS, validation_rows, validation_score
 from navrl.run.rundir import CHECKPOINT_FORMAT, RunDir, next_free_dir, world_diff
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, nearest_forward_action
 from navrl.world.loader import world_to_dict
@@ -43,8 +43,6 @@ CSV_FIELDS = (["episode", "seed", "world", "mission", "outcome", "total_reward"]
               + ["steps", "waypoints_reached", "waypoints_total", "path_length",
                  "optimal_length", "min_clearance", "near_miss_steps", "updates", "mean_loss",
                  "explore"])
-VALIDATION_FIELDS = ["env_steps", "mission", "cases", "success_rate", "collision_rate",
-                     "timeout_rate", "spl", "mean_waypoints_reached"]
 RECENT = 100  # episodes behind the progress display's recent rates
 
 
@@ -359,21 +357,13 @@ class Trainer:
         """Greedy success on the validation cases (every mission, seed ``validate_seed``);
         one validation.csv row per mission; best.npz when the mean success is the best yet
         (ties: fewer collisions). Runs its own worlds: training's bytes do not depend on it."""
-        t = self.world.train
         policy = LearnedPolicy(self.learner.params, self.learner.activation,
                                self.world.agent.hybrid)
-        rows = []
-        for m in self.world.missions:
-            s = summarize_eval(evaluate(self.world, policy, t.validate_cases, t.validate_seed,
-                                        worlds=min(t.validate_cases, 256), mission=m.name))
-            rows.append({"env_steps": self.env_steps, "mission": m.name,
-                         "cases": t.validate_cases, "success_rate": s["success_rate"],
-                         "collision_rate": s["collision_rate"],
-                         "timeout_rate": s["timeout_rate"], "spl": s["spl"],
-                         "mean_waypoints_reached": s["mean_waypoints_reached"]})
+        rows = validation_rows(self.world, policy, self.env_steps,
+                               worlds=min(self.world.train.validate_cases, 256))
         self.dir.append_validation(rows, VALIDATION_FIELDS)
-        success = float(np.mean([r["success_rate"] for r in rows]))
-        score = (success, -float(np.mean([r["collision_rate"] for r in rows])))
+        score = validation_score(rows)
+        success = score[0]
         self.validation.append((self.env_steps, success))
         if score > self.best:
             self.best = score

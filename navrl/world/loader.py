@@ -114,18 +114,24 @@ def _parse_yaml(text: str, file: str, key: str = "") -> Any:
         raise WorldError(file, key, f"refused YAML: {problem}") from None
 
 
-def load_world(path: str | os.PathLike[str]) -> World:
-    """Read, parse and validate a world file; errors name the file and the dotted key."""
-    file = str(path)
-    raw = read_limited(file)
+def read_yaml_file(file: str, kind: str = "world", needs: str = "missions") -> Any:
+    """The data of a YAML file read within the limits: UTF-8, not empty (a ``kind`` needs at
+    least ``needs``), the strict reader's rules; WorldError naming the file else."""
+    raw = read_limited(file, kind)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise WorldError(file, "", f"not UTF-8 text (bad byte at offset {exc.start})") from None
     data = _parse_yaml(text, file)
     if data is None:
-        raise WorldError(file, "", "empty file (a world needs at least 'missions')")
-    return parse_world(data, file)
+        raise WorldError(file, "", f"empty file (a {kind} needs at least '{needs}')")
+    return data
+
+
+def load_world(path: str | os.PathLike[str]) -> World:
+    """Read, parse and validate a world file; errors name the file and the dotted key."""
+    file = str(path)
+    return parse_world(read_yaml_file(file), file)
 
 
 def read_limited(file: str, kind: str = "world") -> bytes:
