@@ -68,9 +68,9 @@ behind a wall, a trap for every reactive policy here, the navigator more often t
 """
 
 
-def sweep(name: str, out: Path, jobs: int) -> None:
+def sweep(name: str, out: Path, jobs: int, extra: list[str] | None = None) -> None:
     cmd = [sys.executable, "-m", "navrl.cli", "sweep", str(ROOT / "sweeps" / f"{name}.yaml"),
-           "--out", str(out), "--jobs", str(jobs), "-q"]
+           "--out", str(out), "--jobs", str(jobs), "-q", *(extra or [])]
     proc = subprocess.run(cmd)
     if proc.returncode not in (0,):
         raise SystemExit(f"{' '.join(cmd)} exited {proc.returncode}")
@@ -318,7 +318,8 @@ def ablation_table(rows: list[dict]) -> list[str]:
     return lines
 
 
-def document(rows, shipped, held, curve, img, seeds, ablations, timing) -> str:
+def document(rows, shipped, held, curve, img, seeds, ablations, timing,
+             ablation_note="") -> str:
     out = [BEGIN, "", "## The navigator", "",
            "Written by `python benchmarks/navigator_study.py` (the sweep `sweeps/navigator.yaml`"
            ", then the held-out worlds). Training: `navrl train a --profile navigator --seed S`"
@@ -350,8 +351,14 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing) -> str:
                 "are not in this document yet: `python benchmarks/navigator_study.py "
                 "--ablations` runs them and adds their table."]
     if ablations:
+        budget = sorted({r["env_steps"] for r in ablations if r["env_steps"]})
+        seeds = sorted({r["seed"] for r in ablations if r["seed"]})
         out += ["", "### Ablations: each ingredient removed once (sweeps/navigator-ablations.yaml)",
-                ""] + ablation_table(ablations)
+                "", f"Training seeds {', '.join(seeds)}, {', '.join(budget)} env steps per "
+                "trial, 300 cases per mission of case seed 6000: `python "
+                "benchmarks/navigator_study.py --ablations"
+                + (f" {ablation_note}" if ablation_note else "") + "`.", ""] \
+            + ablation_table(ablations)
     out += ["", END]
     return "\n".join(out)
 
@@ -361,6 +368,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", default=str(ROOT / "runs" / "navigator"))
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--ablations", action="store_true")
+    ap.add_argument("--ablation-seeds", default="", help="comma-separated: only these seeds "
+                    "of the ablation sweep (the same trials as the whole sweep's)")
+    ap.add_argument("--ablation-steps", type=int, help="env steps per ablation trial instead "
+                    "of the profile's (other trials: a quick look)")
     ap.add_argument("--ship", help="copy seed 0's best.npz to DIR/navigator.npz")
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -373,16 +384,27 @@ def main(argv: list[str] | None = None) -> None:
     img = picture(curve, ROOT / "docs" / "img" / "navigator-validation.png")
     ablations = None
     if args.ablations:
+        extra = [f"--seed={x}" for x in args.ablation_seeds.split(",") if x]
+        if args.ablation_steps:
+            extra.append(f"--steps={args.ablation_steps}")
         abl = out.parent / "navigator-ablations"
-        sweep("navigator-ablations", abl, args.jobs)
+        sweep("navigator-ablations", abl, args.jobs, extra)
         ablations = rows_of(abl)
+        if args.ablation_steps:  # keep only the trials of this budget
+            ablations = [r for r in ablations if r["kind"] != "train"
+                         or r["env_steps"] in ("", None) or
+                         abs(int(r["env_steps"]) - args.ablation_steps) < 10_000]
     train_s = [float(r["train_s"]) for r in rows if r["variant"] == "navigator"
                and r["mission"] == "A" and r["train_s"]]
     steps = {r["env_steps"] for r in rows if r["variant"] == "navigator" and r["env_steps"]}
     timing = (f"{', '.join(sorted(steps))} env steps, {min(train_s):.0f}-{max(train_s):.0f} s "
               "of training per seed here, two at a time on the 2 cores")
     text = RESULTS.read_text()
-    section = document(rows, shipped, held, curve, img, sorted(trials), ablations, timing)
+    note = " ".join(a for a in (f"--ablation-seeds {args.ablation_seeds}"
+                                if args.ablation_seeds else "",
+                                f"--ablation-steps {args.ablation_steps}"
+                                if args.ablation_steps else "") if a)
+    section = document(rows, shipped, held, curve, img, sorted(trials), ablations, timing, note)
     if BEGIN in text:
         head, rest = text.split(BEGIN, 1)
         text = head + section + rest.split(END, 1)[1]

@@ -84,12 +84,13 @@ def format_catalog(c: dict[str, Any]) -> str:
         lines.append(f"  {w['name']:<{width}}  trained on {w['trained_on']} (seed {w['seed']}"
                      f"{profile}): encoding {w['encoding']}, hidden {w['hidden']} "
                      f"{w['activation']}")
-    example_weights = next((w for w in c["weights"] if "error" not in w), None)
-    if example_weights:
-        profile = f" --profile {example_weights['profile']}" if example_weights["profile"] else ""
+    readable = [w for w in c["weights"] if "error" not in w]
+    example = next((w for w in readable if w["name"] == "navigator"), readable[0]) \
+        if readable else None
+    if example:
         lines.append(f"use a name for WORLD or --weights, e.g. navrl eval "
-                     f"{example_weights['trained_on']} --weights {example_weights['name']}"
-                     f"{profile}")
+                     f"{example['trained_on']} --weights {example['name']} (weights bring "
+                     f"the settings they were trained with)")
     return "\n".join(lines)
 
 

@@ -72,6 +72,14 @@ def matching_preset(config: dict) -> str | None:
     return best
 
 
+def _preset_of(meta: dict, config: dict) -> str | None:
+    """The preset a weights file was trained with: matched from its recorded settings, or for
+    the navigator (whose file carries only the settings its network depends on) its name."""
+    if meta.get("encoding") == "navigator":
+        return "navigator" if meta.get("profile") == "navigator" else None
+    return matching_preset(config) if config else None
+
+
 def weights_summary(path: str | Path, name: str | None = None) -> dict[str, Any]:
     """What the metadata of the weights file at ``path`` says; a file that cannot be read gets
     ``error`` instead."""
@@ -84,7 +92,7 @@ def weights_summary(path: str | Path, name: str | None = None) -> dict[str, Any]
     source = meta.get("world_source")
     sizes = meta.get("layer_sizes") or [None, None, None]
     return {**entry,
-            "profile": matching_preset(config) if config else None,
+            "profile": _preset_of(meta, config),
             "learner": meta.get("profile"),
             "encoding": meta.get("encoding"),
             "hidden": sizes[1],

@@ -53,11 +53,15 @@ def test_weights_summary_reads_the_metadata_back(tmp_path):
 
 @pytest.mark.slow
 def test_the_shipped_weights_say_how_they_were_trained():
-    # README: a-paper is the paper profile on worlds/a.yaml, a-shaped the shaped profile
+    # README: a-paper is the paper profile on worlds/a.yaml, a-shaped the shaped profile,
+    # navigator the navigator profile
     entries = {w["name"]: w for w in catalog()["weights"]}
     assert entries["a-paper"]["profile"] == "paper" and entries["a-paper"]["encoding"] == "scaled"
     assert entries["a-shaped"]["profile"] == "shaped"
     assert entries["a-shaped"]["encoding"] == "onehot"
+    nav = entries["navigator"]  # its file carries only what its network depends on
+    assert (nav["profile"], nav["encoding"], nav["layer_sizes"][-1]) == ("navigator",
+                                                                          "navigator", 7)
     assert {e["trained_on"] for e in entries.values()} == {"a"}
 
 
