@@ -157,8 +157,9 @@ def _sb3_rows(seconds: float) -> list[dict] | str:
 
     torch.set_num_threads(1)
     rows = []
-    for n_envs in (1, 8):
-        venv = make_vec_env("navrl/A-v0", n_envs=n_envs)
+    for n_envs in (1, 8, 64):
+        # SB3 asks for rgb_array frames by default; navrl renders text frames only
+        venv = make_vec_env("navrl/A-v0", n_envs=n_envs, env_kwargs={"render_mode": None})
         model = DQN("MlpPolicy", venv, learning_starts=1000, verbose=0, seed=0)
         model.learn(2000)  # warm-up past learning_starts
         t0 = time.perf_counter()
@@ -178,7 +179,7 @@ def _torch_dqn(seconds: float, gym, torch) -> dict:
     vector env, the same per-step work as navrl's dqn learner."""
     best = None
     for n in (64, 256, 1024):
-        venv = gym.make_vec("navrl/A-v0", num_envs=n, vectorization_mode="vector_entrypoint")
+        venv = gym.make_vec("navrl/A-v0", num_envs=n, vectorization_mode="vector_entry_point")
         d = venv.single_observation_space.shape[0]
         net = torch.nn.Sequential(torch.nn.Linear(d, 64), torch.nn.Tanh(), torch.nn.Linear(64, 6))
         target = torch.nn.Sequential(torch.nn.Linear(d, 64), torch.nn.Tanh(),
@@ -318,6 +319,8 @@ def main(argv: list[str] | None = None) -> None:
             rows.append(run_child(learner, worlds[-1], size, args.seconds))
             if args.json:
                 print(json.dumps(rows[-1]), flush=True)
+    if not args.json:  # the navrl rows first: an external learner's failure cannot lose them
+        print(_table(rows), flush=True)
     extra = [] if args.no_sb3 else _sb3_rows(args.seconds)
     if isinstance(extra, str):
         note, extra = extra, []
@@ -329,7 +332,6 @@ def main(argv: list[str] | None = None) -> None:
         if note:
             print(json.dumps({"note": note}))
         return
-    print(_table(rows))
     for r in extra:
         print(f"{r['learner']} (B = {r['worlds']}): {r['env_steps_per_s']:,.0f} env-steps/s")
     if note:

@@ -164,3 +164,24 @@ def test_a_short_navigator_run_beats_its_untrained_self_and_the_goal_rule(tmp_pa
                          for s in range(4) for h in (16, 64))
     assert trained >= best_untrained + 0.15
     assert trained >= success(GoToGoalPolicy()) + 0.6
+
+
+# README quotes this run of the shipped weights; the test holds the two together.
+SHIPPED_RUN = ["eval", "a", "--weights", "navigator", "--episodes", "40", "--mission", "A",
+               "--seed", "6000"]
+
+
+@pytest.mark.slow
+def test_the_shipped_navigator_reproduces_the_figure_readme_quotes(capsys):
+    import json
+
+    from support import ROOT, run_navrl
+
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    assert (f"`navrl {' '.join(SHIPPED_RUN)}` finishes 37 of the 40 tours (cases 8, 33 and 37 "
+            "collide)") in readme
+    code, out, _ = run_navrl(SHIPPED_RUN + ["--json"], capsys)
+    got = json.loads(out.splitlines()[0])
+    assert code == 0 and got["policy"] == "learned"
+    assert (got["success_count"], got["collision_count"], got["failed_cases"]) == \
+        (37, 3, [8, 33, 37])
