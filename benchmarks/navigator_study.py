@@ -259,7 +259,7 @@ def targets(rows: list[dict]) -> list[str]:
         lines.append(
             f"- Mission {mission}: success {pct(min(succ))}-{pct(max(succ))} over the seeds "
             f"(target >= 97 %: {'met' if min(succ) >= 0.97 else 'not met'}, the worst seed "
-            f"{100 * (0.97 - min(succ)):+.1f} points short), collisions "
+            f"{100 * (0.97 - min(succ)):.1f} points short), collisions "
             f"{pct(min(coll))}-{pct(max(coll))} (target <= 2 %: "
             f"{'met' if max(coll) <= 0.02 else 'not met'}); mean success "
             f"{pct(statistics.fmean(succ))} (target >= 95 %: "
@@ -319,7 +319,7 @@ def ablation_table(rows: list[dict]) -> list[str]:
 
 
 def document(rows, shipped, held, curve, img, seeds, ablations, timing,
-             ablation_note="") -> str:
+             ablation_note="", best_at=None, budget=0) -> str:
     out = [BEGIN, "", "## The navigator", "",
            "Written by `python benchmarks/navigator_study.py` (the sweep `sweeps/navigator.yaml`"
            ", then the held-out worlds). Training: `navrl train a --profile navigator --seed S`"
@@ -344,6 +344,10 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
             next((pct(v) for s2, v in curve[s] if s2 == k), "-") for s in sorted(curve)) + " |")
     if img:
         out += ["", f"![validation success against env steps]({img})"]
+    if best_at:
+        out += ["", "Each seed's best.npz is its weights at "
+                + ", ".join(f"{k:,} env steps (seed {s})" for s, k in sorted(best_at.items()))
+                + f", of a budget of {budget:,}."]
     out += ["", TRIED]
     if not ablations:
         out += ["", "The training ablations (`sweeps/navigator-ablations.yaml`, each ingredient "
@@ -404,7 +408,13 @@ def main(argv: list[str] | None = None) -> None:
                                 if args.ablation_seeds else "",
                                 f"--ablation-steps {args.ablation_steps}"
                                 if args.ablation_steps else "") if a)
-    section = document(rows, shipped, held, curve, img, sorted(trials), ablations, timing, note)
+    from navrl.agent.weights import load_weights
+
+    best_at = {s: int(load_weights(f / "best.npz")[1]["validation"]["env_steps"])
+               for s, f in trials.items()}
+    budget = max(int(x) for x in steps)
+    section = document(rows, shipped, held, curve, img, sorted(trials), ablations, timing, note,
+                       best_at, budget)
     if BEGIN in text:
         head, rest = text.split(BEGIN, 1)
         text = head + section + rest.split(END, 1)[1]
