@@ -486,6 +486,10 @@ def check_actions(actions: object, num_worlds: int) -> np.ndarray:
     if a.dtype.kind not in "iu":
         what = (" with NaN" if a.dtype.kind in "fc" and np.isnan(a).any() else "")
         raise ValueError(f"actions must be integers in 0..{GOAL} (got dtype {a.dtype}{what})")
+    if num_worlds == 1:  # the one-world engine's pace is set by calls like these
+        if not 0 <= int(a[0]) <= GOAL:
+            raise ValueError(f"actions must be integers in 0..{GOAL} (got {a[0]} for world 0)")
+        return a
     bad = (a < 0) | (a > GOAL)
     if bad.any():
         raise ValueError(f"actions must be integers in 0..{GOAL} (got {a[bad][0]} for world "
