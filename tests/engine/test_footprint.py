@@ -28,6 +28,7 @@ def test_the_probe_predicts_a_four_times_larger_batch_within_a_factor_of_two(wor
     assert 0.5 <= measured / predicted <= 2.0
 
 
+@pytest.mark.slow
 def test_more_static_obstacles_cost_more_per_world():
     assert footprint.bytes_per_world(crowded_with_statics(200)) > \
         2 * footprint.bytes_per_world(load_world(WORLDS / "a.yaml"))

@@ -52,6 +52,7 @@ def peak_megabytes(fn) -> tuple[float, object]:
     return peak / 1e6, result
 
 
+@pytest.mark.slow
 @FUZZ
 @given(position=st.sampled_from(POSITIONS), value=st.sampled_from(HUGE),
        as_text=st.booleans())
