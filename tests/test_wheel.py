@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import site
 import subprocess
@@ -90,7 +91,7 @@ def test_the_installed_tool_works_by_bundled_names_from_any_folder(venv, tmp_pat
     assert Path(listing["folder"]).is_relative_to(venv)
     assert {w["name"] for w in listing["worlds"]} >= {"a", "b", "tiny"}
     assert {w["name"] for w in listing["weights"]} >= {"a-paper", "a-shaped"}
-    assert "a-shaped  trained on a" in _navrl(venv, tmp_path, "worlds").stdout
+    assert re.search(r"a-shaped +trained on a", _navrl(venv, tmp_path, "worlds").stdout)
 
     check = _navrl(venv, tmp_path, "check", "a").stdout
     assert "mission A: 16 waypoints, optimal tour 204.00 m" in check

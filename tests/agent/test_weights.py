@@ -290,8 +290,8 @@ def test_every_truncation_and_bit_flip_is_refused_or_harmless(tmp_path):
     # timestamps, attributes), load exactly the original arrays and metadata. Never another
     # exception, never silently different weights.
     good_path = tmp_path / "good.npz"
-    params = mlp.init_params(3, 4, 2, "tanh", np.random.default_rng(0), np.float64)
-    save_weights(good_path, params, META)
+    params = mlp.init_params(3, 4, 6, "tanh", np.random.default_rng(0), np.float64)
+    save_weights(good_path, params, META)  # six outputs: one per action META lists
     good = good_path.read_bytes()
     ref_params, ref_meta = load_weights(good_path)
     path = tmp_path / "w.npz"
