@@ -269,6 +269,24 @@ def targets(rows: list[dict]) -> list[str]:
     return lines
 
 
+def ablation_reading(rows: list[dict]) -> str:
+    """Which removals cost more than 5 points of mean success over both missions (with 300
+    cases a rate near 95 % has a 95 % interval of about +-2.5 points: smaller gaps are noise)."""
+    def success(variant):
+        got = [float(r["success_rate"]) for r in rows if r["variant"] == variant
+               and r["kind"] == "train" and r["status"] == "ok"]
+        return statistics.fmean(got) if got else None
+    ref = success("navigator")
+    variants = sorted({r["variant"] for r in rows if r["kind"] == "train"} - {"navigator"})
+    big = [(v, success(v)) for v in variants if success(v) is not None and ref - success(v) > 0.05]
+    small = [v for v in variants if success(v) is not None and ref - success(v) <= 0.05]
+    return ("Mean success over both missions, against the navigator's "
+            f"{pct(ref)} at this budget: "
+            + ", ".join(f"{v} ({pct(x)})" for v, x in sorted(big, key=lambda t: t[1]))
+            + " fell more than 5 points; " + ", ".join(small) + " stayed within 5 points, "
+            "more than 300 cases and one seed can tell apart.")
+
+
 def heldout_verdict(results: dict, seeds: list[int]) -> list[str]:
     """Per held-out world: does the navigator (mean over seeds) meet the bar, success at
     least the potential field's and collisions at most max(3 %, the potential field's)?"""
@@ -358,11 +376,11 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
         budget = sorted({r["env_steps"] for r in ablations if r["env_steps"]})
         seeds = sorted({r["seed"] for r in ablations if r["seed"]})
         out += ["", "### Ablations: each ingredient removed once (sweeps/navigator-ablations.yaml)",
-                "", f"Training seeds {', '.join(seeds)}, {', '.join(budget)} env steps per "
+                "", f"Training seeds {', '.join(seeds)}; {', '.join(f'{int(b):,}' for b in budget)} env steps per "
                 "trial, 300 cases per mission of case seed 6000: `python "
                 "benchmarks/navigator_study.py --ablations"
                 + (f" {ablation_note}" if ablation_note else "") + "`.", ""] \
-            + ablation_table(ablations)
+            + ablation_table(ablations) + ["", ablation_reading(ablations)]
     out += ["", END]
     return "\n".join(out)
 
