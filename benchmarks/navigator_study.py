@@ -283,8 +283,8 @@ def ablation_reading(rows: list[dict]) -> str:
     return ("Mean success over both missions, against the navigator's "
             f"{pct(ref)} at this budget: "
             + ", ".join(f"{v} ({pct(x)})" for v, x in sorted(big, key=lambda t: t[1]))
-            + " fell more than 5 points; " + ", ".join(small) + " stayed within 5 points, "
-            "more than 300 cases and one seed can tell apart.")
+            + " fell more than 5 points; " + ", ".join(small) + " stayed within 5 points: "
+            "too close for 300 cases and one seed to tell apart.")
 
 
 def heldout_verdict(results: dict, seeds: list[int]) -> list[str]:
