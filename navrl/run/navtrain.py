@@ -162,13 +162,8 @@ class NavTrainer:
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> TrainResult:
-        try:
+        with self.dir.held():
             return self._loop()
-        except BaseException:
-            self.dir.abandon()
-            raise
-        finally:
-            self.dir.unlock()
 
     def _loop(self) -> TrainResult:
         t0 = time.perf_counter()

@@ -220,6 +220,18 @@ class RunDir:
             shutil.rmtree(self.file(REPLACED), ignore_errors=True)
             self.replacing = False
 
+    @contextlib.contextmanager
+    def held(self):
+        """The body of a run: on failure the previous run goes back (abandon); the lock is
+        released whatever happens."""
+        try:
+            yield
+        except BaseException:
+            self.abandon()
+            raise
+        finally:
+            self.unlock()
+
     def abandon(self) -> None:
         """The new run failed before its first checkpoint: put the previous run back."""
         if self.replacing:

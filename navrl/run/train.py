@@ -214,13 +214,8 @@ class Trainer:
         """Train to the budget (or until ``should_stop``); the folder's lock is released
         whatever happens, and a forced run that fails before its first checkpoint puts the
         previous run back."""
-        try:
+        with self.dir.held():
             return self._loop()
-        except BaseException:
-            self.dir.abandon()
-            raise
-        finally:
-            self.dir.unlock()
 
     def _marks(self) -> dict[str, int | None]:
         """The next checkpoint (by episodes or env steps) and validation due, from now."""
