@@ -44,7 +44,8 @@ TRIED = """### How the recipe was found, and what did not help
 
 Each step was measured on validation cases (seeds 100 and 101, never the report seeds) with
 the branch `exp-nav`'s `experiments/nav_train.py`; its log (`git show
-exp-nav:experiments/LOG.md`) has the command and the numbers of every run. Mission A/B
+exp-nav:experiments/LOG.md`) has the command and the numbers of every run. Each step is one
+training run: a direction, not a result over seeds like the tables above. Mission A/B
 success on 200 validation cases of seed 100 unless noted; the potential field there: A 95.5 %,
 B 81.5 %.
 
@@ -376,7 +377,8 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
         budget = sorted({r["env_steps"] for r in ablations if r["env_steps"]})
         seeds = sorted({r["seed"] for r in ablations if r["seed"]})
         out += ["", "### Ablations: each ingredient removed once (sweeps/navigator-ablations.yaml)",
-                "", f"Training seeds {', '.join(seeds)}; {', '.join(f'{int(b):,}' for b in budget)} env steps per "
+                "", f"Training seeds {', '.join(seeds)}; "
+                f"{', '.join(f'{int(b):,}' for b in budget)} env steps per "
                 "trial, 300 cases per mission of case seed 6000: `python "
                 "benchmarks/navigator_study.py --ablations"
                 + (f" {ablation_note}" if ablation_note else "") + "`.", ""] \

@@ -66,7 +66,7 @@ def _eval_table(summaries: list[dict], title: str):
 
 
 @cli.command("eval", context_settings=CONTEXT, epilog=example(
-    "navrl eval a --weights a-shaped --profile shaped --policy learned "
+    "navrl eval a --weights a-shaped --policy learned "
     "--policy potential-field --episodes 200 --csv eval.csv",
     "navrl eval a --weights a-paper --episodes 200 --json",
     "navrl eval a --episodes 100 --mission B"))
@@ -76,7 +76,8 @@ def _eval_table(summaries: list[dict], title: str):
               help="Weights for the learned policy: a file "
               "(runs/a/weights.npz) or a bundled name (a-shaped).")
 @click.option("--policy", "policies", multiple=True, metavar="NAME",
-              help="learned, random, goal or potential-field (repeatable: one table row each, "
+              help="learned, random, goal, potential-field or potential-field+shield "
+                   "(repeatable: one table row each, "
                    "same cases). Default: learned with --weights, else the three baselines.")
 @click.option("--episodes", type=click.IntRange(1, 10_000_000), default=100, show_default=True,
               help="Cases 0..N-1.")

@@ -46,10 +46,10 @@ PICTURE_SUFFIXES = (".png", ".gif")
 
 
 @cli.command("render", context_settings=CONTEXT, epilog=example(
-    "navrl render a --weights a-shaped --profile shaped --seed 2026 --mission A --case 3 "
+    "navrl render a --weights a-shaped --seed 2026 --mission A --case 3 "
     "--every 50",
     "navrl render a --policy potential-field --case 17 --every 10 --live",
-    "navrl render a --weights a-shaped --profile shaped --case 3 --out case3.png",
+    "navrl render a --weights a-shaped --case 3 --out case3.png",
     "navrl render a --policy potential-field --case 3 --every 20 --out case3.gif",
     "navrl render tiny --policy goal --out frames.txt"))
 @click.argument("world_file", metavar="WORLD", type=click.Path(),
@@ -57,7 +57,8 @@ PICTURE_SUFFIXES = (".png", ".gif")
 @click.option("--weights", metavar="WEIGHTS", shell_complete=WEIGHTS_NAMES,
               help="Weights (policy learned): a file or a "
               "bundled name.")
-@click.option("--policy", metavar="NAME", help="learned, random, goal or potential-field "
+@click.option("--policy", metavar="NAME", help="learned, random, goal, potential-field or "
+              "potential-field+shield "
               "(default: learned with --weights).")
 @click.option("--seed", type=INDEX, default=0, show_default=True)
 @click.option("--case", type=INDEX, default=0, show_default=True,

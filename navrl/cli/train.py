@@ -124,7 +124,8 @@ class _TrainDisplay:
     "navrl train b --init a-paper --out runs/b"))
 @click.argument("world_file", metavar="[WORLD]", type=click.Path(), required=False,
                 shell_complete=WORLD_NAMES)
-@click.option("--episodes", type=int, help="Training episodes (default: the world's train.episodes).")
+@click.option("--episodes", type=int,
+              help="Training episodes (default: the world's train.episodes).")
 @click.option("--steps", type=int, help="Training budget in env steps (one world stepped once is "
               "one step), instead of episodes.")
 @click.option("--seed", type=int, help="Run seed (default: the world's train.seed).")
@@ -148,11 +149,12 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
     """Train the Q-network on WORLD and write a run folder.
 
     --resume continues the run in --out with the settings it was started with (WORLD and
-    options may be left out; any given must agree with them). The folder gets weights.npz, episodes.csv (one row per episode, every reward term),
-    config.yaml (the resolved settings), summary.json and checkpoint.npz; with
-    train.validate_every also validation.csv and best.npz. Ctrl-C or SIGTERM saves a
-    checkpoint; --resume continues it to the same result as an uninterrupted run. On
-    the bundled world a the defaults are the paper's protocol: 400 episodes, mission A then B.
+    options may be left out; any given must agree with them). The folder gets weights.npz,
+    episodes.csv (one row per episode, every reward term), config.yaml (the resolved
+    settings), summary.json and checkpoint.npz; with train.validate_every also
+    validation.csv and best.npz. Ctrl-C or SIGTERM saves a checkpoint; --resume continues it
+    to the same result as an uninterrupted run. On the bundled world a, the defaults are the
+    paper's protocol: 400 episodes, mission A then B.
     """
     from navrl.memory import tune_malloc
     from navrl.run.rundir import removed_if_left_empty
