@@ -5,7 +5,6 @@ another object's private attributes."""
 from __future__ import annotations
 
 import ast
-import functools
 import sys
 
 import pytest
@@ -58,13 +57,14 @@ def test_every_module_opens_with_a_line_saying_its_job():
 MAX_MODULE_LINES, MAX_CLASS_LINES, MAX_FUNCTION_LINES = 600, 400, 100
 
 
-def oversized(source: str, name: str) -> list[str]:
-    """What in ``source`` (module ``name``) is over the house's limits, as 'name: n lines'."""
+def oversized(source: str, name: str, tree: ast.Module | None = None) -> list[str]:
+    """What in ``source`` (module ``name``; ``tree`` if already parsed) is over the house's
+    limits, as 'name: n lines'."""
     out = []
     n = len(source.splitlines())
     if n > MAX_MODULE_LINES:
         out.append(f"{name}: {n} lines (module, at most {MAX_MODULE_LINES})")
-    for node in ast.walk(ast.parse(source)):
+    for node in ast.walk(tree or ast.parse(source)):
         if isinstance(node, ast.ClassDef):
             kind, limit = "class", MAX_CLASS_LINES
         elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
@@ -77,14 +77,9 @@ def oversized(source: str, name: str) -> list[str]:
     return out
 
 
-@functools.cache
-def package_sources() -> dict[str, str]:
-    return {layers.module_name(p): p.read_text() for p in sorted(layers.PACKAGE.rglob("*.py"))}
-
-
 def test_no_module_class_or_function_outgrows_one_idea():
-    too_big = [line for name, source in package_sources().items()
-               for line in oversized(source, name)]
+    too_big = [line for name, (source, tree) in layers.sources().items()
+               for line in oversized(source, name, tree)]
     assert too_big == []
 
 
@@ -99,12 +94,12 @@ def test_the_size_limits_catch_a_long_module_class_and_function():
 
 
 # ----------------------------------------------------------------------------- surfaces
-def private_reads(source: str) -> list[str]:
-    """Attributes ``obj._name`` that ``source`` reads or writes on anything but ``self`` /
+def private_reads(source: str | ast.Module) -> list[str]:
+    """Attributes ``obj._name`` that ``source`` (text or parsed tree) reads or writes on anything but ``self`` /
     ``cls`` (dunders and module-level functions such as ``os._exit`` excepted), as
     'line: expression'."""
     out = []
-    for node in ast.walk(ast.parse(source)):
+    for node in ast.walk(ast.parse(source) if isinstance(source, str) else source):
         if not isinstance(node, ast.Attribute):
             continue
         name = node.attr
@@ -118,8 +113,8 @@ def private_reads(source: str) -> list[str]:
 
 
 def test_no_module_reaches_into_another_objects_private_attributes():
-    found = {name: hits for name, source in package_sources().items()
-             if (hits := private_reads(source))}
+    found = {name: hits for name, (_, tree) in layers.sources().items()
+             if (hits := private_reads(tree))}
     assert found == {}
 
 

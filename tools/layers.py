@@ -56,11 +56,13 @@ def module_name(path: Path) -> str:
     return ".".join(parts)
 
 
-def imports_of(source: str, module: str) -> set[str]:
-    """The navrl modules that ``source`` (the text of ``module``) imports, anywhere in it."""
+def imports_of(source: str | ast.Module, module: str) -> set[str]:
+    """The navrl modules that ``source`` (the text of ``module``, or its parsed tree) imports,
+    anywhere in it."""
     found: set[str] = set()
     package = module if module.count(".") == 0 else module.rpartition(".")[0]
-    for node in ast.walk(ast.parse(source)):
+    tree = ast.parse(source) if isinstance(source, str) else source
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             found.update(a.name for a in node.names if a.name.split(".")[0] == "navrl")
         elif isinstance(node, ast.ImportFrom):
@@ -85,15 +87,24 @@ def upward_imports(module: str, imported: set[str]) -> list[str]:
             if rank(layer_of(m)) > own]
 
 
-@functools.lru_cache(maxsize=1)
+@functools.cache
+def sources() -> dict[str, tuple[str, ast.Module]]:
+    """Every module of the package: name -> (text, parsed tree); parsed once per process, since
+    each house rule in tests/test_house.py reads them all."""
+    out = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        text = path.read_text()
+        out[module_name(path)] = (text, ast.parse(text))
+    return out
+
+
+@functools.cache
 def modules() -> dict[str, tuple[str, frozenset[str]]]:
     """Every module of the package: name -> (first docstring line, navrl imports)."""
     out = {}
-    for path in sorted(PACKAGE.rglob("*.py")):
-        name = module_name(path)
-        source = path.read_text()
-        doc = (ast.get_docstring(ast.parse(source)) or "").strip().splitlines()
-        out[name] = (doc[0] if doc else "", frozenset(imports_of(source, name)))
+    for name, (_, tree) in sources().items():
+        doc = (ast.get_docstring(tree) or "").strip().splitlines()
+        out[name] = (doc[0] if doc else "", frozenset(imports_of(tree, name)))
     return out
 
 

@@ -6,9 +6,11 @@ needs no loader code; relations between fields are left to ``navrl.world.checks`
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
 import errno
+import functools
 import math
 import os
 import re
@@ -104,9 +106,23 @@ def _yaml_message(exc: yaml.YAMLError) -> str:
     return f"{what} at line {mark.line + 1}, column {mark.column + 1}: {problem}"
 
 
+def _load(text: str) -> Any:
+    return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
+
+
+# Pure-Python YAML reads ~150 KB/s, and a sweep, a catalog or a test suite reads the same world
+# many times: the data of small texts is kept for the process (callers get a copy). The data
+# takes 5-10 bytes per input byte (measured on the bundled worlds), so 64 texts of at most
+# 16 KiB hold about 10 MB at worst.
+_KEPT_TEXTS, _KEPT_BYTES = 64, 16 * 1024
+_kept = functools.lru_cache(maxsize=_KEPT_TEXTS)(_load)
+
+
 def _parse_yaml(text: str, file: str, key: str = "") -> Any:
     try:
-        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 - a SafeLoader subclass
+        if len(text) > _KEPT_BYTES:
+            return _load(text)
+        return copy.deepcopy(_kept(text))
     except yaml.YAMLError as exc:
         raise WorldError(file, key, _yaml_message(exc)) from None
     except ValueError as exc:  # an integer over Python's 4,300-digit conversion limit
@@ -315,13 +331,20 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+@functools.cache
+def _schema_of(cls: type) -> tuple[dict[str, Any], dict[str, dataclasses.Field]]:
+    """A schema dataclass's type hints and its fields, by name (the internal ones included):
+    evaluating the hints is the costliest part of a load, and they never change."""
+    return typing.get_type_hints(cls), {fl.name: fl for fl in dataclasses.fields(cls)}
+
+
 def _convert_dataclass(cls: type, data: Any, key: str, file: str) -> Any:
     if data is None:
         data = {}
     if not isinstance(data, dict):
         raise WorldError(file, key, f"must be a mapping of keys to values (got {_kind(data)})")
-    hints = typing.get_type_hints(cls)
-    fields = {fl.name: fl for fl in dataclasses.fields(cls) if not fl.metadata.get("internal")}
+    hints, every = _schema_of(cls)
+    fields = {name: fl for name, fl in every.items() if not fl.metadata.get("internal")}
     for name in data:
         if name not in fields:
             allowed = list(fields)
@@ -439,8 +462,7 @@ def _convert_sequence(value: Any, elem: Any, meta: Any, key: str, file: str) -> 
     if elem in _MAPPED:
         # errors inside a mapped entry are reported at missions.A, missions.A[3]
         name_field, value_field = _MAPPED[elem]
-        hints = typing.get_type_hints(elem)
-        fields = {fl.name: fl for fl in dataclasses.fields(elem)}
+        hints, fields = _schema_of(elem)
         return tuple(elem(**{name_field: v[name_field],
                              value_field: _convert(v[value_field], hints[value_field],
                                                    fields[value_field].metadata, k, file)})

@@ -41,6 +41,7 @@ def test_a_failing_command_prints_its_line_and_no_warning(tmp_path, capsys, monk
     assert err.splitlines() == ["error: training diverged in episode 3: non-finite values"]
 
 
+@pytest.mark.slow  # a Python subprocess
 def test_through_the_console_script_stderr_is_one_line(tmp_path):
     """In a real process (Python's own warning filters, no pytest): the diverged-run case."""
     script = (
@@ -59,6 +60,7 @@ def test_through_the_console_script_stderr_is_one_line(tmp_path):
     assert res.stderr.splitlines() == ["error: training diverged in episode 3"]
 
 
+@pytest.mark.slow  # a Python subprocess
 def test_a_command_that_succeeds_shows_its_warnings_after_it(tmp_path):
     script = (
         "import numpy as np, warnings\n"

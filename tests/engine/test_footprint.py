@@ -19,10 +19,11 @@ def crowded_with_statics(n: int):
                        "missions": {"A": [[19.4, 19.4]]}})
 
 
-@pytest.mark.parametrize("world", [load_world(WORLDS / "a.yaml"), crowded_with_statics(60)],
-                         ids=["a", "60-statics"])
+@pytest.mark.slow  # steps 1,024 worlds under tracemalloc
+@pytest.mark.parametrize("world", ["a", "60-statics"])
 def test_the_probe_predicts_a_four_times_larger_batch_within_a_factor_of_two(world):
     # probed at 256 worlds, checked at 1,024: the traced peak grows about linearly with B
+    world = load_world(WORLDS / "a.yaml") if world == "a" else crowded_with_statics(60)
     predicted = footprint.bytes_per_world(world) * 1024
     measured = footprint.peak_step_bytes(world, 1024)
     assert 0.5 <= measured / predicted <= 2.0

@@ -11,22 +11,30 @@ import numpy as np
 import pytest
 from support import make_world
 
-pytest.importorskip("matplotlib")
-from matplotlib.colors import to_rgb  # noqa: E402
-from matplotlib.image import imread  # noqa: E402
-
-from navrl.agent.policies import make_policy  # noqa: E402
-from navrl.run import picture  # noqa: E402
-from navrl.run.evaluate import evaluate  # noqa: E402
-from navrl.run.render import HEADING_CHARS, replay, shown, text_frame, walk  # noqa: E402
-from navrl.spaces import OUTCOME_NAMES  # noqa: E402
+from navrl.agent.policies import make_policy
+from navrl.run import picture
+from navrl.run.evaluate import evaluate
+from navrl.run.render import HEADING_CHARS, replay, shown, text_frame, walk
+from navrl.spaces import OUTCOME_NAMES
 
 pytestmark = pytest.mark.slow  # every test here draws with matplotlib (a second or more)
 
 SEED, EVERY = 4, 15
 COLS = ROWS = 100  # 0.1 m cells on the 10 x 10 m room: no obstacle is smaller than a cell
-FACES = [to_rgb(c) for c in (picture.STATIC_COLOUR, picture.CYLINDER_COLOUR,
-                             picture.BOX_COLOUR)]
+
+
+def to_rgb(colour):
+    # matplotlib is imported when a test runs, so that collecting the quick suite skips it
+    return pytest.importorskip("matplotlib.colors").to_rgb(colour)
+
+
+def imread(stream):
+    return pytest.importorskip("matplotlib.image").imread(stream)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _needs_matplotlib():
+    pytest.importorskip("matplotlib")
 
 
 @pytest.fixture(scope="module")
@@ -154,7 +162,9 @@ def _pixels(fig, dpi: int = 100) -> tuple[np.ndarray, object]:
 
 
 def _is_face(rgb: np.ndarray) -> np.ndarray:
-    return np.min([np.abs(rgb - f).max(-1) for f in FACES], axis=0) < 0.06
+    faces = [to_rgb(c) for c in (picture.STATIC_COLOUR, picture.CYLINDER_COLOUR,
+                                 picture.BOX_COLOUR)]
+    return np.min([np.abs(rgb - f).max(-1) for f in faces], axis=0) < 0.06
 
 
 def _all_around(mask: np.ndarray) -> np.ndarray:

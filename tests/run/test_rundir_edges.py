@@ -4,6 +4,7 @@ folder, a folder where weights.npz belongs. One line naming the file, exit 2, no
 from __future__ import annotations
 
 import os
+import shutil
 
 import pytest
 from support import WORLDS, run_navrl
@@ -15,17 +16,26 @@ from navrl.run import rundir
 TINY = str(WORLDS / "tiny.yaml")
 
 
-@pytest.fixture
-def finished(tmp_path_factory, monkeypatch):
-    """A run folder of 2 episodes (copied per test)."""
-    monkeypatch.setattr(common.StopFlag, "install", lambda self: None)
-    out = tmp_path_factory.mktemp("run") / "r"
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A run folder of 2 episodes, trained once for the module."""
+    out = tmp_path_factory.mktemp("trained") / "r"
     from navrl.cli import main
 
-    with pytest.raises(SystemExit) as exc:
+    with pytest.MonkeyPatch.context() as mp, pytest.raises(SystemExit) as exc:
+        mp.setattr(common.StopFlag, "install", lambda self: None)
         main(["train", TINY, "--episodes", "2", "--checkpoint-every", "1", "--out", str(out),
               "-q"])
     assert exc.value.code in (0, None)
+    return out
+
+
+@pytest.fixture
+def finished(trained, tmp_path, monkeypatch):
+    """A copy of the trained run folder, for one test to break."""
+    monkeypatch.setattr(common.StopFlag, "install", lambda self: None)
+    out = tmp_path / "r"
+    shutil.copytree(trained, out)
     return out
 
 

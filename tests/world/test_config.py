@@ -441,3 +441,14 @@ def test_a_setting_marked_omit_default_is_written_when_set(monkeypatch):
 def test_a_required_field_cannot_be_marked_omit_default():
     with pytest.raises(TypeError, match="no default"):
         f(REQUIRED, "A required setting.", omit_default=True)
+
+
+def test_a_text_read_again_gives_its_own_data_however_the_last_reader_changed_theirs(tmp_path):
+    path = tmp_path / "w.yaml"
+    path.write_text((WORLDS / "a.yaml").read_text())
+    first = loader.read_yaml_file(str(path))
+    first["arena"]["width"] = -1
+    first["obstacles"].clear()
+    assert loader.read_yaml_file(str(path)) == yaml.safe_load(path.read_text())
+    assert (loader.world_to_dict(loader.load_world(str(path)))
+            == loader.world_to_dict(loader.load_world(str(WORLDS / "a.yaml"))))
