@@ -1,8 +1,8 @@
 # The navigator (issue 14): `navrl train a --profile navigator` with 3 training seeds, judged on
-# 1,000 cases of each mission of worlds/a.yaml beside the potential field (plain and behind the
-# navigator's shield). Case seed 6000 was never looked at while the recipe was tuned (tuning
-# used seeds 100-101). Each trial trains for 1.8 M env steps and is evaluated with its
-# best.npz (chosen on validation seed 101). benchmarks/navigator_study.py runs this sweep,
+# 1,000 cases of each mission of worlds/a.yaml beside the potential field (plain, behind the
+# navigator's shield, and heading for its sub-goals). Case seed 6000 was never looked at while
+# the recipe was tuned (tuning used seeds 100-101). Each trial trains for 1 M env steps and is
+# evaluated with its best.npz (chosen on validation seed 101). benchmarks/navigator_study.py runs this sweep,
 # evaluates the same weights on worlds/heldout/ and writes docs/results.md's navigator part.
 #   navrl sweep sweeps/navigator.yaml --out runs/navigator
 world: a
@@ -15,4 +15,4 @@ eval:
   missions: [A, B]
   cases: 1000
   seed: 6000
-  baselines: [potential-field, potential-field+shield]
+  baselines: [potential-field, potential-field+shield, potential-field+guide]

@@ -14,6 +14,7 @@ import dataclasses
 import numpy as np
 
 from navrl.agent import mlp
+from navrl.agent.guide import Guide
 from navrl.agent.navsense import GOAL_OUTPUT, NAV_ACTIONS, NavSensor, obs_size
 from navrl.agent.policies import Policy, PotentialFieldPolicy
 from navrl.agent.shield import Shield
@@ -65,12 +66,12 @@ class NavPolicy(Policy):
     def __call__(self, env) -> np.ndarray:
         p = self.parts(env)
         obs = p.sensor.observe(env)
-        mask = p.shield.mask(p.sensor.rays, env.target_bearing)
+        mask = p.shield.mask_for(p.sensor)
         a = np.where(mask, self.q_values(obs), -np.inf).argmax(1)
         if self.hybrid:
             a = np.where((env.zone == SS) & mask[:, GOAL_OUTPUT], GOAL_OUTPUT, a)
         p.sensor.record(a)
-        return a
+        return p.sensor.executed(a)
 
     def save(self, path, world: World, extra: dict | None = None) -> None:
         """Write the network with the settings it needs (``world``'s robot, sensors and
@@ -134,7 +135,7 @@ class ShieldedField(Policy):
                                PotentialFieldPolicy.for_world(env.world))}
         p, field = self._per[key]
         p.sensor.observe(env)
-        mask = p.shield.mask(p.sensor.rays, env.target_bearing)
+        mask = p.shield.mask_for(p.sensor)
         a = field(env)
         ok = mask[np.arange(a.size), a]
         if not ok.all():
@@ -142,4 +143,24 @@ class ShieldedField(Policy):
             alt = self.FALLBACK[order.argmax(1)]
             a = np.where(ok, a, alt)
         p.sensor.record(a)
-        return a
+        return p.sensor.executed(a)
+
+
+class GuidedField(Policy):
+    """The potential field heading for the navigator's sub-goals (agent/guide.py) instead of
+    the waypoint (a baseline): the same map knowledge as a guided navigator, no learning."""
+
+    name = "potential-field+guide"
+
+    def __init__(self, cfg: Navigator):
+        self.cfg = cfg
+        self._per: dict[int, tuple[Guide, PotentialFieldPolicy]] = {}
+
+    def __call__(self, env) -> np.ndarray:
+        key = id(env.world)
+        if key not in self._per:
+            self._per = {key: (Guide(env.world, self.cfg.guide_clearance),
+                               PotentialFieldPolicy.for_world(env.world))}
+        guide, field = self._per[key]
+        guide.update(env)
+        return field.act(env.sector_range, guide.bearing)

@@ -17,6 +17,7 @@ geometry. Encoding, in order (D = 2 (K + R) + 7 + 3 + A + 6):
     clip((r_prev - r) / (2 L), -1, 1): > 0 = closer than last step     (K + R)
     the seven sector wall flags U                                      (7)
     cos(bearing), sin(bearing), min(distance, dist_clip) / dist_clip  (3)
+      (with ``navigator.guide``: of the sub-goal, and the way to go along the path)
     previous action, one-hot over the A = 7 actions (zeros at start)   (A)
     the potential field's action, one-hot over its six                (6)
 """
@@ -25,11 +26,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from navrl.agent.guide import Guide, align
 from navrl.agent.policies import PotentialFieldPolicy
 from navrl.engine.sensors import ray_offsets
 from navrl.kernels import geometry as geo
 from navrl.kernels.folds import min_last
-from navrl.spaces import NUM_ACTIONS
+from navrl.spaces import NUM_ACTIONS, nearest_forward_action
 from navrl.world.schema import Navigator, World
 
 #: The navigator's network outputs: the six actions, then GOAL (the Safe-State move).
@@ -95,6 +97,12 @@ class NavSensor:
         self.prev = np.zeros((0, self.angles.size))
         self.prev_action = np.zeros(0, np.int64)
         self.rays = np.zeros((0, self.angles.size))
+        self.guide = Guide(world, cfg.guide_clearance) if cfg.guide else None
+        # where the last observation pointed the robot: bearing [rad] and way to go [m], and
+        # which rows head for a sub-goal of the guide rather than the waypoint
+        self.goal_bearing = np.zeros(0)
+        self.to_go = np.zeros(0)
+        self.sub_goal = np.zeros(0, bool)
 
     def _front(self, env) -> np.ndarray:
         b = env.num_worlds
@@ -116,17 +124,10 @@ class NavSensor:
             return self.prev, self.prev_action, known
         prev = np.zeros((b, self.angles.size))
         act = np.full(b, -1, np.int64)
-        if self.keys.size:
-            order = np.argsort(self.keys)
-            pos = np.minimum(np.searchsorted(self.keys[order], keys), self.keys.size - 1)
-            hit = self.keys[order][pos] == keys
-            src = order[pos[hit]]
-            prev[hit] = self.prev[src]
-            act[hit] = self.prev_action[src]
-            known &= hit
-        else:
-            known &= False
-        return prev, act, known
+        src, hit = align(self.keys, keys)
+        prev[hit] = self.prev[src]
+        act[hit] = self.prev_action[src]
+        return prev, act, known & hit
 
     def observe(self, env) -> np.ndarray:
         cfg = self.cfg
@@ -141,15 +142,23 @@ class NavSensor:
             d[~known] = 0.0
             parts.append(d)
         parts.append(env.wall.astype(float))
-        dist = np.minimum(env.target_distance, cfg.dist_clip) / cfg.dist_clip
-        parts.append(np.stack([np.cos(env.target_bearing), np.sin(env.target_bearing), dist], 1))
+        if self.guide is not None:
+            self.guide.update(env)
+            bearing, self.to_go = self.guide.bearing, self.guide.to_go
+            self.sub_goal = self.guide.active
+        else:
+            bearing, self.to_go = env.target_bearing, env.target_distance.copy()
+            self.sub_goal = np.zeros(b, bool)
+        self.goal_bearing = bearing
+        dist = np.minimum(self.to_go, cfg.dist_clip) / cfg.dist_clip
+        parts.append(np.stack([np.cos(bearing), np.sin(bearing), dist], 1))
         if cfg.prev_action:
             oh = np.zeros((b, N_NAV_ACTIONS))
             ok = known & (act >= 0)
             oh[np.flatnonzero(ok), act[ok]] = 1.0
             parts.append(oh)
         if self.pf is not None:
-            self.pf_action = self.pf(env)
+            self.pf_action = self.pf.act(env.sector_range, bearing)
             oh = np.zeros((b, NUM_ACTIONS))
             oh[np.arange(b), self.pf_action] = 1.0
             parts.append(oh)
@@ -158,6 +167,14 @@ class NavSensor:
         self.prev = rays
         self.prev_action = np.where(known, act, -1)
         return np.concatenate(parts, axis=1)
+
+    def executed(self, actions: np.ndarray) -> np.ndarray:
+        """The env actions for network actions (0..6): the env's GOAL heads for the waypoint,
+        so where the robot heads for a sub-goal, GOAL is the forward action nearest it."""
+        goal = (actions == GOAL_OUTPUT) & self.sub_goal
+        if not goal.any():
+            return actions
+        return np.where(goal, nearest_forward_action(self.goal_bearing), actions)
 
     def record(self, actions: np.ndarray) -> None:
         """The actions taken after the last ``observe`` (0..6)."""

@@ -25,10 +25,10 @@ from navrl.spaces import ACTION_NAMES, GOAL, NUM_ACTIONS, nearest_forward_action
 from navrl.world.schema import World
 
 POLICY_NAMES: tuple[str, ...] = ("learned", "random", "goal", "potential-field",
-                                 "potential-field+shield")
+                                 "potential-field+shield", "potential-field+guide")
 BASELINES: tuple[str, ...] = ("random", "goal", "potential-field")
 #: Every policy that needs no weights (the sweep's baselines may be any of these).
-WEIGHTLESS: tuple[str, ...] = BASELINES + ("potential-field+shield",)
+WEIGHTLESS: tuple[str, ...] = BASELINES + ("potential-field+shield", "potential-field+guide")
 
 _SECTOR_THETA = np.radians(spaces.SECTOR_CENTRES_DEG)  # [rad]
 _SECTOR_COS, _SECTOR_SIN = np.cos(_SECTOR_THETA), np.sin(_SECTOR_THETA)
@@ -110,9 +110,14 @@ class PotentialFieldPolicy(Policy):
         if self.influence is None or self.backoff is None:
             raise ValueError("PotentialFieldPolicy needs influence and backoff; use "
                              "PotentialFieldPolicy.for_world(world)")
-        phi = self.heading_change(env.sector_range, env.target_bearing)
+        return self.act(env.sector_range, env.target_bearing)
+
+    def act(self, sector_range: np.ndarray, target_bearing: np.ndarray) -> np.ndarray:
+        """The field's actions (B,) for sector ranges (B, 7) and the bearing (B,) it heads
+        for (the waypoint's, or a navigator's sub-goal)."""
+        phi = self.heading_change(sector_range, target_bearing)
         actions = nearest_forward_action(phi)
-        return np.where(env.sector_range[:, spaces.FRONT_SECTOR] < self.backoff, spaces.BACK,
+        return np.where(sector_range[:, spaces.FRONT_SECTOR] < self.backoff, spaces.BACK,
                         actions)
 
 
@@ -187,6 +192,10 @@ def make_policy(name: str, world: World, weights_path=None) -> Policy:
         from navrl.agent.navpolicy import ShieldedField
 
         return ShieldedField(world.navigator)
+    if name == "potential-field+guide":  # heading for the navigator's sub-goals
+        from navrl.agent.navpolicy import GuidedField
+
+        return GuidedField(world.navigator)
     close = difflib.get_close_matches(name, POLICY_NAMES, n=1)
     hint = f" (did you mean '{close[0]}'?)" if close else ""
     raise NavrlError(f"unknown policy '{name}'{hint}; choose from {', '.join(POLICY_NAMES)}")

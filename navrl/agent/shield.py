@@ -19,7 +19,7 @@ import numpy as np
 
 from navrl.agent.navsense import GOAL_OUTPUT, N_NAV_ACTIONS
 from navrl.kernels import geometry as geo
-from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG, NUM_ACTIONS
+from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG, NUM_ACTIONS, nearest_forward_action
 from navrl.world.schema import Navigator, World
 
 HIT_EPS = 1e-9  # a ray shorter than the range by more than this hit something
@@ -107,6 +107,19 @@ class Shield:
         dx = x2[..., None] - hx[:, None, None, :]
         dy = y2[..., None] - hy[:, None, None, :]
         return np.sqrt(dx * dx + dy * dy).min(-1).max(-1)
+
+    def mask_for(self, sensor) -> np.ndarray:
+        """(B, 7) the allowed actions after ``sensor``'s last observation. Where it heads for
+        a sub-goal, GOAL is executed as the forward action nearest it (NavSensor.executed),
+        so GOAL is allowed where that action is."""
+        ok = self.mask(sensor.rays, sensor.goal_bearing)
+        rows = np.flatnonzero(sensor.sub_goal)
+        if rows.size:
+            ok[rows, GOAL_OUTPUT] = ok[rows, nearest_forward_action(sensor.goal_bearing[rows])]
+            none = ~ok[rows].any(1)
+            if none.any():  # only GOAL was allowed: keep the one allowed
+                ok[rows[none], nearest_forward_action(sensor.goal_bearing[rows[none]])] = True
+        return ok
 
     def mask(self, rays: np.ndarray, bearing: np.ndarray) -> np.ndarray:
         """(B, 7) bool: the allowed actions (at least one per row)."""

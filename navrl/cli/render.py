@@ -57,8 +57,8 @@ PICTURE_SUFFIXES = (".png", ".gif")
 @click.option("--weights", metavar="WEIGHTS", shell_complete=WEIGHTS_NAMES,
               help="Weights (policy learned): a file or a "
               "bundled name.")
-@click.option("--policy", metavar="NAME", help="learned, random, goal, potential-field or "
-              "potential-field+shield "
+@click.option("--policy", metavar="NAME", help="learned, random, goal, potential-field, "
+              "potential-field+shield or potential-field+guide "
               "(default: learned with --weights).")
 @click.option("--seed", type=INDEX, default=0, show_default=True)
 @click.option("--case", type=INDEX, default=0, show_default=True,

@@ -211,8 +211,7 @@ class NavTrainer:
         eps, p_teach = self.epsilon(), self.teacher()
         groups = self.groups
         obs = np.concatenate([g.obs for g in groups]).astype(np.float32)
-        mask = np.concatenate([g.shield.mask(g.sensor.rays, g.env.target_bearing)
-                               for g in groups])
+        mask = np.concatenate([g.shield.mask_for(g.sensor) for g in groups])
         ss = np.concatenate([g.env.zone == SS for g in groups]) & self.agent.hybrid
         self.replay.add_state(obs, mask, ss)
         greedy = np.where(mask, self.learner.q(obs), -np.inf).argmax(1)
@@ -229,9 +228,9 @@ class NavTrainer:
         lo = 0
         for g in groups:
             hi = lo + g.env.num_worlds
-            dist_before = g.env.target_distance.copy()
+            dist_before = g.sensor.to_go.copy()
             g.sensor.record(act[lo:hi])
-            res = g.env.step(act[lo:hi])
+            res = g.env.step(g.sensor.executed(act[lo:hi]))
             g.obs = g.sensor.observe(g.env)  # the state reached (a new episode's, where reset)
             reward[lo:hi] = self._reward(g, res, dist_before)
             done[lo:hi] = res.terminated
@@ -264,7 +263,12 @@ class NavTrainer:
         nav, th = self.nav, g.world.thresholds
         scan = g.env.last_scan
         win, col = res.state_class == WS, res.state_class == FS
-        progress = np.where(win, dist_before, dist_before - scan.target_distance)
+        if g.sensor.guide is None:
+            progress = np.where(win, dist_before, dist_before - scan.target_distance)
+        else:  # the way to go along the guide's path; an episode's last step ends its way
+            ended = res.terminated | res.truncated
+            progress = np.where(win, dist_before,
+                                np.where(ended, 0.0, dist_before - g.sensor.to_go))
         nearest = min_last(scan.sector_range)
         going = ~(res.terminated | res.truncated)
         nearest = np.where(going, np.minimum(nearest, g.sensor.rays.min(1)), nearest)

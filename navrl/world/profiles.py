@@ -19,16 +19,17 @@ _DQN = ["train.profile=dqn", "agent.alpha=1.0", "agent.optimizer=adam", "agent.l
         "agent.loss=huber"]
 
 # The navigator (docs/paper.md, "The navigator"): its own trainer (run/navtrain.py) with the
-# navigator section's defaults (sensing, shield, world mix, teacher, reward), a 256-unit relu
-# network, n-step double DQN with Adam and Huber, and a budget of env steps.
-_NAVIGATOR = ["train.profile=navigator", "train.steps=1800000", "train.validate_every=200000",
-              "train.validate_cases=48", "train.validate_seed=101", "agent.hidden=256",
-              "agent.activation=relu", "agent.dtype=float32", "agent.optimizer=adam",
-              "agent.lr=0.0005", "agent.loss=huber", "agent.grad_clip=10", "agent.gamma=0.97",
-              "agent.n_step=5", "agent.batch_size=256", "agent.updates_per_step=4",
-              "agent.learning_starts=20000", "agent.exploration=epsilon",
-              "agent.explore_start=0.2", "agent.explore_min=0.02",
-              "agent.explore_decay_steps=1080000"]
+# navigator section's defaults (sensing, shield, world mix, teacher, reward) and the map's
+# sub-goals (navigator.guide), a 256-unit relu network, n-step double DQN with Adam and Huber,
+# and a budget of 1 M env steps (each seed's best validation came by 0.8 M of 1.8 M).
+_NAVIGATOR = ["train.profile=navigator", "train.steps=1000000", "train.validate_every=100000",
+              "train.validate_cases=48", "train.validate_seed=101", "navigator.guide=true",
+              "agent.hidden=256", "agent.activation=relu", "agent.dtype=float32",
+              "agent.optimizer=adam", "agent.lr=0.0005", "agent.loss=huber",
+              "agent.grad_clip=10", "agent.gamma=0.97", "agent.n_step=5", "agent.batch_size=256",
+              "agent.updates_per_step=4", "agent.learning_starts=20000",
+              "agent.exploration=epsilon", "agent.explore_start=0.2", "agent.explore_min=0.02",
+              "agent.explore_decay_steps=600000"]
 
 PRESETS: dict[str, tuple[str, list[str]]] = {
     "paper": ("online SGD on Eq. 4, Table 1 as printed, the Safe-State rule (the paper)",
@@ -38,8 +39,9 @@ PRESETS: dict[str, tuple[str, list[str]]] = {
     "shaped": ("the paper's learner with the reward options, V one-hot, a 60 deg Safe-State "
                "turn and 8 worlds", ["train.profile=paper"] + _SHAPED),
     "shaped-dqn": ("dqn on the shaped world", _DQN + _SHAPED),
-    "navigator": ("ranges and rear rays, a shield, n-step double DQN on 384 worlds (its own, "
-                  "random tours, generated rooms) with a potential-field teacher; 1.8 M steps",
+    "navigator": ("ranges and rear rays, a shield, the map's sub-goals, n-step double DQN on 384 "
+                  "worlds (its own, random tours, generated rooms) with a potential-field "
+                  "teacher; 1 M steps",
                   _NAVIGATOR),
 }
 

@@ -316,6 +316,11 @@ class Navigator:
                                       "discomfort_range.", ge=0, le=1000)
     discomfort_range: float = f(0.8, "Sensed distance below which discomfort costs [m].",
                                 gt=0, le=100)
+    guide: bool = f(False, "Head for the farthest visible corner of the static map's shortest "
+                           "path to the waypoint, where a wall stands in the way "
+                           "(agent/guide.py).")
+    guide_clearance: float = f(0.3, "Guide: room beyond the robot's radius that the planned "
+                                    "path keeps from static shapes [m].", ge=0, le=10)
     validate_from: float = f(0.4, "Fraction of the budget after which train.validate_every "
                                   "validations start (best.npz).", ge=0, le=1)
 

@@ -272,6 +272,13 @@ def visibility_graph(world: World) -> VisibilityGraph:
     return _graph(static_layout(world), world.robot.radius)
 
 
+def grown_graph(world: World, clearance: float) -> VisibilityGraph:
+    """The graph of ``world``'s static shapes grown by ``robot.radius + clearance`` (built
+    once): paths on it keep ``clearance`` more room than the robot needs."""
+    check_graph_work(world, world.source)
+    return _graph(static_layout(world), world.robot.radius + clearance)
+
+
 @functools.lru_cache(maxsize=_CACHED_GRAPHS)
 def _graph(layout: StaticLayout, r: float) -> VisibilityGraph:
     return VisibilityGraph(layout, r)
