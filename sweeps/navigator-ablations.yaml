@@ -1,7 +1,7 @@
 # The navigator's ingredients, each removed once (issue 14's ablation table): 3 training seeds
 # each, judged with each run's best.npz on 300 cases of missions A and B of worlds/a.yaml
-# (case seed 6000). About 15 minutes per trial on the project's 2-core machine, two at a time:
-# 27 trials, a long study; it resumes where it stopped.
+# (case seed 6000). About 9 minutes per trial at the profile's 1 M env steps on the project's
+# 2-core machine, two at a time: 30 trials, a long study; it resumes where it stopped.
 #   python benchmarks/navigator_study.py --ablations
 world: a
 seeds: [0, 1, 2]
@@ -13,6 +13,10 @@ variants:
     base: navigator
     set: [navigator.shield=false]
     about: no action mask, in training or evaluation
+  - name: no-guide
+    base: navigator
+    set: [navigator.guide=false]
+    about: no sub-goals from the map (the robot heads for the waypoint, as in the paper)
   - name: shield-depth-1
     base: navigator
     set: [navigator.depth=1]
