@@ -386,7 +386,8 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
            "Written by `python benchmarks/navigator_study.py` (the sweep `sweeps/navigator.yaml`"
            ", then the held-out worlds). Training: `navrl train a --profile navigator --seed S`"
            f" ({timing}). Every table judges each seed's best.npz, chosen on validation seed "
-           "101; the report cases (seed 6000) were not used while tuning.", "",
+           "101; the report cases (seed 6000) were not used while tuning, except in step e8 "
+           "below.", "",
            "### worlds/a.yaml, 1,000 cases per mission (case seed 6000)", ""]
     out += main_table(rows, shipped)
     out += ["", "The navigator's targets on these cases:", ""] + targets(rows)
