@@ -113,7 +113,7 @@ class Guide:
     def update(self, env) -> None:
         """The sub-goal, its bearing and distance and the way to go, for every world."""
         self._store(self._carry(env), env)
-        rows = np.arange(env.num_worlds)
+        rows = np.arange(env.num_worlds)  # every row: a straight leg can lose its waypoint too
         if rows.size:
             seen = self._in_sight(env, rows)
             m = seen.shape[1]

@@ -29,6 +29,17 @@ ENCODING = "navigator"
 _ROBOT_KEYS = ("sensors", "thresholds", "robot")
 
 
+def built_for(cache: dict, env, build):
+    """``cache``'s object for ``env``'s world, built by ``build(world)`` when the world is new
+    (keyed by the world, not the env: evaluate's VecEnv.subset makes a new env of the same world
+    mid-episode, and per-episode memory must carry over); one world is kept."""
+    key = id(env.world)
+    if key not in cache:
+        cache.clear()
+        cache[key] = build(env.world)
+    return cache[key]
+
+
 class _PerWorld:
     """Sensor and shield built for one world."""
 
@@ -49,12 +60,7 @@ class NavPolicy(Policy):
         self._per: dict[int, _PerWorld] = {}
 
     def parts(self, env) -> _PerWorld:
-        # keyed by the world, not the env: evaluate's VecEnv.subset makes a new env of the
-        # same world mid-episode, and the sensor's memory must carry over
-        key = id(env.world)
-        if key not in self._per:
-            self._per = {key: _PerWorld(env.world, self.cfg)}
-        return self._per[key]
+        return built_for(self._per, env, lambda world: _PerWorld(world, self.cfg))
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """obs (N, D) -> Q (N, 7), each row's bits independent of N (see LearnedPolicy)."""
@@ -129,11 +135,8 @@ class ShieldedField(Policy):
         self._per: dict[int, tuple[_PerWorld, PotentialFieldPolicy]] = {}
 
     def __call__(self, env) -> np.ndarray:
-        key = id(env.world)
-        if key not in self._per:
-            self._per = {key: (_PerWorld(env.world, self.cfg),
-                               PotentialFieldPolicy.for_world(env.world))}
-        p, field = self._per[key]
+        p, field = built_for(self._per, env, lambda world: (
+            _PerWorld(world, self.cfg), PotentialFieldPolicy.for_world(world)))
         p.sensor.observe(env)
         mask = p.shield.mask_for(p.sensor)
         a = field(env)
@@ -157,10 +160,7 @@ class GuidedField(Policy):
         self._per: dict[int, tuple[Guide, PotentialFieldPolicy]] = {}
 
     def __call__(self, env) -> np.ndarray:
-        key = id(env.world)
-        if key not in self._per:
-            self._per = {key: (Guide(env.world, self.cfg.guide_clearance),
-                               PotentialFieldPolicy.for_world(env.world))}
-        guide, field = self._per[key]
+        guide, field = built_for(self._per, env, lambda world: (
+            Guide(world, self.cfg.guide_clearance), PotentialFieldPolicy.for_world(world)))
         guide.update(env)
         return field.act(env.sector_range, guide.bearing)
