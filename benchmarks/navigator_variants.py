@@ -34,6 +34,10 @@ def parse_vary(items: list[str]) -> list[tuple[str, list[str]]]:
 
 def typed(cfg, key: str, text: str):
     current = getattr(cfg, key)
+    if text.lower() in ("none", "null"):
+        return None
+    if current is None:  # an optional number (static_margin)
+        return float(text)
     if isinstance(current, bool):
         return text.lower() in ("1", "true", "yes")
     return type(current)(text)

@@ -58,7 +58,7 @@ class Guide:
 
     def _plan(self, p: np.ndarray, q: np.ndarray) -> list[tuple[float, float]]:
         for graph in self.graphs:
-            length, points = graph.path(tuple(p.tolist()), tuple(q.tolist()))
+            length, points = graph.path_to(tuple(p.tolist()), tuple(q.tolist()))
             if math.isfinite(length):
                 return points[1:]
         return [tuple(q.tolist())]  # no path on the map: straight at the waypoint

@@ -32,7 +32,10 @@ from navrl.engine.sensors import ray_offsets
 from navrl.kernels import geometry as geo
 from navrl.kernels.folds import min_last
 from navrl.spaces import NUM_ACTIONS, nearest_forward_action
+from navrl.world.layout import StaticLayout, static_layout
 from navrl.world.schema import Navigator, World
+
+HIT_EPS = 1e-9  # a ray shorter than the range by more than this hit something
 
 #: The navigator's network outputs: the six actions, then GOAL (the Safe-State move).
 NAV_ACTIONS: tuple[str, ...] = ("F", "L30", "L60", "R30", "R60", "B", "G")
@@ -76,6 +79,22 @@ def cast(env, rows: np.ndarray, angles: np.ndarray) -> np.ndarray:
     return np.minimum(hit, env.world.sensors.range)
 
 
+ON_MAP = 1e-6  # a ray hit this close to a static surface [m] hit the map
+
+
+def map_hits(layout: StaticLayout, rays: np.ndarray, angles: np.ndarray, pose: np.ndarray,
+             sensor_range: float) -> np.ndarray:
+    """(B, K) which of ``rays`` (ranges (B, K) at ``angles`` from the robots at ``pose``
+    (B, 3)) hit a static wall, cylinder or box of ``layout``: what the map already knows."""
+    hit = rays < sensor_range - HIT_EPS
+    if not hit.any():
+        return hit
+    h = pose[:, 2:3] + np.asarray(angles)[None]
+    x, y = pose[:, :1] + rays * np.cos(h), pose[:, 1:2] + rays * np.sin(h)
+    near = np.abs(layout.distance(np.stack([x, y], -1).reshape(-1, 2)).reshape(rays.shape))
+    return hit & (near <= ON_MAP)
+
+
 class NavSensor:
     """Builds the navigator's observation of one VecEnv, with per-episode memory.
 
@@ -97,7 +116,12 @@ class NavSensor:
         self.prev = np.zeros((0, self.angles.size))
         self.prev_action = np.zeros(0, np.int64)
         self.rays = np.zeros((0, self.angles.size))
+        self.pose = np.zeros((0, 3))  # the robots' poses at the last observation (the shield's map)
         self.guide = Guide(world, cfg.guide_clearance) if cfg.guide else None
+        self.layout = static_layout(world)
+        # which rays hit the static map, for the hint and the shield (when either reads it)
+        self.uses_map = cfg.hint_dynamic or cfg.static_margin is not None
+        self.on_map = np.zeros((0, self.angles.size), bool)
         # where the last observation pointed the robot: bearing [rad] and way to go [m], and
         # which rows head for a sub-goal of the guide rather than the waypoint
         self.goal_bearing = np.zeros(0)
@@ -136,6 +160,8 @@ class NavSensor:
         if self.rear.size:
             rays = np.concatenate([rays, cast(env, np.arange(b), self.rear)], 1)
         prev, act, known = self._recall(env)
+        if self.uses_map:
+            self.on_map = map_hits(self.layout, rays, self.angles, env.sim.pose, self.range)
         parts = [1.0 - rays / self.range]
         if cfg.delta:
             d = np.clip((prev - rays) / (2 * self.step_length), -1.0, 1.0)
@@ -158,15 +184,26 @@ class NavSensor:
             oh[np.flatnonzero(ok), act[ok]] = 1.0
             parts.append(oh)
         if self.pf is not None:
-            self.pf_action = self.pf.act(env.sector_range, bearing)
+            self.pf_action = self.pf.act(self._hint_sectors(env, rays), bearing)
             oh = np.zeros((b, NUM_ACTIONS))
             oh[np.arange(b), self.pf_action] = 1.0
             parts.append(oh)
         self.rays = rays
+        self.pose = env.sim.pose.copy()
         self.keys = env.sim.keys.copy()
         self.prev = rays
         self.prev_action = np.where(known, act, -1)
         return np.concatenate(parts, axis=1)
+
+    def _hint_sectors(self, env, rays: np.ndarray) -> np.ndarray:
+        """The sector ranges the potential-field hint repels from: the env's, or with
+        ``hint_dynamic`` only the hits off the static map (the guide's path keeps clear of
+        the map, and a field repelled by both sides of a doorway turns back from it)."""
+        if not self.cfg.hint_dynamic:
+            return env.sector_range
+        front, on = rays[:, : self.k], self.on_map[:, : self.k]
+        ns = self.world.sensors.sectors
+        return np.where(on, self.range, front).reshape(front.shape[0], ns, -1).min(-1)
 
     def executed(self, actions: np.ndarray) -> np.ndarray:
         """The env actions for network actions (0..6): the env's GOAL heads for the waypoint,

@@ -9,6 +9,13 @@ covers are unknown: an action heading more than ``blind_deg`` away from every ra
 some second action still keeps ``d_col + 2 margin``. ``prefer`` keeps a buffer while one can:
 where some action keeps ``margin + prefer``, only those. When every action is refused, the one
 whose predicted points keep the largest clearance is allowed: the mask always allows one.
+
+With ``static_margin``, the static map (walls, static cylinders and boxes) is a shape the
+shield knows: the predicted points' distance to it is measured on the map at the robot's pose,
+so a wall seen end-on (it drops out of every ray) is kept from as well, and it needs only
+``d_col + static_margin``, since it does not move. Ray hits on the map then count for nothing;
+only the hits off the map (moving obstacles) need ``d_col + margin``. In a 1.6 m doorway a
+0.25 m margin leaves the robot's centre 0.6 m; a 0.05 m static margin leaves 1.0 m.
 """
 
 from __future__ import annotations
@@ -17,12 +24,12 @@ import math
 
 import numpy as np
 
-from navrl.agent.navsense import GOAL_OUTPUT, N_NAV_ACTIONS
+from navrl.agent.navsense import GOAL_OUTPUT, HIT_EPS, N_NAV_ACTIONS, map_hits
 from navrl.kernels import geometry as geo
 from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG, NUM_ACTIONS, nearest_forward_action
+from navrl.world.layout import static_layout
 from navrl.world.schema import Navigator, World
 
-HIT_EPS = 1e-9  # a ray shorter than the range by more than this hit something
 
 
 class Shield:
@@ -49,6 +56,9 @@ class Shield:
         # which fixed actions head into a blind spot (by their end point's direction)
         self.fixed_blind = np.array([self._blind(math.atan2(ey[i], ex[i]))
                                      for i in range(NUM_ACTIONS)])
+        self.static = None if cfg.static_margin is None else static_layout(world)
+        # a map distance counts as this much more clearance: it needs static_margin, not margin
+        self.credit = 0.0 if self.static is None else cfg.margin - cfg.static_margin
 
     def _blind(self, phi: float) -> bool:
         gap = np.abs((self.angles - phi + math.pi) % (2 * math.pi) - math.pi)
@@ -70,29 +80,65 @@ class Shield:
         mx, my, _ = geo.arc_endpoint(0.0, 0.0, 0.0, turn / 2, self.L / 2)
         return np.stack([np.stack([ex, ey], -1), np.stack([mx, my], -1)], 1)
 
-    def _hits(self, rays: np.ndarray, none: float) -> tuple[np.ndarray, np.ndarray]:
+    def _hits(self, rays: np.ndarray, none: float, off_map: np.ndarray | None
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """The sensed hit points (B, K) in the robot's frame, ``none`` where a ray hit
+        nothing (or, with the static map, hit the map: ``off_map`` False)."""
         hit = rays < self.range - HIT_EPS
+        if off_map is not None:
+            hit &= off_map
         return np.where(hit, rays * self.ca, none), np.where(hit, rays * self.sa, none)
 
-    def clearance(self, rays: np.ndarray, bearing: np.ndarray) -> np.ndarray:
+    def _off_map(self, rays: np.ndarray, pose: np.ndarray | None,
+                 off_map: np.ndarray | None) -> np.ndarray | None:
+        """(B, K) the hits the map does not explain (None without the static map)."""
+        if self.static is None:
+            return None
+        if off_map is None:
+            off_map = ~map_hits(self.static, rays, self.angles, pose, self.range)
+        return off_map
+
+    @staticmethod
+    def _to_map(x: np.ndarray, y: np.ndarray, pose: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Robot-frame points (B, ...) at the robots' poses (B, 3) -> map coordinates."""
+        shape = (-1,) + (1,) * (x.ndim - 1)
+        c, s = np.cos(pose[:, 2]).reshape(shape), np.sin(pose[:, 2]).reshape(shape)
+        return pose[:, 0].reshape(shape) + c * x - s * y, pose[:, 1].reshape(shape) + s * x + c * y
+
+    def _on_map(self, x: np.ndarray, y: np.ndarray, pose: np.ndarray, credit: float
+                ) -> np.ndarray:
+        """Robot-frame points (B, ...) -> their distance to the static map plus ``credit``."""
+        wx, wy = self._to_map(x, y, pose)
+        return self.static.distance(np.stack([wx, wy], -1)).reshape(x.shape) + credit
+
+    def clearance(self, rays: np.ndarray, bearing: np.ndarray,
+                  pose: np.ndarray | None = None, off_map: np.ndarray | None = None
+                  ) -> np.ndarray:
         """rays (B, K), bearing (B,) -> (B, 7) the smallest distance from each action's
-        predicted points to a sensed hit (inf when none)."""
+        predicted points to a sensed hit (inf when none); with the static map (at the robots'
+        poses (B, 3)), to the map plus margin - static_margin where that is smaller."""
         b = rays.shape[0]
-        hx, hy = self._hits(rays, np.inf)
+        hx, hy = self._hits(rays, np.inf, self._off_map(rays, pose, off_map))
         pts = np.concatenate([np.broadcast_to(self.pts, (b, NUM_ACTIONS, 2, 2)),
                               self.goal_points(bearing)[:, None]], 1)  # (B, 7, 2, 2)
         dx = pts[..., 0][..., None] - hx[:, None, None, :]  # (B, 7, 2, K)
         dy = pts[..., 1][..., None] - hy[:, None, None, :]
         with np.errstate(invalid="ignore"):  # inf - inf where no ray hit
             d = np.sqrt(dx * dx + dy * dy)
-        d = np.where(np.isnan(d), np.inf, d)
-        return d.min(-1).min(-1)
+        d = np.where(np.isnan(d), np.inf, d).min(-1)
+        if self.static is not None:
+            d = np.minimum(d, self._on_map(pts[..., 0], pts[..., 1], pose, self.credit))
+        return d.min(-1)
 
-    def escape(self, rays: np.ndarray, bearing: np.ndarray) -> np.ndarray:
+    def escape(self, rays: np.ndarray, bearing: np.ndarray,
+               pose: np.ndarray | None = None, off_map: np.ndarray | None = None
+               ) -> np.ndarray:
         """(B, 7): for each first action, the best clearance over the six second actions of
-        the second end point from the current hits."""
+        the second end point from the current hits (and the map, as in ``clearance``, with
+        twice the credit: the escape needs two margins)."""
         b = rays.shape[0]
-        hx, hy = self._hits(rays, 1e6)
+        hx, hy = self._hits(rays, 1e6, self._off_map(rays, pose, off_map))
         gh = self._goal_turn(bearing)
         if self.goal_turn_max is None:
             gx, gy = np.cos(bearing) * self.L, np.sin(bearing) * self.L
@@ -106,13 +152,18 @@ class Shield:
         y2 = y1[..., None] + s * self.ex + c * self.ey
         dx = x2[..., None] - hx[:, None, None, :]
         dy = y2[..., None] - hy[:, None, None, :]
-        return np.sqrt(dx * dx + dy * dy).min(-1).max(-1)
+        d = np.sqrt(dx * dx + dy * dy).min(-1)
+        if self.static is not None:
+            d = np.minimum(d, self._on_map(x2, y2, pose, 2 * self.credit))
+        return d.max(-1)
 
     def mask_for(self, sensor) -> np.ndarray:
         """(B, 7) the allowed actions after ``sensor``'s last observation. Where it heads for
         a sub-goal, GOAL is executed as the forward action nearest it (NavSensor.executed),
         so GOAL is allowed where that action is."""
-        ok = self.mask(sensor.rays, sensor.goal_bearing)
+        on_map = sensor.on_map if sensor.uses_map else None
+        ok = self.mask(sensor.rays, sensor.goal_bearing, sensor.pose,
+                       None if on_map is None else ~on_map)
         rows = np.flatnonzero(sensor.sub_goal)
         if rows.size:
             ok[rows, GOAL_OUTPUT] = ok[rows, nearest_forward_action(sensor.goal_bearing[rows])]
@@ -121,8 +172,13 @@ class Shield:
                 ok[rows[none], nearest_forward_action(sensor.goal_bearing[rows[none]])] = True
         return ok
 
-    def mask(self, rays: np.ndarray, bearing: np.ndarray) -> np.ndarray:
-        """(B, 7) bool: the allowed actions (at least one per row)."""
+    def mask(self, rays: np.ndarray, bearing: np.ndarray, pose: np.ndarray | None = None,
+             off_map: np.ndarray | None = None) -> np.ndarray:
+        """(B, 7) bool: the allowed actions (at least one per row); ``pose`` (B, 3), the
+        robots' poses, is needed with the static map (``off_map`` (B, K), the rays whose hits
+        the map does not explain, when known)."""
+        if self.static is not None and pose is None:
+            raise ValueError("a shield with the static map (static_margin) needs the poses")
         b = rays.shape[0]
         if not self.on:
             return np.ones((b, N_NAV_ACTIONS), bool)
@@ -131,14 +187,19 @@ class Shield:
         reach = self.L + self.d_safe + cfg.prefer
         if cfg.depth >= 2:
             reach = max(reach, 2 * self.L + self.d_safe + cfg.margin)
-        near = np.flatnonzero(rays.min(1) < reach + 1e-6)  # only these can refuse anything
+        close = rays.min(1) < reach + 1e-6  # only these can refuse anything
+        if self.static is not None:  # a wall seen end-on is in no ray
+            close |= self.static.distance(pose[:, :2]) < reach + 1e-6
+        near = np.flatnonzero(close)
+        at = None if pose is None else pose[near]
+        off = self._off_map(rays[near], at, None if off_map is None else off_map[near])
         if near.size:
-            clear[near] = self.clearance(rays[near], bearing[near])
+            clear[near] = self.clearance(rays[near], bearing[near], at, off)
         ok = clear > self.d_safe
         ok[:, :NUM_ACTIONS] &= ~self.fixed_blind
         if cfg.depth >= 2 and near.size:
             esc = np.full((b, N_NAV_ACTIONS), np.inf)
-            esc[near] = self.escape(rays[near], bearing[near])
+            esc[near] = self.escape(rays[near], bearing[near], at, off)
             keep = ok & (esc > self.d_safe + cfg.margin)
             ok = np.where(keep.any(1, keepdims=True), keep, ok)
         if cfg.prefer > 0:

@@ -107,8 +107,10 @@ class NavTrainer:
     def _new_world(self, kind: str) -> World:
         self.gen_seed += 1
         legs = self.nav.legs
-        w = worldgen.generate(self.gen_seed, legs) if kind == "generated" else \
-            worldgen.room_of(self.world, self.gen_seed, legs)
+        if kind == "generated":
+            w = worldgen.generate(self.gen_seed, legs, self.nav.doorways)
+        else:
+            w = worldgen.room_of(self.world, self.gen_seed, legs)
         # the robot the network learns to be is the run's, in every world
         robot = replace(w.robot, radius=self.world.robot.radius,
                         wheel_base=self.world.robot.wheel_base,

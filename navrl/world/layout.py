@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from navrl.kernels import geometry
 from navrl.world.schema import Arena, Obstacle, Wall, World
 
 BOUNDARY_KEY = "arena.boundary_walls"  # the dotted key that puts the four boundary walls in
@@ -45,6 +46,21 @@ class StaticLayout:
     box_headings: np.ndarray  # (N,) direction of the length axis [rad]
     box_corners: np.ndarray  # (N, 4, 2) counter-clockwise from (+length, +width) [m]
     box_keys: tuple[str, ...]  # (N,)
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """(N,) distance from each of ``points`` (N, 2) to the nearest static surface (signed:
+        negative inside a cylinder or box; inf when there is nothing)."""
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        d = np.full(p.shape[0], np.inf)
+        if self.wall_a.size:
+            np.minimum(d, geometry.point_segments(p, self.wall_a, self.wall_b).min(1), out=d)
+        if self.circle_radii.size:
+            np.minimum(d, geometry.point_circles(p, self.circle_centers[None],
+                                                 self.circle_radii[None]).min(1), out=d)
+        if self.box_headings.size:
+            np.minimum(d, geometry.point_boxes(p, self.box_centers[None], self.box_half[None],
+                                               self.box_headings[None]).min(1), out=d)
+        return d
 
 
 def static_layout(world: World) -> StaticLayout:

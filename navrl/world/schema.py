@@ -276,12 +276,20 @@ class Navigator:
                               "dist_clip [m].", gt=0, le=1000)
     pf_hint: bool = f(True, "Observe the potential field's action (one-hot), a hand-made "
                             "feature of the same sensed values.")
+    hint_dynamic: bool = f(False, "The potential-field hint (and teacher) repels from ray "
+                                  "hits off the static map only (with guide: its path keeps "
+                                  "clear of the map).", omit_default=True)
     shield: bool = f(True, "Mask actions whose predicted pose comes within d_col + margin of "
                            "a sensed ray endpoint.")
     margin: float = f(0.15, "Shield: clearance beyond d_col for the obstacles' own motion "
                             "during a step [m].", ge=0, le=10)
     prefer: float = f(0.15, "Shield: where some action keeps margin + prefer, only those [m]; "
                             "0 = off.", ge=0, le=10)
+    static_margin: float | None = f(
+        None, "Shield: with a value, the static map's walls and obstacles are kept at d_col + "
+              "static_margin, measured on the map (a wall seen end-on too), and only ray hits "
+              "off the map need d_col + margin [m]; null = every hit needs margin.", ge=0,
+        le=10, omit_default=True)
     depth: int = f(2, "Shield: 2 also keeps an escape (some second action keeps d_col + 2 "
                       "margin), where one exists.", ge=1, le=2)
     blind_deg: float = f(20.0, "Shield: an action heading farther than this from every ray "
@@ -294,6 +302,8 @@ class Navigator:
     swap_every: int = f(400, "Batched steps between giving one room or generated group a new "
                              "world.", ge=1, le=10**9)
     legs: int = f(6, "Waypoints of a random or generated tour.", ge=1, le=100)
+    doorways: float = f(0.0, "Fraction of generated worlds with partitions across the room "
+                             "and 1.3-2.2 m doorways in them.", ge=0, le=1, omit_default=True)
     replay_steps: int = f(1500, "Replay capacity in batched steps (times the worlds).", ge=1,
                           le=10**7)
     tau: float = f(0.005, "Target network: Polyak step toward the online network per "

@@ -35,6 +35,7 @@ MAX_TOUR_WORK = 1e9
 WALL_END_VERTS = SIDES // 2 + 2  # a wall end's polygon keeps its outer half (+ 2 at the sides)
 BOX_CORNER_VERTS = SIDES // 4 + 2  # a box corner's polygon keeps its outer quarter (+ 2)
 _CACHED_GRAPHS = 16  # distinct (layout, radius) graphs kept; a run needs one
+TARGETS_KEPT = 64  # shortest-path trees kept per graph (VisibilityGraph.toward)
 _CACHED_TOURS = 64  # (world, mission) tour lengths kept
 
 
@@ -94,6 +95,7 @@ class VisibilityGraph:
             verts = self._prev = self._next = np.zeros((0, 2))
         self.verts = verts
         self._edges = self._vertex_edges()
+        self._toward: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
 
     def _tangent(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Vertices u (K,) indices, points v (K,2) -> bool (K,): the line from vertex u to v
@@ -202,6 +204,62 @@ class VisibilityGraph:
         near = np.minimum(geometry.segment_point_distance(Pk, Qk, a),
                           geometry.segment_point_distance(Pk, Qk, b))
         ok[k[cross | (near < self.r - TOL)]] = False
+
+    def toward(self, q: Point) -> tuple[np.ndarray, np.ndarray]:
+        """(way (n,), next (n,)): each vertex's shortest way to the free point q and the next
+        vertex on it (-1: q itself); inf where q cannot be reached. One Dijkstra from q, kept
+        for the last TARGETS_KEPT targets: a navigator plans to the same few waypoints from
+        many places."""
+        key = (float(q[0]), float(q[1]))
+        hit = self._toward.get(key)
+        if hit is not None:
+            return hit
+        n = len(self.verts)
+        end = np.array([key], dtype=float)
+        to_q = self.visible_lengths(self.verts, end)[:, 0]
+        to_q[~self._tangent(np.arange(n), np.broadcast_to(end[0], (n, 2)))] = np.inf
+        way, nxt = to_q.copy(), np.full(n, -1)
+        done = np.zeros(n, dtype=bool)
+        for _ in range(n):
+            u = int(np.argmin(np.where(done, np.inf, way)))
+            if done[u] or not np.isfinite(way[u]):
+                break
+            done[u] = True
+            v, lv = self._edges[u]
+            via = way[u] + lv
+            better = ~done[v] & (via < way[v])
+            way[v[better]] = via[better]
+            nxt[v[better]] = u
+        if len(self._toward) >= TARGETS_KEPT:
+            self._toward.clear()
+        self._toward[key] = (way, nxt)
+        return way, nxt
+
+    def path_to(self, p: Point, q: Point) -> tuple[float, list[Point]]:
+        """``path``'s shortest path by way of ``toward(q)``: the same length (summed from q's
+        end, so it may round differently, and of equal paths it may take the other), at the
+        cost of one visibility test from p once q's tree is built."""
+        ends = np.array([p, q], dtype=float)
+        if not self.free(ends).all():
+            return math.inf, []
+        if np.isfinite(self.visible_lengths(ends[:1], ends[1:])[0, 0]):
+            return math.dist(p, q), [tuple(p), tuple(q)]
+        way, nxt = self.toward(q)
+        n = len(self.verts)
+        if not n:
+            return math.inf, []
+        from_p = self.visible_lengths(ends[:1], self.verts)[0]
+        from_p[~self._tangent(np.arange(n), np.broadcast_to(ends[0], (n, 2)))] = np.inf
+        total = from_p + way
+        u = int(np.argmin(total))
+        if not np.isfinite(total[u]):
+            return math.inf, []
+        points = [tuple(p)]
+        while u != -1:
+            points.append(tuple(self.verts[u].tolist()))
+            u = int(nxt[u])
+        points.append(tuple(q))
+        return float(total.min()), points
 
     def path(self, p: Point, q: Point) -> tuple[float, list[Point]]:
         """Dijkstra over {p, vertices, q}; (inf, []) when q cannot be reached."""

@@ -1,7 +1,8 @@
 """Random training worlds (domain randomisation), each drawn from its own generator seed.
 
 ``generate(seed)`` returns a validated ``World``: a rectangular arena of 10-32 m a side, 0-6
-interior walls (stubs from the boundary and free-standing segments, axis-aligned or not), 0-3
+interior walls (stubs from the boundary and free-standing segments, axis-aligned or not; with
+``doorways``, sometimes also partitions across the room with 1.3-2.2 m doorways), 0-3
 static obstacles, 2-18 random moving obstacles (wander or bounce, speeds drawn in 0.05-0.4 m/s,
 density scaled by area), 0-3 patrolling obstacles, a random start pose and a random tour
 ("T", ``legs`` waypoints at non-integer coordinates, each >= ``wp_clear`` from static geometry,
@@ -20,7 +21,6 @@ import math
 import numpy as np
 
 from navrl.errors import WorldError
-from navrl.kernels import geometry
 from navrl.world import tour
 from navrl.world.layout import StaticLayout, static_layout
 from navrl.world.loader import parse_world, world_to_dict
@@ -32,17 +32,7 @@ WORLD_TRIES = 50  # draws of a whole world (or tour) before the generator gives 
 
 def clearance(layout: StaticLayout, point: tuple[float, float]) -> float:
     """Distance from ``point`` to the nearest static shape's surface (inf when none)."""
-    p = np.array([point], dtype=float)
-    d = [np.inf]
-    if layout.wall_a.size:
-        d.append(geometry.point_segments(p, layout.wall_a[None], layout.wall_b[None]).min())
-    if layout.circle_radii.size:
-        d.append(geometry.point_circles(p, layout.circle_centers[None],
-                                        layout.circle_radii[None]).min())
-    if layout.box_headings.size:
-        d.append(geometry.point_boxes(p, layout.box_centers[None], layout.box_half[None],
-                                      layout.box_headings[None]).min())
-    return float(min(d))
+    return float(layout.distance(np.array([point], dtype=float))[0])
 
 
 def _free_point(rng, geo, w, h, clear, margin=0.6):
@@ -149,14 +139,39 @@ def _patrols(rng, w, h, geo):
     return out
 
 
-def generate(seed: int, legs: int = 6) -> World:
-    """A random validated world (see the module doc) from generator seed ``seed``."""
+def partitions(rng, w: float, h: float) -> list[dict]:
+    """1-2 straight partitions across the arena, each with 1-3 doorways 1.3-2.2 m wide."""
+    out = []
+    for _ in range(int(rng.integers(1, 3))):
+        across_x = bool(rng.random() < 0.5)  # a partition at fixed y, spanning x
+        span, depth = (w, h) if across_x else (h, w)
+        at = float(rng.uniform(3.0, depth - 3.0))
+        solid = [(0.0, span)]
+        for _ in range(int(rng.integers(1, 4))):
+            width = float(rng.uniform(1.3, 2.2))
+            c = float(rng.uniform(1.0 + width / 2, span - 1.0 - width / 2))
+            lo, hi = c - width / 2, c + width / 2
+            solid = [piece for a, b in solid for piece in ((a, min(b, lo)), (max(a, hi), b))
+                     if piece[1] - piece[0] > 0.3]
+        for a, b in solid:
+            p, q = ([a, at], [b, at]) if across_x else ([at, a], [at, b])
+            out.append({"start": [round(v, 3) for v in p], "end": [round(v, 3) for v in q]})
+    return out
+
+
+def generate(seed: int, legs: int = 6, doorways: float = 0.0) -> World:
+    """A random validated world (see the module doc) from generator seed ``seed``; with
+    probability ``doorways`` it also gets 1-2 partitions with doorways (drawn from a stream of
+    their own, so the rest of the world is the one ``doorways=0`` gives)."""
     rng = np.random.default_rng([seed, 0x6E6176])
+    doors = np.random.default_rng([seed, 0x646F6F72])
     for _ in range(WORLD_TRIES):
         w = float(np.round(rng.uniform(10.0, 32.0), 2))
         h = float(np.round(rng.uniform(10.0, 32.0), 2)) if rng.random() < 0.7 else w
         d = {"arena": {"width": w, "height": h, "boundary_walls": True},
              "walls": _walls(rng, w, h), "obstacles": _statics(rng, w, h)}
+        if doors.random() < doorways:
+            d["walls"] = partitions(doors, w, h) + d["walls"]
         try:
             geo = static_layout(_static_world(d))
         except WorldError:

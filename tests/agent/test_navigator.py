@@ -56,6 +56,51 @@ def test_shield_clearance_is_the_distance_from_the_predicted_pose():
     assert clear[F] == pytest.approx(0.8) and clear[B] == pytest.approx(1.1)  # B's midpoint
 
 
+def _map_shield(walls, static_margin):
+    """A depth-1 shield without buffer in a 10 m room with ``walls``, one ray at ``angle``."""
+    world = make_world({"walls": walls, "obstacles": [], "dynamic": {}})
+    cfg = Navigator(depth=1, prefer=0.0, margin=0.25, static_margin=static_margin)
+    return world, cfg
+
+
+def test_shield_with_the_map_keeps_from_a_wall_seen_end_on():
+    # a wall along the robot's heading line starts 0.4 m ahead: no ray sees its end, F's end
+    # point (0.2 m ahead) is 0.2 m from it, inside d_col (0.25 m) + any margin
+    world, cfg = _map_shield([{"start": [2.9, 5.0], "end": [6.0, 5.0]}], 0.05)
+    angles = np.radians([-15.0, 15.0])  # F is within blind_deg of a ray
+    rays = np.full((1, 2), world.sensors.range)
+    pose = np.array([[2.5, 5.0, 0.0]])
+    on_map = Shield(world, angles, cfg).mask(rays, np.zeros(1), pose)
+    blind = Shield(world, angles, Navigator(depth=1, prefer=0.0, margin=0.25))
+    assert blind.mask(rays, np.zeros(1))[0, F] and not on_map[0, F]
+    # 0.6 m ahead: F's end point keeps 0.4 m > d_col + static_margin (0.3 m)
+    assert Shield(world, angles, cfg).mask(rays, np.zeros(1), pose + [[-0.2, 0, 0]])[0, F]
+
+
+def test_shield_hits_on_the_map_need_the_static_margin_and_others_the_full_one():
+    # one ray hits (0.2, 0.45) in the robot's frame: 0.45 m from F's end point (0.2, 0), less
+    # than d_col + margin (0.5 m), more than d_col + static_margin (0.3 m)
+    pose = np.array([[5.0, 5.0, 0.0]])
+    angle, r = math.atan2(0.45, 0.2), math.hypot(0.2, 0.45)
+    angles, rays = [0.0, angle], np.array([[8.0, r]])  # a free ray ahead: F is not blind
+    wall = [{"start": [3.0, 5.45], "end": [7.0, 5.45]}]  # through the hit point, along x
+    world, cfg = _map_shield(wall, 0.05)
+    assert Shield(world, angles, cfg).mask(rays, np.zeros(1), pose)[0, F]
+    world, cfg = _map_shield(wall, None)  # no map: the wall's hit needs the full margin
+    assert not Shield(world, angles, cfg).mask(rays, np.zeros(1))[0, F]
+    world, cfg = _map_shield([], 0.05)  # nothing on the map there: a moving obstacle
+    assert not Shield(world, angles, cfg).mask(rays, np.zeros(1), pose)[0, F]
+
+
+def test_shield_clearance_on_the_map_is_the_distance_plus_the_margins_difference():
+    # the wall 1 m dead ahead, seen by the one ray: F ends 0.8 m from it, credited
+    # margin - static_margin = 0.15 m
+    world, cfg = _map_shield([{"start": [6.0, 0.0], "end": [6.0, 10.0]}], 0.1)
+    shield = Shield(world, np.radians([0.0]), cfg)
+    clear = shield.clearance(np.array([[1.0]]), np.zeros(1), np.array([[5.0, 5.0, 0.0]]))[0]
+    assert clear[F] == pytest.approx(0.8 + 0.15)
+
+
 def test_without_rear_rays_reverse_is_blind_and_refused():
     world = load_world(WORLDS / "a.yaml")
     cfg = Navigator(rear_deg=())
@@ -112,6 +157,27 @@ def test_worldgen_is_seeded_and_valid():
         assert 10 <= w.arena.width <= 32 and math.isfinite(tour.tour_length(w, "T"))
     room = worldgen.room_of(load_world(WORLDS / "a.yaml"), 3)
     assert room.walls == load_world(WORLDS / "a.yaml").walls
+
+
+def test_generated_partitions_span_the_room_with_doorways_the_robot_fits_through():
+    for s in range(40):
+        walls = worldgen.partitions(np.random.default_rng(s), 20.0, 15.0)
+        lines: dict = {}
+        for wall in walls:
+            across_x = wall["start"][1] == wall["end"][1]  # at fixed y
+            axis = 0 if across_x else 1
+            lines.setdefault((across_x, wall["start"][1 - axis]), []).append(
+                sorted((wall["start"][axis], wall["end"][axis])))
+        assert 1 <= len(lines) <= 2
+        for (across_x, _), pieces in lines.items():
+            pieces.sort()
+            ends = [0.0] + [v for p in pieces for v in p] + [20.0 if across_x else 15.0]
+            gaps = [q - p for p, q in zip(ends[::2], ends[1::2])]  # before, between, after
+            doors = [g for g in gaps if g > 0.3 + 1e-9]
+            assert doors and all(g >= 1.3 - 1e-3 for g in doors)
+    for s in range(3):  # and a generated world with them is valid and its tour reachable
+        w = worldgen.generate(s, doorways=1.0)
+        assert math.isfinite(tour.tour_length(w, "T"))
 
 
 def test_generated_tours_never_use_whole_metre_waypoints():

@@ -208,6 +208,28 @@ def test_found_paths_are_collision_free_and_add_up(seed):
     assert found > 0
 
 
+@pytest.mark.parametrize("seed", range(8))
+def test_paths_by_the_targets_tree_have_the_forward_dijkstras_lengths(seed):
+    # path_to reuses one Dijkstra from q for every start: the same shortest lengths as path's
+    # Dijkstra from p, and its corners are a clear path of that length
+    rng = np.random.default_rng(200 + seed)
+    w = random_world(rng)
+    graph = tour.visibility_graph(w)
+    q = tuple(rng.uniform(0.3, 19.7, 2))
+    for _ in range(6):
+        p = tuple(rng.uniform(0.3, 19.7, 2))
+        length, _ = graph.path(p, q)
+        again, points = graph.path_to(p, q)
+        if not math.isfinite(length):
+            assert again == math.inf and points == []
+            continue
+        assert again == pytest.approx(length, rel=1e-12)
+        assert again == pytest.approx(sum(math.dist(a, b) for a, b in zip(points, points[1:])))
+        assert points[0] == p and points[-1] == q
+        for a, b in zip(points, points[1:]):
+            assert clearance(w, a, b) >= w.robot.radius - 1e-7
+
+
 # --------------------------------------------------------------------------- errors
 def test_unreachable_waypoint_names_mission_key():
     # waypoint 1 sits in a closed square room of walls
