@@ -64,7 +64,9 @@ B 81.5 %.
 | e7 | e6 with the potential-field hint pointed at the sub-goal too (the hint toward the waypoint behind a wall had the robot circling) | - | 95.0 % |
 | e8 | the guide in training too, a budget of 1 M env steps (validation every 100 k): `sweeps/navigator.yaml` with seeds 0 and 1 (the third was stopped), on the report cases of seed 6000 | 97.0 %, 96.1 % (collisions 3.0 %, 3.9 %) | 96.9 %, 97.2 % (3.1 %, 2.3 %) |
 | e9 | e8's seed 0 evaluated with a shield margin of 0.2 / 0.25 m instead of 0.15 (200 cases of seed 100) | 97.5 % → 99.0 % / 99.0 % | 98.0 % → 98.0 % / 98.5 % |
-| e10 | e8 with the 0.25 m margin in training too = the profile | the tables above | |
+| e10 | e8 with the 0.25 m margin in training too (shipped before e12) | 97.5 % | 97.5 % |
+| e11 | e10's shipped seed 0 evaluated with the static map in the shield (`static_margin` 0.05 m) and the potential-field hint over moving obstacles only (`hint_dynamic`); on the validation worlds (100 cases of seed 100 each): doors18 40 % → 94 %, stubs14 0 % → 91 %, rooms20 0 % → 70 % (27 % collisions) | 97.0 % | 96.5 % |
+| e12 | e11's two settings in training too, and 30 % of the generated rooms with doorways = the profile | the tables above | |
 
 Step e8 was a sweep, so its numbers are of the report cases: they showed the collisions still
 above 2 %, and the margin of e9 was then chosen on validation cases only. Steps e6 and e7
@@ -75,6 +77,16 @@ before any guided policy ran on them. The budget: with 1.8 M env steps each seed
 and 1) or 1.6 M (seed 2), within one validation case of its 0.8 M value; an unguided 0.9 M run
 (seed 0, `--steps 900000 --set agent.explore_decay_steps=540000 --set
 train.validate_every=100000`) trained in 397 s and validated 95.8 % (A) / 100 % (B) at its end.
+
+The validation worlds (`worlds/validation/`: doors18, stubs14, rooms20; 1.4-2.0 m doorways
+and gaps) were written for step e11, after maze16 and offices24 had shown that e10 fails in
+narrow passages (last session's held-out table; this session also counted maze16's failures
+on validation seed 100: 76 of 100 cases time out, 4 of 13 collisions are at a wall's end).
+On them e10 timed out in front of nearly every gap: a trace of stubs14 shows the robot
+turning R60 six times in a row, a full circle, 1.3 m from a 1.6 m gap, as the potential
+field's hint said, the field repelled by both sides of the gap; the 0.25 m margin alone
+(`static_margin` 0.05 or 0.1 with the old hint) changed nothing there (stubs14 0 %, doors18
+50 %).
 
 Tried and left out: a shield memory of the last 4 observations' hits (no gain within noise:
 A 97.5 %, B 94.5 %); evaluating without the Safe-State rule (A 97.5 %, B 93.5 %: better on

@@ -1,7 +1,7 @@
 # The navigator's ingredients, each removed once (issue 14's ablation table): 3 training seeds
 # each, judged with each run's best.npz on 300 cases of missions A and B of worlds/a.yaml
 # (case seed 6000). About 9 minutes per trial at the profile's 1 M env steps on the project's
-# 2-core machine, two at a time: 30 trials, a long study; it resumes where it stopped.
+# 2-core machine, two at a time: 39 trials, a long study; it resumes where it stopped.
 #   python benchmarks/navigator_study.py --ablations
 world: a
 seeds: [0, 1, 2]
@@ -41,6 +41,18 @@ variants:
     base: navigator
     set: [navigator.slots_own=8, navigator.slots_room=0, navigator.slots_generated=0]
     about: trained on worlds/a.yaml's tours only (no random tours, no generated worlds)
+  - name: no-static-map
+    base: navigator
+    set: [navigator.static_margin=null]
+    about: the shield keeps d_col + margin from every ray hit, walls too, and nothing else
+  - name: hint-all-hits
+    base: navigator
+    set: [navigator.hint_dynamic=false]
+    about: the potential-field hint repels from the walls too
+  - name: no-doorways
+    base: navigator
+    set: [navigator.doorways=0]
+    about: no generated rooms with partitions and doorways
   - name: no-safe-state-rule
     base: navigator
     set: [agent.hybrid=false]
