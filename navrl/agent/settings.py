@@ -11,18 +11,28 @@ applies the carried part of that over the world file, so no ``--profile`` is nee
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from typing import Any
 
 from navrl.errors import WeightsError, WorldError
 from navrl.world.loader import apply_overrides, world_to_dict
-from navrl.world.schema import World
+from navrl.world.schema import Navigator, World
 
 #: Dotted keys (a section means every key in it) that a network depends on.
 CARRIED: tuple[str, ...] = (
     "perception", "sensors", "thresholds.level_width", "robot.step_length",
     "robot.goal_turn_max_deg", "agent.hybrid", "agent.activation",
 )
+
+
+#: The navigator settings its network and shield act with; a navigator weights file carries
+#: them in its own ``navigator`` metadata (the other navigator keys shape training only).
+NAVIGATOR_ACTING: tuple[str, ...] = (
+    "rear_deg", "delta", "prev_action", "dist_clip", "pf_hint", "hint_dynamic", "shield",
+    "margin", "static_margin", "prefer", "depth", "blind_deg", "guide", "guide_clearance",
+)
+_NAVIGATOR_DEFAULTS = {f.name: f.default for f in dataclasses.fields(Navigator)}
 
 
 def _leaves(data: Any, prefix: str = "") -> dict[str, Any]:
@@ -67,6 +77,7 @@ def apply_weights_settings(world: World, meta: dict, file: str,
     ``explicit`` lists the dotted keys the user set (by ``--profile`` or ``--set``): one that
     sets a carried setting to another value than the weights' is refused (WeightsError naming
     the field and both values)."""
+    _check_navigator(world, meta, file, list(explicit))
     wanted = settings_of(meta)
     have = carried_settings(world)
     changes = []
@@ -88,6 +99,28 @@ def apply_weights_settings(world: World, meta: dict, file: str,
     except WorldError as e:
         raise WeightsError(file, f"carries a setting this navrl cannot apply ({e.key}: "
                                  f"{e.message})") from None
+
+
+def _plain(value: Any) -> Any:
+    return [float(v) for v in value] if isinstance(value, (list, tuple)) else value
+
+
+def _check_navigator(world: World, meta: dict, file: str, explicit: list[str]) -> None:
+    """A navigator acts with the settings in its file (NavPolicy reads them there): one that
+    ``explicit`` sets to another value is refused, as a carried setting is."""
+    trained = meta.get("navigator")
+    if not isinstance(trained, dict):
+        return
+    for name in NAVIGATOR_ACTING:
+        key = f"navigator.{name}"
+        if _set_by(key, explicit) is None:
+            continue
+        value = _plain(trained.get(name, _NAVIGATOR_DEFAULTS[name]))
+        current = _plain(getattr(world.navigator, name))
+        if current != value:
+            raise WeightsError(file, f"trained with {key}={json.dumps(value)}, but --profile / "
+                                     f"--set gives {key}={json.dumps(current)}; drop that "
+                                     "setting (the weights carry their own)")
 
 
 def check_init_weights(world: World, meta: dict, file: str) -> None:

@@ -17,6 +17,7 @@ from navrl.agent.settings import apply_weights_settings
 from navrl.agent.shield import Shield
 from navrl.agent.weights import load_weights
 from navrl.engine.env import VecEnv
+from navrl.errors import WeightsError
 from navrl.run.evaluate import evaluate, summarize_eval
 from navrl.world import load_world, tour, worldgen
 from navrl.world.loader import apply_overrides
@@ -99,6 +100,32 @@ def test_shield_clearance_on_the_map_is_the_distance_plus_the_margins_difference
     shield = Shield(world, np.radians([0.0]), cfg)
     clear = shield.clearance(np.array([[1.0]]), np.zeros(1), np.array([[5.0, 5.0, 0.0]]))[0]
     assert clear[F] == pytest.approx(0.8 + 0.15)
+
+
+def test_the_dynamic_hint_repels_from_what_is_off_the_map_only():
+    # a wall 1 m to the robot's left and a moving cylinder 1.5 m ahead: the hint's sectors
+    # see the cylinder where the env's do and nothing where only the wall is
+    world = make_world({"walls": [{"start": [1.0, 6.0], "end": [9.0, 6.0]}], "obstacles": [],
+                        "dynamic": {"obstacles": [{"shape": "cylinder", "center": [6.5, 5.0],
+                                                   "radius": 0.3,
+                                                   "motion": {"kind": "bounce", "speed": 0.1,
+                                                              "heading_deg": 90}}]},
+                        "robot": {"start": {"x": 5.0, "y": 5.0, "heading_deg": 0}},
+                        "missions": {"A": [[8.5, 3.0]]}})
+    env = VecEnv(world, 1, 0, engine="batched")
+    env.reset()
+    sensor = NavSensor(world, Navigator(hint_dynamic=True, guide=True))
+    sensor.observe(env)
+    hint = sensor._hint_sectors(env, sensor.rays)[0]
+    seen = env.sector_range[0]
+    ahead = 3  # the middle sector
+    assert hint[ahead] == seen[ahead] < world.sensors.range  # the cylinder
+    left = seen < world.sensors.range
+    left[ahead] = False
+    assert left.any() and np.all(hint[left] == world.sensors.range)  # the wall, unseen
+    plain = NavSensor(world, Navigator(guide=True))
+    plain.observe(env)
+    assert np.array_equal(plain._hint_sectors(env, plain.rays), env.sector_range)
 
 
 def test_without_rear_rays_reverse_is_blind_and_refused():
@@ -197,6 +224,23 @@ def test_navigator_weights_carry_their_settings(tmp_path):
     assert plain.sensors.rays_per_sector == 5  # the robot it was trained as
     back = make_policy("learned", plain, path)
     assert isinstance(back, NavPolicy) and back.cfg == pol.cfg
+
+
+@pytest.mark.parametrize("key, value", [("navigator.margin", "0.1"),
+                                        ("navigator.static_margin", "0.1"),
+                                        ("navigator.guide", "false")])
+def test_a_set_contradicting_a_navigators_own_settings_is_refused(tmp_path, key, value):
+    world = load_world(WORLDS / "a.yaml")
+    path = tmp_path / "nav.npz"
+    untrained(world, margin=0.25, static_margin=0.05, guide=True).save(path, world)
+    _, meta = load_weights(path)
+    changed = apply_overrides(world, [f"{key}={value}"])
+    with pytest.raises(WeightsError) as info:
+        apply_weights_settings(changed, meta, str(path), [key])
+    assert key in str(info.value) and "\n" not in str(info.value)
+    # the same values given again, and a key that shapes training only, are fine
+    same = apply_overrides(world, ["navigator.margin=0.25", "navigator.doorways=0.5"])
+    apply_weights_settings(same, meta, str(path), ["navigator.margin", "navigator.doorways"])
 
 
 # A 10 m room with six wanderers and a two-waypoint tour: the goal rule drives into the
