@@ -80,8 +80,10 @@ train.validate_every=100000`) trained in 397 s and validated 95.8 % (A) / 100 % 
 
 The validation worlds (`worlds/validation/`: doors18, stubs14, rooms20; 1.4-2.0 m doorways
 and gaps) were written for step e11, after maze16 and offices24 had shown that e10 fails in
-narrow passages (last session's held-out table; this session also counted maze16's failures
-on validation seed 100: 76 of 100 cases time out, 4 of 13 collisions are at a wall's end).
+narrow passages (e10's held-out means: maze16 10.5 %, offices24 3.7 %; maze16's failures were
+also counted then on validation seed 100: 76 of 100 cases time out, 4 of 13 collisions are at
+a wall's end). Those two worlds therefore pointed the way to e11-e12, though no setting was
+chosen on them.
 On them e10 timed out in front of nearly every gap: a trace of stubs14 shows the robot
 turning R60 six times in a row, a full circle, 1.3 m from a 1.6 m gap, as the potential
 field's hint said, the field repelled by both sides of the gap; the 0.25 m margin alone
@@ -491,7 +493,8 @@ def main(argv: list[str] | None = None) -> None:
                and r["mission"] == "A" and r["train_s"]]
     steps = {r["env_steps"] for r in rows if r["variant"] == "navigator" and r["env_steps"]}
     timing = (f"{', '.join(sorted(steps))} env steps, {min(train_s):.0f}-{max(train_s):.0f} s "
-              "of training per seed here, two at a time on the 2 cores")
+              "of training per seed here, one or two at a time on the 2 cores as the sweep "
+              "ran them")
     text = RESULTS.read_text()
     note = " ".join(a for a in ("--ablations-finished" if args.ablations_finished else "",
                                 f"--ablation-seeds {args.ablation_seeds}"
