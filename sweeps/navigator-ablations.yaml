@@ -13,6 +13,18 @@ variants:
     base: navigator
     set: [navigator.shield=false]
     about: no action mask, in training or evaluation
+  - name: no-static-map
+    base: navigator
+    set: [navigator.static_margin=null]
+    about: the shield keeps d_col + margin from every ray hit, walls too, and nothing else
+  - name: hint-all-hits
+    base: navigator
+    set: [navigator.hint_dynamic=false]
+    about: the potential-field hint repels from the walls too
+  - name: no-doorways
+    base: navigator
+    set: [navigator.doorways=0]
+    about: no generated rooms with partitions and doorways
   - name: no-guide
     base: navigator
     set: [navigator.guide=false]
@@ -41,18 +53,6 @@ variants:
     base: navigator
     set: [navigator.slots_own=8, navigator.slots_room=0, navigator.slots_generated=0]
     about: trained on worlds/a.yaml's tours only (no random tours, no generated worlds)
-  - name: no-static-map
-    base: navigator
-    set: [navigator.static_margin=null]
-    about: the shield keeps d_col + margin from every ray hit, walls too, and nothing else
-  - name: hint-all-hits
-    base: navigator
-    set: [navigator.hint_dynamic=false]
-    about: the potential-field hint repels from the walls too
-  - name: no-doorways
-    base: navigator
-    set: [navigator.doorways=0]
-    about: no generated rooms with partitions and doorways
   - name: no-safe-state-rule
     base: navigator
     set: [agent.hybrid=false]

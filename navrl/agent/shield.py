@@ -31,7 +31,6 @@ from navrl.world.layout import static_layout
 from navrl.world.schema import Navigator, World
 
 
-
 class Shield:
     """``mask(rays, bearing) -> (B, 7)`` allowed actions, from the rays at ``angles``."""
 
