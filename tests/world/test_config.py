@@ -24,7 +24,8 @@ from navrl.world.loader import (
 )
 from navrl.world.schema import REQUIRED, Robot, World, f
 
-WORLD_FILES = sorted(WORLDS.glob("*.yaml")) + sorted((WORLDS / "heldout").glob("*.yaml"))
+WORLD_FILES = sorted(WORLDS.glob("*.yaml")) + sorted((WORLDS / "heldout").glob("*.yaml")) \
+    + sorted((WORLDS / "validation").glob("*.yaml"))
 BASE = "missions: {A: [[5, 5], [8, 5]]}\n"
 
 
