@@ -368,6 +368,60 @@ def heldout_table(results: dict, seeds: list[int]) -> list[str]:
     return lines
 
 
+VALIDATION_CASES, VALIDATION_SEED = 100, 100
+
+
+def _validation_case(path: str, weights: str) -> list[float]:
+    """[success, collision, timeout] of a weights file on a validation world's cases."""
+    from navrl.agent.policies import make_policy
+    from navrl.agent.settings import apply_weights_settings
+    from navrl.agent.weights import load_weights
+    from navrl.run.evaluate import evaluate, summarize_eval
+    from navrl.world import load_world
+
+    world = apply_weights_settings(load_world(path), load_weights(weights)[1], weights)
+    s = summarize_eval(evaluate(world, make_policy("learned", world, weights), VALIDATION_CASES,
+                                VALIDATION_SEED, worlds=VALIDATION_CASES))
+    return [s["success_rate"], s["collision_rate"], s["timeout_rate"]]
+
+
+def on_validation_worlds(abl: Path, rows: list[dict], jobs: int) -> dict:
+    """{variant (seed S): {world: [success, collision, timeout]}} of each finished ablation
+    trial's best.npz on worlds/validation/ (the worlds the doorway ingredients were tuned on;
+    case seed 100), cached in ABL/validation.json."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    cache_path = abl / "validation.json"
+    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    todo = []
+    for r in rows:
+        if r["kind"] != "train" or r["mission"] != "A" or r["status"] != "ok":
+            continue
+        label = f"{r['variant']} (seed {r['seed']})"
+        got = cache.setdefault(label, {})
+        for path in sorted((ROOT / "worlds" / "validation").glob("*.yaml")):
+            if path.stem not in got:
+                folder = f"{r['variant']}-s{r['seed']}-{r['trial'][:8]}"
+                todo.append((label, path, str(abl / "trials" / folder / "best.npz")))
+    with ProcessPoolExecutor(max(1, jobs)) as pool:
+        futures = {pool.submit(_validation_case, str(p), w): (label, p) for label, p, w in todo}
+        for future in futures:
+            label, path = futures[future]
+            cache[label][path.stem] = future.result()
+            print(f"validation {path.stem} {label}: {cache[label][path.stem]}", flush=True)
+            cache_path.write_text(json.dumps(cache, indent=1))
+    return cache
+
+
+def validation_table(found: dict) -> list[str]:
+    worlds = sorted({w for got in found.values() for w in got})
+    lines = ["| variant | " + " | ".join(worlds) + " |", "|---|" + "---|" * len(worlds)]
+    for label, got in found.items():
+        lines.append(f"| {label} | " + " | ".join(
+            f"{pct(got[w][0])} / {pct(got[w][1])}" if w in got else "-" for w in worlds) + " |")
+    return lines
+
+
 def ablation_table(rows: list[dict]) -> list[str]:
     lines = ["| variant | mission | seeds | success | collision | timeout | collisions per leg | "
              "timeouts per leg | train s (mean) | env steps |",
@@ -395,7 +449,7 @@ def ablation_table(rows: list[dict]) -> list[str]:
 
 
 def document(rows, shipped, held, curve, img, seeds, ablations, timing,
-             ablation_note="", best_at=None, budget=0) -> str:
+             ablation_note="", best_at=None, budget=0, on_validation=None) -> str:
     out = [BEGIN, "", "## The navigator", "",
            "Written by `python benchmarks/navigator_study.py` (the sweep `sweeps/navigator.yaml`"
            ", then the held-out worlds). Training: `navrl train a --profile navigator --seed S`"
@@ -441,6 +495,12 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
                 "benchmarks/navigator_study.py --ablations"
                 + (f" {ablation_note}" if ablation_note else "") + "`.", ""] \
             + ablation_table(ablations) + ["", ablation_reading(ablations)]
+        if on_validation:
+            out += ["", f"The same trials' best.npz on the validation worlds (worlds/validation/, "
+                    f"{VALIDATION_CASES} cases each of case seed {VALIDATION_SEED}; the worlds "
+                    "with doorways the map-aware shield, the dynamic-only hint and the doorway "
+                    "rooms were tuned on, so a look at what each ingredient does there, not a "
+                    "held-out result): success / collision", ""] + validation_table(on_validation)
         import yaml
 
         planned = [v["name"] for v in yaml.safe_load(
@@ -476,7 +536,7 @@ def main(argv: list[str] | None = None) -> None:
     held = heldout(out, trials, args.jobs)
     curve = curves(trials)
     img = picture(curve, ROOT / "docs" / "img" / "navigator-validation.png")
-    ablations = None
+    ablations = on_validation = None
     if args.ablations or args.ablations_finished:
         extra = [f"--seed={x}" for x in args.ablation_seeds.split(",") if x]
         if args.ablation_steps:
@@ -489,6 +549,7 @@ def main(argv: list[str] | None = None) -> None:
             ablations = [r for r in ablations if r["kind"] != "train"
                          or r["env_steps"] in ("", None) or
                          abs(int(r["env_steps"]) - args.ablation_steps) < 10_000]
+        on_validation = on_validation_worlds(abl, ablations, args.jobs)
     train_s = [float(r["train_s"]) for r in rows if r["variant"] == "navigator"
                and r["mission"] == "A" and r["train_s"]]
     steps = {r["env_steps"] for r in rows if r["variant"] == "navigator" and r["env_steps"]}
@@ -507,7 +568,7 @@ def main(argv: list[str] | None = None) -> None:
                for s, f in trials.items()}
     budget = max(int(x) for x in steps)
     section = document(rows, shipped, held, curve, img, sorted(trials), ablations, timing, note,
-                       best_at, budget)
+                       best_at, budget, on_validation)
     if BEGIN in text:
         head, rest = text.split(BEGIN, 1)
         text = head + section + rest.split(END, 1)[1]
