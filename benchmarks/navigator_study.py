@@ -32,6 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results.md"
 BEGIN, END = "<!-- navigator: written by benchmarks/navigator_study.py -->", "<!-- /navigator -->"
 HELDOUT_CASES, CASE_SEED, A_CASES = 200, 6000, 1000
+VALIDATION_CASES, VALIDATION_SEED = 100, 100  # the ablations' look at worlds/validation/
 BASELINES = ("potential-field", "potential-field+shield", "potential-field+guide")
 # The shipped weights of the other learned profiles, judged beside the navigator.
 SHIPPED = (("shaped", ROOT / "worlds" / "weights" / "a-shaped.npz"),
@@ -135,8 +136,10 @@ def per_leg(row: dict) -> tuple[float, float]:
     return int(row["collision_count"]) / legs, int(row["timeout_count"]) / legs
 
 
-def _heldout_case(path: str, label: str, weights: str | None) -> list[float]:
-    """[success, collision, timeout] of one policy on one held-out world's cases."""
+def _world_case(path: str, label: str, weights: str | None, cases: int = HELDOUT_CASES,
+                seed: int = CASE_SEED) -> list[float]:
+    """[success, collision, timeout] of one policy (``label``, or the learned one of
+    ``weights``) on ``cases`` cases of seed ``seed`` of one world."""
     from navrl.agent.policies import make_policy
     from navrl.agent.settings import apply_weights_settings
     from navrl.agent.weights import load_weights
@@ -147,15 +150,29 @@ def _heldout_case(path: str, label: str, weights: str | None) -> list[float]:
     if weights is not None:
         world = apply_weights_settings(world, load_weights(weights)[1], weights)
     policy = make_policy("learned" if weights else label, world, weights)
-    s = summarize_eval(evaluate(world, policy, HELDOUT_CASES, CASE_SEED, worlds=HELDOUT_CASES))
+    s = summarize_eval(evaluate(world, policy, cases, seed, worlds=cases))
     return [s["success_rate"], s["collision_rate"], s["timeout_rate"]]
+
+
+def _run_cached(cache: dict, cache_path: Path, todo: list, jobs: int) -> dict:
+    """Evaluate ``todo`` (outer key, inner key, world path, label, weights, cases, seed),
+    ``jobs`` at a time, into ``cache[outer][inner]``, writing ``cache_path`` after each."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max(1, jobs)) as pool:
+        futures = {pool.submit(_world_case, str(p), label, w, n, seed): (outer, inner)
+                   for outer, inner, p, label, w, n, seed in todo}
+        for future in futures:
+            outer, inner = futures[future]
+            cache[outer][inner] = future.result()
+            print(f"{outer} {inner}: {cache[outer][inner]}", flush=True)
+            cache_path.write_text(json.dumps(cache, indent=1))
+    return cache
 
 
 def heldout(out: Path, trials: dict[int, Path], jobs: int = 1) -> dict:
     """{world: {policy label: [success, collision, timeout]}}, cached in OUT/heldout.json;
     ``jobs`` evaluations at a time."""
-    from concurrent.futures import ProcessPoolExecutor
-
     cache_path = out / "heldout.json"
     cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
     todo = []
@@ -163,16 +180,9 @@ def heldout(out: Path, trials: dict[int, Path], jobs: int = 1) -> dict:
         got = cache.setdefault(path.stem, {})
         labels = [(f"navigator s{s}", str(folder / "best.npz")) for s, folder in trials.items()]
         labels += [(b, None) for b in BASELINES] + [(n, str(w)) for n, w in SHIPPED]
-        todo += [(path, label, weights) for label, weights in labels if label not in got]
-    with ProcessPoolExecutor(max(1, jobs)) as pool:
-        futures = {pool.submit(_heldout_case, str(p), label, w): (p, label)
-                   for p, label, w in todo}
-        for future in futures:
-            path, label = futures[future]
-            cache[path.stem][label] = future.result()
-            print(f"{path.stem} {label}: {cache[path.stem][label]}", flush=True)
-            cache_path.write_text(json.dumps(cache, indent=1))
-    return cache
+        todo += [(path.stem, label, path, label, weights, HELDOUT_CASES, CASE_SEED)
+                 for label, weights in labels if label not in got]
+    return _run_cached(cache, cache_path, todo, jobs)
 
 
 def shipped_on_a(out: Path) -> dict:
@@ -368,29 +378,10 @@ def heldout_table(results: dict, seeds: list[int]) -> list[str]:
     return lines
 
 
-VALIDATION_CASES, VALIDATION_SEED = 100, 100
-
-
-def _validation_case(path: str, weights: str) -> list[float]:
-    """[success, collision, timeout] of a weights file on a validation world's cases."""
-    from navrl.agent.policies import make_policy
-    from navrl.agent.settings import apply_weights_settings
-    from navrl.agent.weights import load_weights
-    from navrl.run.evaluate import evaluate, summarize_eval
-    from navrl.world import load_world
-
-    world = apply_weights_settings(load_world(path), load_weights(weights)[1], weights)
-    s = summarize_eval(evaluate(world, make_policy("learned", world, weights), VALIDATION_CASES,
-                                VALIDATION_SEED, worlds=VALIDATION_CASES))
-    return [s["success_rate"], s["collision_rate"], s["timeout_rate"]]
-
-
 def on_validation_worlds(abl: Path, rows: list[dict], jobs: int) -> dict:
     """{variant (seed S): {world: [success, collision, timeout]}} of each finished ablation
     trial's best.npz on worlds/validation/ (the worlds the doorway ingredients were tuned on;
     case seed 100), cached in ABL/validation.json."""
-    from concurrent.futures import ProcessPoolExecutor
-
     cache_path = abl / "validation.json"
     cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
     todo = []
@@ -402,15 +393,10 @@ def on_validation_worlds(abl: Path, rows: list[dict], jobs: int) -> dict:
         for path in sorted((ROOT / "worlds" / "validation").glob("*.yaml")):
             if path.stem not in got:
                 folder = f"{r['variant']}-s{r['seed']}-{r['trial'][:8]}"
-                todo.append((label, path, str(abl / "trials" / folder / "best.npz")))
-    with ProcessPoolExecutor(max(1, jobs)) as pool:
-        futures = {pool.submit(_validation_case, str(p), w): (label, p) for label, p, w in todo}
-        for future in futures:
-            label, path = futures[future]
-            cache[label][path.stem] = future.result()
-            print(f"validation {path.stem} {label}: {cache[label][path.stem]}", flush=True)
-            cache_path.write_text(json.dumps(cache, indent=1))
-    return cache
+                todo.append((label, path.stem, path, "learned",
+                             str(abl / "trials" / folder / "best.npz"), VALIDATION_CASES,
+                             VALIDATION_SEED))
+    return _run_cached(cache, cache_path, todo, jobs)
 
 
 def validation_table(found: dict) -> list[str]:

@@ -36,6 +36,7 @@ from navrl.world.layout import StaticLayout, static_layout
 from navrl.world.schema import Navigator, World
 
 HIT_EPS = 1e-9  # a ray shorter than the range by more than this hit something
+ON_MAP = 1e-6  # a ray hit this close to a static surface [m] hit the map
 
 #: The navigator's network outputs: the six actions, then GOAL (the Safe-State move).
 NAV_ACTIONS: tuple[str, ...] = ("F", "L30", "L60", "R30", "R60", "B", "G")
@@ -77,9 +78,6 @@ def cast(env, rows: np.ndarray, angles: np.ndarray) -> np.ndarray:
                                                      s.half[rows][:, bi],
                                                      s.heading[rows][:, bi])))
     return np.minimum(hit, env.world.sensors.range)
-
-
-ON_MAP = 1e-6  # a ray hit this close to a static surface [m] hit the map
 
 
 def map_hits(layout: StaticLayout, rays: np.ndarray, angles: np.ndarray, pose: np.ndarray,

@@ -87,9 +87,7 @@ def apply_weights_settings(world: World, meta: dict, file: str,
             continue
         by = _set_by(key, list(explicit))
         if by is not None:
-            raise WeightsError(file, f"trained with {key}={json.dumps(value)}, but --profile / "
-                                     f"--set gives {key}={json.dumps(current)}; drop that "
-                                     "setting (the weights carry their own)")
+            raise _contradiction(file, key, value, current)
         changes.append(f"{key}={json.dumps(value)}")
     # settings this navrl knows but the file predates stay the world's (their defaults)
     if not changes:
@@ -99,6 +97,12 @@ def apply_weights_settings(world: World, meta: dict, file: str,
     except WorldError as e:
         raise WeightsError(file, f"carries a setting this navrl cannot apply ({e.key}: "
                                  f"{e.message})") from None
+
+
+def _contradiction(file: str, key: str, value: Any, current: Any) -> WeightsError:
+    return WeightsError(file, f"trained with {key}={json.dumps(value)}, but --profile / --set "
+                              f"gives {key}={json.dumps(current)}; drop that setting (the "
+                              "weights carry their own)")
 
 
 def _plain(value: Any) -> Any:
@@ -118,9 +122,7 @@ def _check_navigator(world: World, meta: dict, file: str, explicit: list[str]) -
         value = _plain(trained.get(name, _NAVIGATOR_DEFAULTS[name]))
         current = _plain(getattr(world.navigator, name))
         if current != value:
-            raise WeightsError(file, f"trained with {key}={json.dumps(value)}, but --profile / "
-                                     f"--set gives {key}={json.dumps(current)}; drop that "
-                                     "setting (the weights carry their own)")
+            raise _contradiction(file, key, value, current)
 
 
 def check_init_weights(world: World, meta: dict, file: str) -> None:

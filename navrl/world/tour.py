@@ -205,6 +205,14 @@ class VisibilityGraph:
                           geometry.segment_point_distance(Pk, Qk, b))
         ok[k[cross | (near < self.r - TOL)]] = False
 
+    def _to_point(self, point: np.ndarray) -> np.ndarray:
+        """(n,) each vertex's edge length to the free ``point`` (2,): inf where the segment is
+        not clear or not tangent at the vertex (a shortest path turns only round a shape)."""
+        n = len(self.verts)
+        length = self.visible_lengths(self.verts, point[None])[:, 0]
+        length[~self._tangent(np.arange(n), np.broadcast_to(point, (n, 2)))] = np.inf
+        return length
+
     def toward(self, q: Point) -> tuple[np.ndarray, np.ndarray]:
         """(way (n,), next (n,)): each vertex's shortest way to the free point q and the next
         vertex on it (-1: q itself); inf where q cannot be reached. One Dijkstra from q, kept
@@ -215,10 +223,7 @@ class VisibilityGraph:
         if hit is not None:
             return hit
         n = len(self.verts)
-        end = np.array([key], dtype=float)
-        to_q = self.visible_lengths(self.verts, end)[:, 0]
-        to_q[~self._tangent(np.arange(n), np.broadcast_to(end[0], (n, 2)))] = np.inf
-        way, nxt = to_q.copy(), np.full(n, -1)
+        way, nxt = self._to_point(np.array(key)), np.full(n, -1)
         done = np.zeros(n, dtype=bool)
         for _ in range(n):
             u = int(np.argmin(np.where(done, np.inf, way)))
@@ -248,9 +253,7 @@ class VisibilityGraph:
         n = len(self.verts)
         if not n:
             return math.inf, []
-        from_p = self.visible_lengths(ends[:1], self.verts)[0]
-        from_p[~self._tangent(np.arange(n), np.broadcast_to(ends[0], (n, 2)))] = np.inf
-        total = from_p + way
+        total = self._to_point(ends[0]) + way
         u = int(np.argmin(total))
         if not np.isfinite(total[u]):
             return math.inf, []
