@@ -118,6 +118,7 @@ def test_resume_takes_the_settings_from_the_folder_and_names_a_differing_one(tmp
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not os.path.exists("/proc/self/maps"), reason="reads /proc/PID/maps")
 def test_ctrl_c_during_start_up_exits_130_without_a_traceback(tmp_path):
     import signal
     import time
@@ -126,7 +127,15 @@ def test_ctrl_c_during_start_up_exits_130_without_a_traceback(tmp_path):
                              str(WORLDS / "a.yaml"), "--out", str(tmp_path / "r"), "-q"],
                             stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
-    time.sleep(0.3)
+    # Python's own start-up (before any navrl code runs) is not ours to quieten: wait until
+    # NumPy's extension is mapped, which navrl.cli imports after installing its handler, so
+    # the signal lands inside the module loads (or, on a fast machine, just after them).
+    maps = f"/proc/{proc.pid}/maps"
+    while proc.poll() is None:
+        with open(maps) as f:
+            if "_multiarray_umath" in f.read():
+                break
+        time.sleep(0.005)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in err
