@@ -9,6 +9,10 @@ variants:
   - name: navigator
     profile: navigator
     about: the navigator profile, as a reference with these cases
+  - name: no-predict
+    base: navigator
+    set: [navigator.predict=false]
+    about: the shield measures from where the hits are, not where their motion takes them
   - name: no-shield
     base: navigator
     set: [navigator.shield=false]

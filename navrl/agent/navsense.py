@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from navrl.agent.guide import Guide, align
+from navrl.agent.motion import surface_motion
 from navrl.agent.policies import PotentialFieldPolicy
 from navrl.engine.sensors import ray_offsets
 from navrl.kernels import geometry as geo
@@ -37,6 +38,12 @@ from navrl.world.schema import Navigator, World
 
 HIT_EPS = 1e-9  # a ray shorter than the range by more than this hit something
 ON_MAP = 1e-6  # a ray hit this close to a static surface [m] hit the map
+# navigator.predict: previous hits within JOIN of each other outline one surface; a hit
+# farther than REACH from the last outline is new (0.35 m/s obstacles move 0.18 m a step) [m]
+JOIN, REACH = 0.4, 0.3
+# ... and hits farther than this are left still: the shield looks 2 steps (< 1.2 m) ahead,
+# plus 2 steps of their motion (< 2 REACH) [m]
+TRACK_RANGE = 2.0
 
 #: The navigator's network outputs: the six actions, then GOAL (the Safe-State move).
 NAV_ACTIONS: tuple[str, ...] = ("F", "L30", "L60", "R30", "R60", "B", "G")
@@ -115,10 +122,14 @@ class NavSensor:
         self.prev_action = np.zeros(0, np.int64)
         self.rays = np.zeros((0, self.angles.size))
         self.pose = np.zeros((0, 3))  # the robots' poses at the last observation (the shield's map)
+        # with predict: the last off-map hits in the map's frame (NaN = none), and each ray's
+        # surface motion over the last step in the robot's frame (the shield extrapolates it)
+        self.hits = np.zeros((0, self.angles.size, 2))
+        self.motion = np.zeros((0, self.angles.size, 2))
         self.guide = Guide(world, cfg.guide_clearance) if cfg.guide else None
         self.layout = static_layout(world)
         # which rays hit the static map, for the hint and the shield (when either reads it)
-        self.uses_map = cfg.hint_dynamic or cfg.static_margin is not None
+        self.uses_map = cfg.hint_dynamic or cfg.static_margin is not None or cfg.predict
         self.on_map = np.zeros((0, self.angles.size), bool)
         # where the last observation pointed the robot: bearing [rad] and way to go [m], and
         # which rows head for a sub-goal of the guide rather than the waypoint
@@ -137,19 +148,41 @@ class NavSensor:
             rays[fresh] = cast(env, fresh, self.angles[: self.k])
         return rays
 
-    def _recall(self, env) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(previous rays, previous action, known) aligned with the env's rows by episode."""
+    def _recall(self, env) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(previous rays, previous action, previous hits, known) aligned with the env's rows
+        by episode."""
         keys = env.sim.keys
         b = keys.size
         known = env.steps > 0
         if self.keys.size == b and np.array_equal(self.keys, keys):
-            return self.prev, self.prev_action, known
+            return self.prev, self.prev_action, self.hits, known
         prev = np.zeros((b, self.angles.size))
         act = np.full(b, -1, np.int64)
+        hits = np.full((b, self.angles.size, 2), np.nan)
         src, hit = align(self.keys, keys)
         prev[hit] = self.prev[src]
         act[hit] = self.prev_action[src]
-        return prev, act, known & hit
+        if self.hits.shape[0] == self.keys.size:
+            hits[hit] = self.hits[src]
+        return prev, act, hits, known & hit
+
+    def _track(self, rays: np.ndarray, pose: np.ndarray, prev_hits: np.ndarray,
+               known: np.ndarray) -> None:
+        """With predict: this step's off-map hits in the map's frame, and their surfaces'
+        motion since the last step (``motion.surface_motion``) in the robot's frame."""
+        h = pose[:, 2:3] + self.angles[None]
+        pts = np.stack([pose[:, :1] + rays * np.cos(h), pose[:, 1:2] + rays * np.sin(h)], -1)
+        pts[~(rays < self.range - HIT_EPS) | self.on_map] = np.nan
+        m = np.zeros_like(pts)
+        near = pts.copy()
+        near[rays >= TRACK_RANGE] = np.nan
+        rows = np.flatnonzero(known & ~np.isnan(near[..., 0]).all(1))
+        if rows.size:
+            m[rows] = surface_motion(prev_hits[rows], near[rows], self.angles, JOIN, REACH)
+        c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
+        self.motion = np.stack([c * m[..., 0] + s * m[..., 1], -s * m[..., 0] + c * m[..., 1]],
+                               -1)
+        self.hits = pts
 
     def observe(self, env) -> np.ndarray:
         cfg = self.cfg
@@ -157,9 +190,11 @@ class NavSensor:
         rays = self._front(env)
         if self.rear.size:
             rays = np.concatenate([rays, cast(env, np.arange(b), self.rear)], 1)
-        prev, act, known = self._recall(env)
+        prev, act, prev_hits, known = self._recall(env)
         if self.uses_map:
             self.on_map = map_hits(self.layout, rays, self.angles, env.sim.pose, self.range)
+        if cfg.predict:
+            self._track(rays, env.sim.pose, prev_hits, known)
         parts = [1.0 - rays / self.range]
         if cfg.delta:
             d = np.clip((prev - rays) / (2 * self.step_length), -1.0, 1.0)

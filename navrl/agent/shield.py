@@ -16,6 +16,12 @@ so a wall seen end-on (it drops out of every ray) is kept from as well, and it n
 ``d_col + static_margin``, since it does not move. Ray hits on the map then count for nothing;
 only the hits off the map (moving obstacles) need ``d_col + margin``. In a 1.6 m doorway a
 0.25 m margin leaves the robot's centre 0.6 m; a 0.05 m static margin leaves 1.0 m.
+
+With ``predict``, each hit is first moved by its surface's motion over the last step
+(``agent/motion.py``, measured by the sensor): to where it will be at the end point's time (one
+step), the midpoint's (half a step) and the escape's (two steps). The margin then covers only
+what that misses (motion along a surface, a change of course, the outline between rays), and
+an obstacle that closes in from the side is refused a step earlier than its distance alone says.
 """
 
 from __future__ import annotations
@@ -79,14 +85,24 @@ class Shield:
         mx, my, _ = geo.arc_endpoint(0.0, 0.0, 0.0, turn / 2, self.L / 2)
         return np.stack([np.stack([ex, ey], -1), np.stack([mx, my], -1)], 1)
 
-    def _hits(self, rays: np.ndarray, none: float, off_map: np.ndarray | None
+    def _hits(self, rays: np.ndarray, none: float, off_map: np.ndarray | None,
+              motion: np.ndarray | None = None, ahead: tuple[float, ...] = (0.0,)
               ) -> tuple[np.ndarray, np.ndarray]:
-        """The sensed hit points (B, K) in the robot's frame, ``none`` where a ray hit
-        nothing (or, with the static map, hit the map: ``off_map`` False)."""
+        """The sensed hit points (B, T, K) in the robot's frame ``ahead`` steps from now (moved
+        by ``motion`` (B, K, 2) per step, when given), ``none`` where a ray hit nothing (or,
+        with the static map, hit the map: ``off_map`` False)."""
         hit = rays < self.range - HIT_EPS
         if off_map is not None:
             hit &= off_map
-        return np.where(hit, rays * self.ca, none), np.where(hit, rays * self.sa, none)
+        x, y = (rays * self.ca)[:, None], (rays * self.sa)[:, None]
+        if motion is not None:
+            k = np.asarray(ahead)[None, :, None]
+            x, y = x + k * motion[:, None, :, 0], y + k * motion[:, None, :, 1]
+        else:
+            x = np.broadcast_to(x, (x.shape[0], len(ahead), x.shape[2]))
+            y = np.broadcast_to(y, x.shape)
+        hit = hit[:, None]
+        return np.where(hit, x, none), np.where(hit, y, none)
 
     def _off_map(self, rays: np.ndarray, pose: np.ndarray | None,
                  off_map: np.ndarray | None) -> np.ndarray | None:
@@ -112,17 +128,20 @@ class Shield:
         return self.static.distance(np.stack([wx, wy], -1)).reshape(x.shape) + credit
 
     def clearance(self, rays: np.ndarray, bearing: np.ndarray,
-                  pose: np.ndarray | None = None, off_map: np.ndarray | None = None
-                  ) -> np.ndarray:
+                  pose: np.ndarray | None = None, off_map: np.ndarray | None = None,
+                  motion: np.ndarray | None = None) -> np.ndarray:
         """rays (B, K), bearing (B,) -> (B, 7) the smallest distance from each action's
-        predicted points to a sensed hit (inf when none); with the static map (at the robots'
-        poses (B, 3)), to the map plus margin - static_margin where that is smaller."""
+        predicted points to a sensed hit (inf when none), each hit moved by ``motion`` (B, K, 2)
+        to the point's time (end point: one step, midpoint: half) when given; with the static
+        map (at the robots' poses (B, 3)), to the map plus margin - static_margin where that is
+        smaller."""
         b = rays.shape[0]
-        hx, hy = self._hits(rays, np.inf, self._off_map(rays, pose, off_map))
+        hx, hy = self._hits(rays, np.inf, self._off_map(rays, pose, off_map), motion,
+                            (1.0, 0.5))  # (B, 2, K): at the end point's and midpoint's times
         pts = np.concatenate([np.broadcast_to(self.pts, (b, NUM_ACTIONS, 2, 2)),
                               self.goal_points(bearing)[:, None]], 1)  # (B, 7, 2, 2)
-        dx = pts[..., 0][..., None] - hx[:, None, None, :]  # (B, 7, 2, K)
-        dy = pts[..., 1][..., None] - hy[:, None, None, :]
+        dx = pts[..., 0][..., None] - hx[:, None]  # (B, 7, 2, K)
+        dy = pts[..., 1][..., None] - hy[:, None]
         with np.errstate(invalid="ignore"):  # inf - inf where no ray hit
             d = np.sqrt(dx * dx + dy * dy)
         d = np.where(np.isnan(d), np.inf, d).min(-1)
@@ -131,13 +150,14 @@ class Shield:
         return d.min(-1)
 
     def escape(self, rays: np.ndarray, bearing: np.ndarray,
-               pose: np.ndarray | None = None, off_map: np.ndarray | None = None
-               ) -> np.ndarray:
+               pose: np.ndarray | None = None, off_map: np.ndarray | None = None,
+               motion: np.ndarray | None = None) -> np.ndarray:
         """(B, 7): for each first action, the best clearance over the six second actions of
-        the second end point from the current hits (and the map, as in ``clearance``, with
-        twice the credit: the escape needs two margins)."""
+        the second end point from the hits (two steps' ``motion`` on, when given; and the map,
+        as in ``clearance``, with twice the credit: the escape needs two margins)."""
         b = rays.shape[0]
-        hx, hy = self._hits(rays, 1e6, self._off_map(rays, pose, off_map))
+        hx, hy = self._hits(rays, 1e6, self._off_map(rays, pose, off_map), motion, (2.0,))
+        hx, hy = hx[:, 0], hy[:, 0]
         gh = self._goal_turn(bearing)
         if self.goal_turn_max is None:
             gx, gy = np.cos(bearing) * self.L, np.sin(bearing) * self.L
@@ -162,7 +182,8 @@ class Shield:
         so GOAL is allowed where that action is."""
         on_map = sensor.on_map if sensor.uses_map else None
         ok = self.mask(sensor.rays, sensor.goal_bearing, sensor.pose,
-                       None if on_map is None else ~on_map)
+                       None if on_map is None else ~on_map,
+                       sensor.motion if self.cfg.predict else None)
         rows = np.flatnonzero(sensor.sub_goal)
         if rows.size:
             ok[rows, GOAL_OUTPUT] = ok[rows, nearest_forward_action(sensor.goal_bearing[rows])]
@@ -172,10 +193,12 @@ class Shield:
         return ok
 
     def mask(self, rays: np.ndarray, bearing: np.ndarray, pose: np.ndarray | None = None,
-             off_map: np.ndarray | None = None) -> np.ndarray:
+             off_map: np.ndarray | None = None, motion: np.ndarray | None = None
+             ) -> np.ndarray:
         """(B, 7) bool: the allowed actions (at least one per row); ``pose`` (B, 3), the
         robots' poses, is needed with the static map (``off_map`` (B, K), the rays whose hits
-        the map does not explain, when known)."""
+        the map does not explain, when known); ``motion`` (B, K, 2), each hit's motion per
+        step in the robot's frame, extrapolates the hits (``navigator.predict``)."""
         if self.static is not None and pose is None:
             raise ValueError("a shield with the static map (static_margin) needs the poses")
         b = rays.shape[0]
@@ -186,19 +209,21 @@ class Shield:
         reach = self.L + self.d_safe + cfg.prefer
         if cfg.depth >= 2:
             reach = max(reach, 2 * self.L + self.d_safe + cfg.margin)
-        close = rays.min(1) < reach + 1e-6  # only these can refuse anything
+        ahead = rays if motion is None else rays - 2 * np.linalg.norm(motion, axis=-1)
+        close = ahead.min(1) < reach + 1e-6  # only these can refuse anything
         if self.static is not None:  # a wall seen end-on is in no ray
             close |= self.static.distance(pose[:, :2]) < reach + 1e-6
         near = np.flatnonzero(close)
         at = None if pose is None else pose[near]
         off = self._off_map(rays[near], at, None if off_map is None else off_map[near])
+        moved = None if motion is None else motion[near]
         if near.size:
-            clear[near] = self.clearance(rays[near], bearing[near], at, off)
+            clear[near] = self.clearance(rays[near], bearing[near], at, off, moved)
         ok = clear > self.d_safe
         ok[:, :NUM_ACTIONS] &= ~self.fixed_blind
         if cfg.depth >= 2 and near.size:
             esc = np.full((b, N_NAV_ACTIONS), np.inf)
-            esc[near] = self.escape(rays[near], bearing[near], at, off)
+            esc[near] = self.escape(rays[near], bearing[near], at, off, moved)
             keep = ok & (esc > self.d_safe + cfg.margin)
             ok = np.where(keep.any(1, keepdims=True), keep, ok)
         if cfg.prefer > 0:

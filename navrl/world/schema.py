@@ -290,6 +290,9 @@ class Navigator:
               "static_margin, measured on the map (a wall seen end-on too), and only ray hits "
               "off the map need d_col + margin [m]; null = every hit needs margin.", ge=0,
         le=10, omit_default=True)
+    predict: bool = f(False, "Shield: move each off-map hit by its surface's motion over the "
+                             "last step (agent/motion.py) before measuring, once per step "
+                             "ahead.", omit_default=True)
     depth: int = f(2, "Shield: 2 also keeps an escape (some second action keeps d_col + 2 "
                       "margin), where one exists.", ge=1, le=2)
     blind_deg: float = f(20.0, "Shield: an action heading farther than this from every ray "

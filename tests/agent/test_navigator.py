@@ -228,6 +228,7 @@ def test_navigator_weights_carry_their_settings(tmp_path):
 
 @pytest.mark.parametrize("key, value", [("navigator.margin", "0.1"),
                                         ("navigator.static_margin", "0.1"),
+                                        ("navigator.predict", "true"),
                                         ("navigator.guide", "false")])
 def test_a_set_contradicting_a_navigators_own_settings_is_refused(tmp_path, key, value):
     world = load_world(WORLDS / "a.yaml")
