@@ -49,7 +49,10 @@ exp-nav:experiments/LOG.md`) has the command and the numbers of every run. Steps
 are evaluation-time looks at trained weights with `benchmarks/navigator_variants.py` (e6/e7:
 `--weights worlds/weights/navigator.npz --vary guide=false,true --cases 60`, on a.yaml
 mission B and worlds/heldout/walls20, wide30x12 and big30, the unguided weights of e5 shipped
-then; e9: `--vary margin=0.15,0.2,0.25 --mission A --mission B` on e8's seed 0 best.npz).
+then; e9: `--vary margin=0.15,0.2,0.25 --mission A --mission B` on e8's seed 0 best.npz;
+e13: `--vary predict=true --vary margin=0.25,0.15,0.1 --mission A --mission B --cases 300`,
+and with `--world worlds/validation/rooms20.yaml --world worlds/validation/doors18.yaml
+--cases 200`, on e12's seed 0 best.npz, `git show 30ec1e4:worlds/weights/navigator.npz`).
 Each step is one training run: a direction, not a result over seeds like the tables above. Mission A/B
 success on 200 validation cases of seed 100 unless noted; the potential field there: A 95.5 %,
 B 81.5 %.
@@ -67,7 +70,9 @@ B 81.5 %.
 | e9 | e8's seed 0 evaluated with a shield margin of 0.2 / 0.25 m instead of 0.15 (200 cases of seed 100) | 97.5 % → 99.0 % / 99.0 % | 98.0 % → 98.0 % / 98.5 % |
 | e10 | e8 with the 0.25 m margin in training too (shipped before e12) | 97.5 % | 97.5 % |
 | e11 | e10's shipped seed 0 evaluated with the static map in the shield (`static_margin` 0.05 m) and the potential-field hint over moving obstacles only (`hint_dynamic`); on the validation worlds (100 cases of seed 100 each): doors18 40 % → 94 %, stubs14 0 % → 91 %, rooms20 0 % → 70 % (27 % collisions) | 97.0 % | 96.5 % |
-| e12 | e11's two settings in training too, and 30 % of the generated rooms with doorways = the profile | the tables above | |
+| e12 | e11's two settings in training too, and 30 % of the generated rooms with doorways (shipped before e14) | 97.5 % (1,000 cases of seed 6000 in that study; 3 seeds 96.7 %) | 98.7 % (3 seeds 97.9 %) |
+| e13 | e12's shipped seed 0 evaluated with the shield moving each moving obstacle's hits by their last step's motion (`predict`), margin 0.25 / 0.15 / 0.1 m (300 cases of seed 100; B without predict not measured); on the validation worlds (200 cases of seed 100): rooms20 84.5 % → 76.5 % / 89.5 % / 86.5 %, doors18 97.0 % → - / 98.5 % / 97.5 % | 97.3 % → 98.3 % / 98.7 % / 99.7 % | - → - / 98.3 % / 99.0 % |
+| e14 | e13's predict with the 0.1 m margin in training too = the profile | the tables above | |
 
 Step e8 was a sweep, so its numbers are of the report cases: they showed the collisions still
 above 2 %, and the margin of e9 was then chosen on validation cases only. Steps e6 and e7

@@ -21,6 +21,10 @@ a note says so.
     python benchmarks/train_speed.py --worlds 1024 --json # one JSON object per row
     python benchmarks/train_speed.py --replay-sizes 10000,100000,1000000 --worlds 1024
     python benchmarks/train_speed.py --worlds 1024 --two-cores   # both cores, at most
+    python benchmarks/train_speed.py --learner navigator --worlds 384 --no-sb3
+
+``--learner navigator`` times the navigator profile's own loop (run/navtrain.py: sensing, the
+shield and the guide in ``act``, new worlds in ``swap``) with B worlds in its 8 groups.
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 WORLD = ROOT / "worlds" / "a.yaml"
-PHASES = ("sim", "act", "replay", "update", "log")
+PHASES = ("sim", "act", "replay", "update", "log", "swap")
 
 
 def _settings(learner: str, b: int, replay_size: int) -> tuple[str, list[str]]:
@@ -54,44 +58,66 @@ def _settings(learner: str, b: int, replay_size: int) -> tuple[str, list[str]]:
     return learner, common
 
 
-def _timed(obj, name: str, bucket: dict, key: str) -> None:
-    """Wrap ``obj.name`` so its wall time adds to ``bucket[key]``."""
-    inner = getattr(obj, name)
+class Clock:
+    """Wall time per phase of wrapped calls, exclusive: the time of a wrapped call made inside
+    another counts for the inner one's phase only, so the shares add up to at most 1."""
 
-    def wrapper(*args, **kwargs):
-        t0 = time.perf_counter()
-        try:
-            return inner(*args, **kwargs)
-        finally:
-            bucket[key] += time.perf_counter() - t0
-    setattr(obj, name, wrapper)
+    def __init__(self):
+        self.total = dict.fromkeys(PHASES, 0.0)
+        self.stack: list[list] = []  # [phase, time its current stretch began]
+
+    def reset(self) -> None:
+        self.total = dict.fromkeys(PHASES, 0.0)
+
+    def wrap(self, obj, name: str, phase: str) -> None:
+        """Wrap ``obj.name`` (an instance's or a class's method) to time it as ``phase``."""
+        inner = getattr(obj, name)
+        clock = self
+
+        def wrapper(*args, **kwargs):
+            now = time.perf_counter()
+            if clock.stack:  # pause the caller's phase
+                outer = clock.stack[-1]
+                clock.total[outer[0]] += now - outer[1]
+            clock.stack.append([phase, now])
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                now = time.perf_counter()
+                done = clock.stack.pop()
+                clock.total[done[0]] += now - done[1]
+                if clock.stack:
+                    clock.stack[-1][1] = now
+        setattr(obj, name, wrapper)
 
 
 def measure_one(learner: str, b: int, replay_size: int, seconds: float) -> dict:
     """One configuration, in this process."""
-    from navrl.engine.env import VecEnv
     from navrl.memory import tune_malloc
     from navrl.run.train import Trainer
     from navrl.world.loader import load_world
     from navrl.world.profiles import apply_preset
 
     tune_malloc()
+    if learner == "navigator":
+        return measure_navigator(b, seconds)
     preset, sets = _settings(learner, b, replay_size)
     world = apply_preset(load_world(WORLD), preset, sets)
     with tempfile.TemporaryDirectory() as tmp:
         trainer = Trainer(world, Path(tmp) / "run")
         trainer.save_checkpoint = lambda *a, **k: None  # the disk's cost, not the loop's
-        bucket = dict.fromkeys(PHASES, 0.0)
+        clock = Clock()
+        bucket = clock.total
         lr = trainer.learner
-        _timed(trainer.env, "step", bucket, "sim")
-        _timed(lr, "act", bucket, "act")
-        _timed(trainer, "_log", bucket, "log")
+        clock.wrap(trainer.env, "step", "sim")
+        clock.wrap(lr, "act", "act")
+        clock.wrap(trainer, "_log", "log")
         if hasattr(lr, "update"):
-            _timed(lr, "update", bucket, "update")
-            _timed(lr.replay, "add", bucket, "replay")
-            _timed(lr.replay, "sample", bucket, "update")
+            clock.wrap(lr, "update", "update")
+            clock.wrap(lr.replay, "add", "replay")
+            clock.wrap(lr.replay, "sample", "update")
             if lr.window is not None:
-                _timed(lr.window, "push", bucket, "replay")
+                clock.wrap(lr.window, "push", "replay")
         # warm-up: until learning has started (or 2 s), then the timed window
         state = {"phase": "warm", "t": time.perf_counter(), "steps": 0, "updates": 0,
                  "samples": 0}
@@ -104,28 +130,20 @@ def measure_one(learner: str, b: int, replay_size: int, seconds: float) -> dict:
                 if stored >= starts and now - state["t"] > 0.5 or now - state["t"] > 20:
                     state.update(phase="timed", t=now, steps=trainer.env_steps,
                                  updates=lr.n_updates, samples=getattr(lr, "samples", 0))
-                    for k in bucket:
-                        bucket[k] = 0.0
+                    clock.reset()
                 return False
             return now - state["t"] >= seconds
 
         trainer.should_stop = should_stop
         trainer.run()
         elapsed = time.perf_counter() - state["t"]
+        bucket = clock.total
         env_steps = trainer.env_steps - state["steps"]
         updates = lr.n_updates - state["updates"]
         samples = getattr(lr, "samples", 0) - state["samples"]
         stored_per_step = env_steps  # upper bound; the ratio below is measured
         ratio = getattr(lr, "replay_ratio", None)
-    # the pure simulator, same worlds, same process
-    env = VecEnv(world, b, 0)
-    env.reset()
-    rng = np.random.default_rng(0)
-    t0, n = time.perf_counter(), 0
-    while time.perf_counter() - t0 < seconds:
-        env.step(rng.integers(0, 6, b))
-        n += 1
-    sim_rate = n * b / (time.perf_counter() - t0)
+    sim_rate = _pure_sim(world, b, seconds)  # same worlds, same process
     phases = {k: round(v / elapsed, 4) for k, v in bucket.items()}
     phases["other"] = round(max(0.0, 1 - sum(phases.values())), 4)
     return {"worlds": b, "learner": learner, "replay_size": replay_size,
@@ -137,6 +155,86 @@ def measure_one(learner: str, b: int, replay_size: int, seconds: float) -> dict:
             "samples_per_update": round(samples / updates, 1) if updates else 0,
             "replay_ratio": round(ratio, 4) if ratio is not None else None,
             "samples_per_transition_timed": round(samples / max(stored_per_step, 1), 4),
+            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+            "phases": phases, "seconds": round(elapsed, 2)}
+
+
+def _pure_sim(world, b: int, seconds: float) -> float:
+    """env-steps/s of ``VecEnv.step`` alone with random actions, ``b`` worlds of ``world``."""
+    from navrl.engine.env import VecEnv
+
+    env = VecEnv(world, b, 0)
+    env.reset()
+    rng = np.random.default_rng(0)
+    t0, n = time.perf_counter(), 0
+    while time.perf_counter() - t0 < seconds:
+        env.step(rng.integers(0, 6, b))
+        n += 1
+    return n * b / (time.perf_counter() - t0)
+
+
+def measure_navigator(b: int, seconds: float) -> dict:
+    """The navigator profile's own loop (run/navtrain.py) with ``b`` worlds in its 8 groups
+    (the profile's 384 = 8 x 48), in this process. ``act`` is sensing (rays, guide, the
+    field's hint), the shield and the network's forward pass; ``swap`` gives a group a new
+    world (generating it, planning its graph); validation is off (train.validate_every=null),
+    and the teacher stays at its starting probability (the budget is endless)."""
+    from navrl.agent.navlearner import GridReplay, NStepDQN
+    from navrl.agent.navsense import NavSensor
+    from navrl.agent.shield import Shield
+    from navrl.engine.env import VecEnv
+    from navrl.run.navtrain import NavTrainer
+    from navrl.world.loader import load_world
+    from navrl.world.profiles import apply_preset
+
+    groups = 8
+    world = apply_preset(load_world(WORLD), "navigator", [
+        f"navigator.slot_worlds={max(1, b // groups)}", "train.steps=1000000000000",
+        "train.validate_every=null"])
+    clock = Clock()
+    for cls, name, phase in ((VecEnv, "step", "sim"), (NavSensor, "observe", "act"),
+                             (Shield, "mask_for", "act"), (NStepDQN, "q", "act"),
+                             (GridReplay, "add_state", "replay"),
+                             (GridReplay, "add_outcome", "replay"),
+                             (NStepDQN, "update", "update"), (NavTrainer, "_swap", "swap"),
+                             (NavTrainer, "_report", "log"),
+                             (NavTrainer, "_progress_row", "log"),
+                             (NavTrainer, "_write_progress", "log")):
+        clock.wrap(cls, name, phase)
+    with tempfile.TemporaryDirectory() as tmp:
+        trainer = NavTrainer(world, Path(tmp) / "run")
+        agent = world.agent
+        state = {"phase": "warm", "t": time.perf_counter(), "steps": 0, "updates": 0}
+
+        def should_stop() -> bool:
+            now = time.perf_counter()
+            if state["phase"] == "warm":
+                if trainer.replay.ready(agent.n_step, agent.learning_starts) \
+                        and now - state["t"] > 0.5 or now - state["t"] > 120:
+                    state.update(phase="timed", t=now, steps=trainer.env_steps,
+                                 batched=trainer.batched_steps)
+                    clock.reset()
+                return False
+            return now - state["t"] >= seconds
+
+        trainer.should_stop = should_stop
+        trainer.run()
+        elapsed = time.perf_counter() - state["t"]
+        bucket = dict(clock.total)
+        env_steps = trainer.env_steps - state["steps"]
+        updates = (trainer.batched_steps - state["batched"]) * agent.updates_per_step
+        n = trainer.n_worlds
+    sim_rate = _pure_sim(load_world(WORLD), n, seconds)
+    phases = {k: round(v / elapsed, 4) for k, v in bucket.items()}
+    phases["other"] = round(max(0.0, 1 - sum(phases.values())), 4)
+    return {"worlds": n, "learner": "navigator", "replay_size": world.navigator.replay_steps * n,
+            "batch_size": agent.batch_size,
+            "env_steps_per_s": round(env_steps / elapsed, 1),
+            "sim_env_steps_per_s": round(sim_rate, 1),
+            "share_of_sim": round(env_steps / elapsed / sim_rate, 4),
+            "updates_per_s": round(updates / elapsed, 2),
+            "samples_per_update": agent.batch_size,
+            "replay_ratio": round(agent.batch_size * agent.updates_per_step / n, 4),
             "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
             "phases": phases, "seconds": round(elapsed, 2)}
 
