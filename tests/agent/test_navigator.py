@@ -167,12 +167,13 @@ def test_sensor_memory_gives_the_range_change_and_previous_action():
 
 
 @pytest.mark.slow
-def test_navigator_cases_do_not_depend_on_how_many_run_at_once():
-    # the memory (range changes, previous action) is keyed by episode: evaluate's batching and
-    # its shrinking of the env cannot change a case
+@pytest.mark.parametrize("settings", [{}, {"predict": True, "static_margin": 0.05}])
+def test_navigator_cases_do_not_depend_on_how_many_run_at_once(settings):
+    # the memory (range changes, previous action, the hits the motion is measured from) is
+    # keyed by episode: evaluate's batching and its shrinking of the env cannot change a case
     world = load_world(WORLDS / "tiny.yaml")
-    a = evaluate(world, untrained(world), 6, seed=100, worlds=6).records
-    b = evaluate(world, untrained(world), 6, seed=100, worlds=2).records
+    a = evaluate(world, untrained(world, **settings), 6, seed=100, worlds=6).records
+    b = evaluate(world, untrained(world, **settings), 6, seed=100, worlds=2).records
     assert np.array_equal(a.outcome, b.outcome) and np.array_equal(a.steps, b.steps)
 
 
