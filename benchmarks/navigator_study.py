@@ -70,7 +70,7 @@ B 81.5 %.
 | e9 | e8's seed 0 evaluated with a shield margin of 0.2 / 0.25 m instead of 0.15 (200 cases of seed 100) | 97.5 % → 99.0 % / 99.0 % | 98.0 % → 98.0 % / 98.5 % |
 | e10 | e8 with the 0.25 m margin in training too (shipped before e12) | 97.5 % | 97.5 % |
 | e11 | e10's shipped seed 0 evaluated with the static map in the shield (`static_margin` 0.05 m) and the potential-field hint over moving obstacles only (`hint_dynamic`); on the validation worlds (100 cases of seed 100 each): doors18 40 % → 94 %, stubs14 0 % → 91 %, rooms20 0 % → 70 % (27 % collisions) | 97.0 % | 96.5 % |
-| e12 | e11's two settings in training too, and 30 % of the generated rooms with doorways (shipped before e14) | 97.5 % (1,000 cases of seed 6000 in that study; 3 seeds 96.7 %) | 98.7 % (3 seeds 97.9 %) |
+| e12 | e11's two settings in training too, and 30 % of the generated rooms with doorways (shipped before e14) | 97.5 % (1,000 cases of seed 6000 in that study, `python benchmarks/navigator_study.py` at commit 30ec1e4; 3 seeds 96.7 %, collisions 3.3 %; held-out means maze16 53.3 %, offices24 86.8 %) | 98.7 % (3 seeds 97.9 %) |
 | e13 | e12's shipped seed 0 evaluated with the shield moving each moving obstacle's hits by their last step's motion (`predict`), margin 0.25 / 0.15 / 0.1 m (300 cases of seed 100; B without predict not measured); on the validation worlds (200 cases of seed 100): rooms20 84.5 % → 76.5 % / 89.5 % / 86.5 %, doors18 97.0 % → - / 98.5 % / 97.5 % | 97.3 % → 98.3 % / 98.7 % / 99.7 % | - → - / 98.3 % / 99.0 % |
 | e14 | e13's predict with the 0.1 m margin in training too = the profile | the tables above | |
 
