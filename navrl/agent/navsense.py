@@ -7,7 +7,9 @@ Beyond the paper (its 16-value state is ``perception.encoding``). A ``NavSensor`
 the ranges one step ago (so an approaching obstacle differs from a receding one) and the action
 taken. That memory is keyed by the episode key (``env.sim.keys``), so it survives
 ``navrl.run.evaluate``'s shrinking of the env (``VecEnv.subset``), and a new episode starts with
-none (changes 0, no previous action).
+none (changes 0, no previous action). With ``navigator.predict`` it also keeps the last hits off
+the static map, in the map's frame, from which ``agent/motion.py`` measures each sensed
+surface's motion for the shield (``motion``).
 
 The front fan is the env's own scan (``env.last_scan.ray_range``); the rear rays (the
 ``navigator.rear_deg`` angles, behind the +-105 deg fan) are cast here against the same
