@@ -100,10 +100,11 @@ Tried and left out: a shield memory of the last 4 observations' hits (no gain wi
 A 97.5 %, B 94.5 %); evaluating without the Safe-State rule (A 97.5 %, B 93.5 %: better on
 A, worse on B); no buffer (prefer 0) or a depth-1 shield at evaluation (A 94.5 %, B 91.5-94.5 %).
 With the shield off at evaluation the same weights collide on about 69 % of tours: the shield
-is what keeps them safe, the network is what gets them there. The remaining collisions on A
-are mostly side approaches where no action keeps the shield's clearance (the obstacle closes
-in faster than the robot can turn away) and wall stubs seen end-on (a zero-thickness segment
-seen edge-on drops out of every ray); without the guide, the held-out failures were timeouts
+is what keeps them safe, the network is what gets them there. Up to e10 the remaining
+collisions on A were mostly side approaches where no action keeps the shield's clearance (the
+obstacle closes in faster than the robot can turn away; e13's prediction refuses it a step
+earlier) and wall stubs seen end-on (a zero-thickness segment seen edge-on drops out of every
+ray; e11's static map sees it); without the guide, the held-out failures were timeouts
 where a waypoint lies behind a wall, a trap for every reactive policy here (ablation
 no-guide).
 """
