@@ -90,6 +90,36 @@ class Clock:
                     clock.stack[-1][1] = now
         setattr(obj, name, wrapper)
 
+    def shares(self, elapsed: float) -> dict:
+        """Each phase's share of ``elapsed`` seconds, and the rest as ``other``."""
+        phases = {k: round(v / elapsed, 4) for k, v in self.total.items()}
+        phases["other"] = round(max(0.0, 1 - sum(phases.values())), 4)
+        return phases
+
+
+class Window:
+    """A trainer's ``should_stop``: warm up until ``ready()`` (at least 0.5 s, at most
+    ``warm_max`` s), then keep ``mark()``'s counters as ``start``, reset the clock, and stop
+    ``seconds`` later."""
+
+    def __init__(self, clock: Clock, seconds: float, ready, mark, warm_max: float):
+        self.clock, self.seconds, self.ready, self.mark = clock, seconds, ready, mark
+        self.warm_max = warm_max
+        self.t = time.perf_counter()
+        self.start: dict | None = None
+
+    def __call__(self) -> bool:
+        now = time.perf_counter()
+        if self.start is None:
+            if self.ready() and now - self.t > 0.5 or now - self.t > self.warm_max:
+                self.t, self.start = now, self.mark()
+                self.clock.reset()
+            return False
+        return now - self.t >= self.seconds
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t
+
 
 def measure_one(learner: str, b: int, replay_size: int, seconds: float) -> dict:
     """One configuration, in this process."""
@@ -107,7 +137,6 @@ def measure_one(learner: str, b: int, replay_size: int, seconds: float) -> dict:
         trainer = Trainer(world, Path(tmp) / "run")
         trainer.save_checkpoint = lambda *a, **k: None  # the disk's cost, not the loop's
         clock = Clock()
-        bucket = clock.total
         lr = trainer.learner
         clock.wrap(trainer.env, "step", "sim")
         clock.wrap(lr, "act", "act")
@@ -118,34 +147,22 @@ def measure_one(learner: str, b: int, replay_size: int, seconds: float) -> dict:
             clock.wrap(lr.replay, "sample", "update")
             if lr.window is not None:
                 clock.wrap(lr.window, "push", "replay")
-        # warm-up: until learning has started (or 2 s), then the timed window
-        state = {"phase": "warm", "t": time.perf_counter(), "steps": 0, "updates": 0,
-                 "samples": 0}
         starts = world.agent.learning_starts
-
-        def should_stop() -> bool:
-            now = time.perf_counter()
-            if state["phase"] == "warm":
-                stored = len(lr.replay) if hasattr(lr, "replay") else starts
-                if stored >= starts and now - state["t"] > 0.5 or now - state["t"] > 20:
-                    state.update(phase="timed", t=now, steps=trainer.env_steps,
-                                 updates=lr.n_updates, samples=getattr(lr, "samples", 0))
-                    clock.reset()
-                return False
-            return now - state["t"] >= seconds
-
-        trainer.should_stop = should_stop
+        # warm-up: until learning has started (or 20 s), then the timed window
+        window = Window(clock, seconds,
+                        lambda: (len(lr.replay) if hasattr(lr, "replay") else starts) >= starts,
+                        lambda: {"steps": trainer.env_steps, "updates": lr.n_updates,
+                                 "samples": getattr(lr, "samples", 0)}, warm_max=20)
+        trainer.should_stop = window
         trainer.run()
-        elapsed = time.perf_counter() - state["t"]
-        bucket = clock.total
-        env_steps = trainer.env_steps - state["steps"]
-        updates = lr.n_updates - state["updates"]
-        samples = getattr(lr, "samples", 0) - state["samples"]
+        elapsed = window.elapsed()
+        env_steps = trainer.env_steps - window.start["steps"]
+        updates = lr.n_updates - window.start["updates"]
+        samples = getattr(lr, "samples", 0) - window.start["samples"]
         stored_per_step = env_steps  # upper bound; the ratio below is measured
         ratio = getattr(lr, "replay_ratio", None)
     sim_rate = _pure_sim(world, b, seconds)  # same worlds, same process
-    phases = {k: round(v / elapsed, 4) for k, v in bucket.items()}
-    phases["other"] = round(max(0.0, 1 - sum(phases.values())), 4)
+    phases = clock.shares(elapsed)
     return {"worlds": b, "learner": learner, "replay_size": replay_size,
             "batch_size": world.agent.batch_size,
             "env_steps_per_s": round(env_steps / elapsed, 1),
@@ -204,29 +221,18 @@ def measure_navigator(b: int, seconds: float) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         trainer = NavTrainer(world, Path(tmp) / "run")
         agent = world.agent
-        state = {"phase": "warm", "t": time.perf_counter(), "steps": 0, "updates": 0}
-
-        def should_stop() -> bool:
-            now = time.perf_counter()
-            if state["phase"] == "warm":
-                if trainer.replay.ready(agent.n_step, agent.learning_starts) \
-                        and now - state["t"] > 0.5 or now - state["t"] > 120:
-                    state.update(phase="timed", t=now, steps=trainer.env_steps,
-                                 batched=trainer.batched_steps)
-                    clock.reset()
-                return False
-            return now - state["t"] >= seconds
-
-        trainer.should_stop = should_stop
+        window = Window(clock, seconds,
+                        lambda: trainer.replay.ready(agent.n_step, agent.learning_starts),
+                        lambda: {"steps": trainer.env_steps, "batched": trainer.batched_steps},
+                        warm_max=120)
+        trainer.should_stop = window
         trainer.run()
-        elapsed = time.perf_counter() - state["t"]
-        bucket = dict(clock.total)
-        env_steps = trainer.env_steps - state["steps"]
-        updates = (trainer.batched_steps - state["batched"]) * agent.updates_per_step
+        elapsed = window.elapsed()
+        phases = clock.shares(elapsed)
+        env_steps = trainer.env_steps - window.start["steps"]
+        updates = (trainer.batched_steps - window.start["batched"]) * agent.updates_per_step
         n = trainer.n_worlds
     sim_rate = _pure_sim(load_world(WORLD), n, seconds)
-    phases = {k: round(v / elapsed, 4) for k, v in bucket.items()}
-    phases["other"] = round(max(0.0, 1 - sum(phases.values())), 4)
     return {"worlds": n, "learner": "navigator", "replay_size": world.navigator.replay_steps * n,
             "batch_size": agent.batch_size,
             "env_steps_per_s": round(env_steps / elapsed, 1),

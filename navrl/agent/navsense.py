@@ -89,6 +89,13 @@ def cast(env, rows: np.ndarray, angles: np.ndarray) -> np.ndarray:
     return np.minimum(hit, env.world.sensors.range)
 
 
+def ray_ends(rays: np.ndarray, angles: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """(B, K, 2) the end points, in the map's frame, of ``rays`` (ranges (B, K) at ``angles``
+    from the robots at ``pose`` (B, 3))."""
+    h = pose[:, 2:3] + np.asarray(angles)[None]
+    return np.stack([pose[:, :1] + rays * np.cos(h), pose[:, 1:2] + rays * np.sin(h)], -1)
+
+
 def map_hits(layout: StaticLayout, rays: np.ndarray, angles: np.ndarray, pose: np.ndarray,
              sensor_range: float) -> np.ndarray:
     """(B, K) which of ``rays`` (ranges (B, K) at ``angles`` from the robots at ``pose``
@@ -96,9 +103,8 @@ def map_hits(layout: StaticLayout, rays: np.ndarray, angles: np.ndarray, pose: n
     hit = rays < sensor_range - HIT_EPS
     if not hit.any():
         return hit
-    h = pose[:, 2:3] + np.asarray(angles)[None]
-    x, y = pose[:, :1] + rays * np.cos(h), pose[:, 1:2] + rays * np.sin(h)
-    near = np.abs(layout.distance(np.stack([x, y], -1).reshape(-1, 2)).reshape(rays.shape))
+    ends = ray_ends(rays, angles, pose).reshape(-1, 2)
+    near = np.abs(layout.distance(ends).reshape(rays.shape))
     return hit & (near <= ON_MAP)
 
 
@@ -172,8 +178,7 @@ class NavSensor:
                known: np.ndarray) -> None:
         """With predict: this step's off-map hits in the map's frame, and their surfaces'
         motion since the last step (``motion.surface_motion``) in the robot's frame."""
-        h = pose[:, 2:3] + self.angles[None]
-        pts = np.stack([pose[:, :1] + rays * np.cos(h), pose[:, 1:2] + rays * np.sin(h)], -1)
+        pts = ray_ends(rays, self.angles, pose)
         pts[~(rays < self.range - HIT_EPS) | self.on_map] = np.nan
         m = np.zeros_like(pts)
         near = pts.copy()

@@ -89,8 +89,8 @@ class Shield:
               motion: np.ndarray | None = None, ahead: tuple[float, ...] = (0.0,)
               ) -> tuple[np.ndarray, np.ndarray]:
         """The sensed hit points (B, T, K) in the robot's frame ``ahead`` steps from now (moved
-        by ``motion`` (B, K, 2) per step, when given), ``none`` where a ray hit nothing (or,
-        with the static map, hit the map: ``off_map`` False)."""
+        by ``motion`` (B, K, 2) per step; without it T = 1, they stand), ``none`` where a ray
+        hit nothing (or, with the static map, hit the map: ``off_map`` False)."""
         hit = rays < self.range - HIT_EPS
         if off_map is not None:
             hit &= off_map
@@ -98,9 +98,6 @@ class Shield:
         if motion is not None:
             k = np.asarray(ahead)[None, :, None]
             x, y = x + k * motion[:, None, :, 0], y + k * motion[:, None, :, 1]
-        else:
-            x = np.broadcast_to(x, (x.shape[0], len(ahead), x.shape[2]))
-            y = np.broadcast_to(y, x.shape)
         hit = hit[:, None]
         return np.where(hit, x, none), np.where(hit, y, none)
 
@@ -137,7 +134,7 @@ class Shield:
         smaller."""
         b = rays.shape[0]
         hx, hy = self._hits(rays, np.inf, self._off_map(rays, pose, off_map), motion,
-                            (1.0, 0.5))  # (B, 2, K): at the end point's and midpoint's times
+                            (1.0, 0.5))  # (B, 2 or 1, K): at the end point's, midpoint's times
         pts = np.concatenate([np.broadcast_to(self.pts, (b, NUM_ACTIONS, 2, 2)),
                               self.goal_points(bearing)[:, None]], 1)  # (B, 7, 2, 2)
         dx = pts[..., 0][..., None] - hx[:, None]  # (B, 7, 2, K)
