@@ -170,7 +170,7 @@ class NavSensor:
         src, hit = align(self.keys, keys)
         prev[hit] = self.prev[src]
         act[hit] = self.prev_action[src]
-        if self.hits.shape[0] == self.keys.size:
+        if self.cfg.predict:  # otherwise no hits are kept
             hits[hit] = self.hits[src]
         return prev, act, hits, known & hit
 
