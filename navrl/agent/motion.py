@@ -8,8 +8,8 @@ surface's motion along its normal over the step (the only component a range sens
 motion along a surface moves no point of it closer). Static surfaces give zero; so does the
 robot's own motion, since both scans are placed in the map's frame.
 
-``surface_motion`` is that measurement for every ray of every row at once (B x N x N pairs);
-the shield extrapolates the hits with it (``navigator.predict``).
+``surface_motion`` is that measurement for every hit of every row at once, each against its
+row's N outline segments; the shield extrapolates the hits with it (``navigator.predict``).
 """
 
 from __future__ import annotations
@@ -44,19 +44,22 @@ def surface_motion(prev: np.ndarray, now: np.ndarray, angles: np.ndarray, join: 
     that surface moved toward the hit over the step. Zero where there is no current hit, no
     previous outline, or the nearest outline point is farther than ``reach`` (a surface that
     just came into view)."""
+    out = np.zeros(now.shape)
+    row, ray = np.nonzero(~np.isnan(now[..., 0]))  # the hits; each is measured on its own
+    if not row.size:
+        return out
     a, b = outline(prev, angles, join)
-    ax, ay = a[..., 0][:, None], a[..., 1][:, None]  # (B, 1, M)
-    abx, aby = b[..., 0][:, None] - ax, b[..., 1][:, None] - ay
-    px, py = now[..., 0][..., None], now[..., 1][..., None]  # (B, N, 1)
-    apx, apy = px - ax, py - ay  # (B, N, M)
+    ax, ay = a[row, :, 0], a[row, :, 1]  # (H, M): each hit's row's outline
+    abx, aby = b[row, :, 0] - ax, b[row, :, 1] - ay
+    apx, apy = now[row, ray, 0][:, None] - ax, now[row, ray, 1][:, None] - ay
     den = abx * abx + aby * aby
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.clip(np.where(den > 0, (apx * abx + apy * aby) / den, 0.0), 0.0, 1.0)
     dx, dy = apx - t * abx, apy - t * aby  # from the outline's nearest point to the hit
     dist = dx * dx + dy * dy
     dist[np.isnan(dist)] = np.inf
-    j = dist.argmin(-1)[..., None]  # (B, N, 1)
-    ok = np.take_along_axis(dist, j, 2)[..., 0] <= reach * reach
-    best = np.stack([np.take_along_axis(dx, j, 2)[..., 0],
-                     np.take_along_axis(dy, j, 2)[..., 0]], -1)
-    return np.where(ok[..., None], best, 0.0)
+    j = dist.argmin(-1)[:, None]
+    ok = np.take_along_axis(dist, j, 1)[:, 0] <= reach * reach
+    best = np.stack([np.take_along_axis(dx, j, 1)[:, 0], np.take_along_axis(dy, j, 1)[:, 0]], -1)
+    out[row[ok], ray[ok]] = best[ok]
+    return out

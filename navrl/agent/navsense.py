@@ -97,15 +97,18 @@ def ray_ends(rays: np.ndarray, angles: np.ndarray, pose: np.ndarray) -> np.ndarr
 
 
 def map_hits(layout: StaticLayout, rays: np.ndarray, angles: np.ndarray, pose: np.ndarray,
-             sensor_range: float) -> np.ndarray:
+             sensor_range: float, ends: np.ndarray | None = None) -> np.ndarray:
     """(B, K) which of ``rays`` (ranges (B, K) at ``angles`` from the robots at ``pose``
-    (B, 3)) hit a static wall, cylinder or box of ``layout``: what the map already knows."""
+    (B, 3)) hit a static wall, cylinder or box of ``layout``: what the map already knows.
+    ``ends``: the rays' ``ray_ends``, when already known."""
     hit = rays < sensor_range - HIT_EPS
     if not hit.any():
         return hit
-    ends = ray_ends(rays, angles, pose).reshape(-1, 2)
-    near = np.abs(layout.distance(ends).reshape(rays.shape))
-    return hit & (near <= ON_MAP)
+    if ends is None:
+        ends = ray_ends(rays, angles, pose)
+    on = np.zeros_like(hit)
+    on[hit] = np.abs(layout.distance(ends[hit])) <= ON_MAP  # a miss is on no map
+    return on
 
 
 class NavSensor:
@@ -174,11 +177,12 @@ class NavSensor:
             hits[hit] = self.hits[src]
         return prev, act, hits, known & hit
 
-    def _track(self, rays: np.ndarray, pose: np.ndarray, prev_hits: np.ndarray,
-               known: np.ndarray) -> None:
-        """With predict: this step's off-map hits in the map's frame, and their surfaces'
-        motion since the last step (``motion.surface_motion``) in the robot's frame."""
-        pts = ray_ends(rays, self.angles, pose)
+    def _track(self, rays: np.ndarray, pose: np.ndarray, ends: np.ndarray,
+               prev_hits: np.ndarray, known: np.ndarray) -> None:
+        """With predict: this step's off-map hits (of the rays' end points ``ends``) in the
+        map's frame, and their surfaces' motion since the last step
+        (``motion.surface_motion``) in the robot's frame."""
+        pts = ends.copy()
         pts[~(rays < self.range - HIT_EPS) | self.on_map] = np.nan
         m = np.zeros_like(pts)
         near = pts.copy()
@@ -198,10 +202,12 @@ class NavSensor:
         if self.rear.size:
             rays = np.concatenate([rays, cast(env, np.arange(b), self.rear)], 1)
         prev, act, prev_hits, known = self._recall(env)
+        pose = env.sim.pose
+        ends = ray_ends(rays, self.angles, pose) if self.uses_map else None
         if self.uses_map:
-            self.on_map = map_hits(self.layout, rays, self.angles, env.sim.pose, self.range)
+            self.on_map = map_hits(self.layout, rays, self.angles, pose, self.range, ends)
         if cfg.predict:
-            self._track(rays, env.sim.pose, prev_hits, known)
+            self._track(rays, pose, ends, prev_hits, known)
         parts = [1.0 - rays / self.range]
         if cfg.delta:
             d = np.clip((prev - rays) / (2 * self.step_length), -1.0, 1.0)

@@ -141,11 +141,15 @@ class _TrainDisplay:
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override any config field, e.g. --set agent.hidden=64 (repeatable).")
 @click.option("--checkpoint-every", type=int, help="Episodes between checkpoints.")
+@click.option("--validate-in-background/--validate-in-line", "background", default=None,
+              help="The navigator's validations in a second process while training goes on, "
+              "or in line (the same files either way; default: in the background when this "
+              "process may use two or more cores).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress display, no chart.")
 def train(world_file: str, episodes: int | None, steps: int | None, seed: int | None,
           out_dir: str | None, profile: str | None, worlds: int | None, resume: bool,
           force: bool, init_weights: str | None, sets: tuple[str, ...],
-          checkpoint_every: int | None, quiet: bool) -> None:
+          checkpoint_every: int | None, background: bool | None, quiet: bool) -> None:
     """Train the Q-network on WORLD and write a run folder.
 
     --resume continues the run in --out with the settings it was started with (WORLD and
@@ -175,11 +179,20 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
         existed = out_dir is not None and Path(out_dir).exists()
         out = Path(out_dir) if out_dir else next_free_dir(Path("runs") / Path(world_file).stem)
     with removed_if_left_empty(out, existed=resume or existed):
-        _start(world, out, resume, force, init_weights, quiet)
+        _start(world, out, resume, force, init_weights, quiet, background)
+
+
+def _usable_cores() -> int:
+    import os
+
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def _start(world: World, out: Path, resume: bool, force: bool, init_weights: str | None,
-           quiet: bool) -> None:
+           quiet: bool, background: bool | None) -> None:
     """Check what a run needs, then train (the navigator by its own trainer) and report."""
     from navrl.engine.footprint import check_worlds_fit
     from navrl.run.train import Trainer
@@ -190,7 +203,10 @@ def _start(world: World, out: Path, resume: bool, force: bool, init_weights: str
     stop.install()
     display = _TrainDisplay(quiet)
     if world.train.profile == "navigator":
-        _train_navigator(world, out, resume, force, init_weights, display, stop, quiet)
+        if background is None:
+            background = _usable_cores() >= 2
+        _train_navigator(world, out, resume, force, init_weights, display, stop, quiet,
+                         background)
         return
     trainer = Trainer(world, out, resume=resume, force=force,
                       init_weights=bundled.weights_path(init_weights) if init_weights else None,
@@ -240,14 +256,16 @@ def _train_report(result, world: World, quiet: bool) -> None:
 
 
 def _train_navigator(world: World, out: Path, resume: bool, force: bool,
-                     init_weights: str | None, display, stop, quiet: bool) -> None:
+                     init_weights: str | None, display, stop, quiet: bool,
+                     background: bool) -> None:
     """The navigator's own trainer (run/navtrain.py): no resume, no --init."""
     from navrl.run.navtrain import NavTrainer
 
     if resume or init_weights:
         raise click.UsageError("a navigator run starts from scratch: --resume and --init are "
                                "not available for it")
-    trainer = NavTrainer(world, out, force=force, callback=display, should_stop=stop)
+    trainer = NavTrainer(world, out, force=force, callback=display, should_stop=stop,
+                         background=background)
     with display:
         result = trainer.run()
     if result.interrupted:

@@ -12,6 +12,11 @@ Writes into the run folder (run/rundir.py): config.yaml, weights.npz (the last n
 best.npz (the best on the validation cases, train.validate_seed), validation.csv,
 progress.csv (one row per ``PROGRESS_EVERY`` batched steps), summary.json and timing.json.
 A navigator run cannot be resumed (its replay grid is not checkpointed): Ctrl-C stops it.
+
+With ``background``, each validation runs in a worker process (run/background.py) on a
+snapshot of the network while training goes on, and its rows are taken in order: the same
+validation.csv and best.npz as in line, the validations' time off the run's where a second
+core is free (a run's last validation is waited for).
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from navrl.agent.shield import Shield
 from navrl.engine.env import VecEnv
 from navrl.errors import RunDirError
 from navrl.kernels.folds import min_last
+from navrl.run.background import Background, BackgroundStopped, InLine
 from navrl.run.evaluate import VALIDATION_FIELDS, validation_rows, validation_score
 from navrl.run.rundir import RunDir, csv_lines
 from navrl.run.train import Progress, TrainResult
@@ -74,7 +80,7 @@ class NavTrainer:
 
     def __init__(self, world: World, out_dir: Path, *, force: bool = False,
                  callback: Callable[[Progress], None] | None = None,
-                 should_stop: Callable[[], bool] = lambda: False):
+                 should_stop: Callable[[], bool] = lambda: False, background: bool = False):
         if not world.train.steps:
             raise RunDirError("the navigator trains for train.steps env steps: set --steps N "
                               "(the navigator profile sets it)")
@@ -100,6 +106,8 @@ class NavTrainer:
         self.swaps = 0
         self.validation: list[tuple[int, float]] = []
         self.best = (-1.0, 0.0)
+        self.validator = Background() if background else InLine()
+        self.submitted: list[tuple[int, NavPolicy]] = []  # validations not yet taken
         self.recent: list[int] = []  # outcomes of the latest tours, for the display
         self.dir.write_config(world)
 
@@ -164,7 +172,7 @@ class NavTrainer:
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> TrainResult:
-        with self.dir.held():
+        with self.dir.held(), self.validator:
             return self._loop()
 
     def _loop(self) -> TrainResult:
@@ -197,7 +205,13 @@ class NavTrainer:
             if next_val is not None and self.env_steps >= next_val:
                 self._validate()
                 next_val += t.validate_every
+            if self.submitted and self._take_validations(self.validator.done()):
                 self._report(t0, progress_rows[-1]["loss"] if progress_rows else 0.0)
+        if self.submitted and not interrupted:
+            try:
+                self._take_validations(self.validator.wait(self.should_stop))
+            except BackgroundStopped:
+                interrupted = True
         elapsed = time.perf_counter() - t0
         self._write_progress(progress_rows)
         if not interrupted:
@@ -310,20 +324,28 @@ class NavTrainer:
         return NavPolicy(self.learner.params, self.agent.activation, self.nav, self.agent.hybrid)
 
     def _validate(self) -> None:
-        """Greedy success on the validation cases of every mission (train.validate_seed);
-        best.npz when the mean success is the best yet (ties: fewer collisions)."""
-        rows = validation_rows(self.world, self.policy(), self.env_steps,
-                               worlds=self.world.train.validate_cases)
-        self.dir.append_validation(rows, VALIDATION_FIELDS)
-        score = validation_score(rows)
-        success = score[0]
-        self.validation.append((self.env_steps, success))
-        if score > self.best:
-            self.best = score
-            self.policy().save(self.dir.file("best.npz"), self.world,
-                               {"validation": {"env_steps": self.env_steps,
-                                               "success_rate": success,
-                                               "collision_rate": -score[1]}})
+        """Greedy success on the validation cases of every mission (train.validate_seed) of
+        the network as it is now: run in line, or queued in the background."""
+        policy = self.policy()
+        self.submitted.append((self.env_steps, policy))
+        self.validator.submit(validation_rows, self.world, policy, self.env_steps,
+                              self.world.train.validate_cases)
+
+    def _take_validations(self, results: list[list[dict]]) -> bool:
+        """Record validations' rows, oldest first: validation.csv, and best.npz when the mean
+        success is the best yet (ties: fewer collisions). Whether there were any."""
+        for rows in results:
+            env_steps, policy = self.submitted.pop(0)
+            self.dir.append_validation(rows, VALIDATION_FIELDS)
+            score = validation_score(rows)
+            success = score[0]
+            self.validation.append((env_steps, success))
+            if score > self.best:
+                self.best = score
+                policy.save(self.dir.file("best.npz"), self.world,
+                            {"validation": {"env_steps": env_steps, "success_rate": success,
+                                            "collision_rate": -score[1]}})
+        return bool(results)
 
     def _finish(self, elapsed: float) -> None:
         self.policy().save(self.dir.file("weights.npz"), self.world,

@@ -1,0 +1,118 @@
+"""The background worker against the same calls made in line: results in submission order, a
+job's error and the worker's death reported, and a navigator run whose validations ran in the
+background writing the bytes of one that ran them in line."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import pytest
+from support import make_world
+
+from navrl.run.background import Background, BackgroundError, BackgroundStopped, InLine
+
+
+def _slow_square(x: float) -> float:
+    # a job that takes long enough for later submissions to queue behind it
+    s = 0.0
+    for i in range(200_000):
+        s += math.sin(i)
+    return x * x + 0.0 * s
+
+
+def _fail(message: str) -> None:
+    raise ValueError(message)
+
+
+def _die() -> None:
+    os._exit(3)
+
+
+def test_results_come_in_submission_order_like_in_line():
+    jobs = [3.0, 1.0, 2.0, 5.0]
+    with Background() as bg, InLine() as line:
+        for x in jobs:
+            bg.submit(_slow_square, x)
+            line.submit(_slow_square, x)
+        assert bg.pending == len(jobs)
+        got = bg.done() + bg.wait()
+        assert got == line.wait() == [x * x for x in jobs]
+        assert bg.pending == 0
+
+
+def test_a_failing_job_raises_with_its_traceback_and_the_worker_goes_on():
+    with Background() as bg:
+        bg.submit(_fail, "no such room")
+        bg.submit(_slow_square, 4.0)
+        with pytest.raises(BackgroundError, match="ValueError: no such room"):
+            bg.wait()
+        assert bg.wait() == [16.0]
+
+
+def test_a_dead_worker_is_reported_not_waited_for():
+    with Background() as bg:
+        bg.submit(_die)
+        with pytest.raises(BackgroundError, match="exit code 3"):
+            bg.wait()
+
+
+def test_a_stop_abandons_the_pending_results():
+    with Background() as bg:
+        bg.submit(_slow_square, 2.0)
+        with pytest.raises(BackgroundStopped):
+            bg.wait(lambda: True)
+        bg.kill()
+        assert bg.proc is None and bg.pending == 0
+
+
+NAV_ROOM = {"arena": {"width": 10, "height": 10},
+            "dynamic": {"random": {"count": 4, "speed": [0.15, 0.3]}},
+            "robot": {"start": {"x": 1.5, "y": 1.5, "heading_deg": 45}},
+            "missions": {"hop": [[8.5, 8.5], [1.5, 8.5]]}}
+
+
+@pytest.mark.slow
+def test_a_navigator_run_validating_in_the_background_writes_the_bytes_of_one_in_line(
+        tmp_path):
+    from navrl.run.navtrain import NavTrainer
+    from navrl.world.profiles import apply_preset
+
+    world = apply_preset(make_world({}, base=NAV_ROOM), "navigator", [
+        "train.steps=3000", "navigator.slot_worlds=8", "navigator.slots_generated=1",
+        "navigator.slots_room=0", "agent.hidden=32", "agent.batch_size=32",
+        "agent.updates_per_step=1", "agent.learning_starts=500", "navigator.validate_from=0",
+        "train.validate_every=600", "train.validate_cases=6"])
+    files = {}
+    for background in (False, True):
+        out = tmp_path / str(background)
+        result = NavTrainer(world, out, background=background).run()
+        assert not result.interrupted
+        files[background] = {p.name: p.read_bytes() for p in sorted(out.iterdir())
+                             if p.name != "timing.json"}
+    assert files[True].keys() == files[False].keys() >= {"best.npz", "validation.csv"}
+    assert files[False]["validation.csv"].count(b"\n") == 1 + 5  # a row per validation
+    for name in files[False]:
+        assert files[True][name] == files[False][name], name
+
+
+@pytest.mark.slow
+def test_a_navigator_run_stopped_with_a_validation_pending_ends_without_its_worker(tmp_path):
+    from navrl.run.navtrain import NavTrainer
+    from navrl.world.profiles import apply_preset
+
+    world = apply_preset(make_world({}, base=NAV_ROOM), "navigator", [
+        "train.steps=3000", "navigator.slot_worlds=8", "navigator.slots_generated=0",
+        "navigator.slots_room=0", "agent.hidden=32", "agent.batch_size=32",
+        "agent.learning_starts=500", "navigator.validate_from=0", "train.validate_every=600",
+        "train.validate_cases=6"])
+    trainer = None
+
+    def stop() -> bool:  # as Ctrl-C would, right after the first validation was queued
+        return bool(trainer.submitted)
+
+    trainer = NavTrainer(world, tmp_path / "run", should_stop=stop, background=True)
+    result = trainer.run()
+    assert result.interrupted and result.env_steps < 3000
+    assert trainer.validator.proc is None  # killed, not left running
+    assert not (tmp_path / "run" / "weights.npz").exists()
