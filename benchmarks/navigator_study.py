@@ -384,15 +384,16 @@ def heldout_table(results: dict, seeds: list[int]) -> list[str]:
     return lines
 
 
-def on_validation_worlds(abl: Path, rows: list[dict], jobs: int) -> dict:
+def on_validation_worlds(abl: Path, rows: list[dict], jobs: int, seeds: set[int]) -> dict:
     """{variant (seed S): {world: [success, collision, timeout]}} of each finished ablation
-    trial's best.npz on worlds/validation/ (the worlds the doorway ingredients were tuned on;
-    case seed 100), cached in ABL/validation.json."""
+    trial of ``seeds``, its best.npz on worlds/validation/ (the worlds the doorway ingredients
+    were tuned on; case seed 100), cached in ABL/validation.json."""
     cache_path = abl / "validation.json"
     cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
     todo = []
     for r in rows:
-        if r["kind"] != "train" or r["mission"] != "A" or r["status"] != "ok":
+        if r["kind"] != "train" or r["mission"] != "A" or r["status"] != "ok" \
+                or int(r["seed"]) not in seeds:
             continue
         label = f"{r['variant']} (seed {r['seed']})"
         got = cache.setdefault(label, {})
@@ -518,6 +519,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--ablations-finished", action="store_true",
                     help="tabulate the ablation trials already finished (OUT/../navigator-"
                     "ablations/sweep.csv) without running the rest")
+    ap.add_argument("--look-seeds", default="0", help="comma-separated: the ablation seeds "
+                    "whose trials are also looked at on worlds/validation/")
     ap.add_argument("--ship", help="copy seed 0's best.npz to DIR/navigator.npz")
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -541,7 +544,8 @@ def main(argv: list[str] | None = None) -> None:
             ablations = [r for r in ablations if r["kind"] != "train"
                          or r["env_steps"] in ("", None) or
                          abs(int(r["env_steps"]) - args.ablation_steps) < 10_000]
-        on_validation = on_validation_worlds(abl, ablations, args.jobs)
+        on_validation = on_validation_worlds(abl, ablations, args.jobs,
+                                             {int(x) for x in args.look_seeds.split(",") if x})
     train_s = [float(r["train_s"]) for r in rows if r["variant"] == "navigator"
                and r["mission"] == "A" and r["train_s"]]
     steps = {r["env_steps"] for r in rows if r["variant"] == "navigator" and r["env_steps"]}
