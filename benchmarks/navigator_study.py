@@ -107,6 +107,19 @@ earlier) and wall stubs seen end-on (a zero-thickness segment seen edge-on drops
 ray; e11's static map sees it); without the guide, the held-out failures were timeouts
 where a waypoint lies behind a wall, a trap for every reactive policy here (ablation
 no-guide).
+
+Where the last collisions come from, in the two cells above 2 % (seed 2 on A, seed 1 on B),
+on validation cases: `python benchmarks/collision_causes.py --weights
+runs/navigator/trials/navigator-s2-3c8691a0/best.npz --seed 100 --cases 400 --mission A
+--trace 10`, and seed 1's (`navigator-s1-b803d67a`) with `--mission B`. They collided 8 and 6
+times. Before every one of the 14 colliding steps the shield allowed a single action: the robot
+was already cornered. A moving obstacle was the nearest surface in 9 (a wall in 3, a static
+obstacle in 2). The traces show two ways in. One is a wanderer coming head-on while the
+network alternates L60 and R60: the heading stays, and the gap closes from 1.6 m to 0.36 m in
+9 steps. The other is a wanderer following the robot as it backs away, the mask allowing only
+B for five steps or more, until only GOAL or one turn is left. No action stops the robot (each
+moves 0.2 m), so the shield can refuse but never wait. What is left to try is avoiding the
+corner earlier: a longer look-ahead, or a cost on states where the shield allows one action.
 """
 
 
