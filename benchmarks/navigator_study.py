@@ -429,9 +429,9 @@ def validation_table(found: dict) -> list[str]:
 
 
 def ablation_table(rows: list[dict]) -> list[str]:
-    lines = ["| variant | mission | seeds | success | collision | timeout | collisions per leg | "
-             "timeouts per leg | train s (mean) | env steps |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| variant | mission | seeds | success | worst seed | collision | timeout | "
+             "collisions per leg | timeouts per leg | train s (mean) | env steps |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     variants = []
     for r in rows:
         if r["kind"] == "train" and r["variant"] not in variants:
@@ -445,6 +445,7 @@ def ablation_table(rows: list[dict]) -> list[str]:
             legs = [per_leg(r) for r in got]
             lines.append(f"| {v} | {mission} | {len(got)} | "
                          f"{mean_sd([float(r['success_rate']) for r in got])} | "
+                         f"{pct(min(float(r['success_rate']) for r in got))} | "
                          f"{mean_sd([float(r['collision_rate']) for r in got])} | "
                          f"{mean_sd([float(r['timeout_rate']) for r in got])} | "
                          f"{100 * statistics.fmean(c for c, _ in legs):.2f}% | "
