@@ -138,6 +138,9 @@ class Background:
             self.proc.kill()
             self.proc.join()
             self.proc = None
+            for q in (self.jobs, self.results):
+                q.cancel_join_thread()  # a job still in the pipe is dropped, not waited on
+                q.close()
         self.pending = 0
 
     def __enter__(self) -> Background:

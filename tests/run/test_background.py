@@ -66,6 +66,34 @@ def test_a_stop_abandons_the_pending_results():
         assert bg.proc is None and bg.pending == 0
 
 
+KILL_WITH_A_JOB_IN_THE_PIPE = """
+import time
+import numpy as np
+from navrl.run.background import Background
+
+if __name__ == "__main__":
+    bg = Background()
+    bg.submit(time.sleep, 3.0)
+    bg.submit(np.sum, np.ones(2_000_000))  # 16 MB, more than a pipe holds, behind a busy worker
+    time.sleep(1.0)
+    bg.kill()
+    print("killed")
+"""
+
+
+def test_a_killed_worker_with_a_job_still_in_the_pipe_lets_the_run_exit(tmp_path):
+    # the queue's feeder thread would wait at exit for a reader that is gone; the timeout
+    # only turns such a hang into a failure (the script exits within seconds)
+    import subprocess
+    import sys
+
+    script = tmp_path / "kill.py"
+    script.write_text(KILL_WITH_A_JOB_IN_THE_PIPE)
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 0 and done.stdout.strip() == "killed", done.stderr
+
+
 NAV_ROOM = {"arena": {"width": 10, "height": 10},
             "dynamic": {"random": {"count": 4, "speed": [0.15, 0.3]}},
             "robot": {"start": {"x": 1.5, "y": 1.5, "heading_deg": 45}},
