@@ -6,10 +6,10 @@ The navigator's greedy validation is such work: about 30 s for every 100 k of a 
 are pickled when submitted, so later changes to them do not reach it); ``done()`` returns the
 results that have arrived, ``wait()`` all of them, always in submission order, so what the run
 does with them is what it would have done with the same calls made in line. The worker is a
-spawned interpreter (no threads or locks of the run's), started with SIGINT ignored: Ctrl-C
-reaches the whole process group, and the run alone decides what it means. It exits when the
-run closes it, kills it, or is gone. ``InLine`` has the same interface and runs each job as it
-is submitted.
+spawned interpreter (no threads or locks of the run's), started with SIGINT and SIGTERM
+ignored: Ctrl-C reaches the whole process group, and the run alone decides what it means. It
+exits when the run closes it, kills it, or is gone. ``InLine`` has the same interface and runs
+each job as it is submitted.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import traceback
 from collections.abc import Callable
 
 POLL_S = 0.2  # how often a waiting run looks at its stop flag and at the worker
+SIGNALS = (signal.SIGINT, signal.SIGTERM)  # what the worker leaves to the run
 
 
 class BackgroundError(RuntimeError):
@@ -66,13 +67,15 @@ class Background:
         self.jobs, self.results = ctx.Queue(), ctx.Queue()
         self.proc = ctx.Process(target=_serve, args=(self.jobs, self.results), daemon=True,
                                 name="navrl-background")
-        # a child started with SIGINT ignored keeps it ignored (Python installs its own
-        # handler only over the default), so no Ctrl-C lands in its start-up either
-        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        # a child started with SIGINT and SIGTERM ignored keeps them ignored (Python installs
+        # its own handler only over the default), so a signal to the process group, even in
+        # the child's start-up, is the run's alone to act on: it stops, then kills the worker
+        old = {sig: signal.signal(sig, signal.SIG_IGN) for sig in SIGNALS}
         try:
             self.proc.start()
         finally:
-            signal.signal(signal.SIGINT, old)
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
 
     def submit(self, fn: Callable, *args) -> None:
         if self.proc is None:

@@ -41,6 +41,16 @@ def test_results_come_in_submission_order_like_in_line():
         assert bg.pending == 0
 
 
+def test_the_worker_leaves_ctrl_c_and_sigterm_to_the_run():
+    import signal
+
+    with Background() as bg:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            bg.submit(signal.getsignal, sig)
+        assert bg.wait() == [signal.SIG_IGN, signal.SIG_IGN]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # ours is restored
+
+
 def test_a_failing_job_raises_with_its_traceback_and_the_worker_goes_on():
     with Background() as bg:
         bg.submit(_fail, "no such room")
