@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import os
+from pathlib import Path
 
 import pytest
 from support import make_world
@@ -154,3 +155,57 @@ def test_a_navigator_run_stopped_with_a_validation_pending_ends_without_its_work
     assert result.interrupted and result.env_steps < 3000
     assert trainer.validator.proc is None  # killed, not left running
     assert not (tmp_path / "run" / "weights.npz").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="reads /proc")
+def test_ctrl_c_while_validating_in_the_background_exits_130_and_leaves_no_worker(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import yaml
+
+    world = tmp_path / "room.yaml"
+    world.write_text(yaml.safe_dump(NAV_ROOM))
+    out = tmp_path / "run"
+    sets = ["train.steps=100000", "navigator.slot_worlds=8", "navigator.slots_generated=0",
+            "navigator.slots_room=0", "agent.hidden=32", "agent.batch_size=32",
+            "agent.learning_starts=500", "navigator.validate_from=0",
+            "train.validate_every=800", "train.validate_cases=6"]
+    proc = subprocess.Popen([sys.executable, "-m", "navrl.cli", "train", str(world),
+                             "--profile", "navigator", "--out", str(out), "-q",
+                             "--validate-in-background"]
+                            + [a for s in sets for a in ("--set", s)],
+                            stderr=subprocess.PIPE, text=True)
+    # once a validation has come back, the worker is up and more are queued behind it
+    while proc.poll() is None and not (out / "validation.csv").exists():
+        time.sleep(0.05)
+    workers = [pid for pid in _children(proc.pid) if "spawn_main" in _cmdline(pid)]
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+    assert workers  # the worker was there, and the run joined it before exiting
+    assert not any("spawn_main" in _cmdline(pid) for pid in workers)
+
+
+def _children(parent: int) -> list[str]:
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:  # gone meanwhile
+            continue
+        if int(fields[1]) == parent:
+            found.append(stat.parent.name)
+    return found
+
+
+def _cmdline(pid: str) -> str:
+    """The process's command line ('' once it has exited or while it exits)."""
+    try:
+        with open(f"/proc/{pid}/cmdline") as f:
+            return f.read().replace("\0", " ")
+    except FileNotFoundError:
+        return ""
