@@ -346,27 +346,37 @@ def targets(rows: list[dict]) -> list[str]:
 
 
 def ablation_reading(rows: list[dict]) -> str:
-    """Which removals cost more than 5 points of mean success over both missions (with 300
-    cases a rate near 95 % has a 95 % interval of about +-2.5 points: smaller gaps are noise)."""
-    def success(variant):
-        got = [float(r["success_rate"]) for r in rows if r["variant"] == variant
+    """Which removals cost more than 5 points of mean success over both missions, which 2-5
+    (with their larger failure: collisions or timeouts), and which are within 2 points: with
+    300 cases a mission, a rate near 97 % has a 95 % interval of about +-2 points per seed, so
+    smaller gaps are noise even over 3 seeds."""
+    def mean(variant, key):
+        got = [float(r[key]) for r in rows if r["variant"] == variant
                and r["kind"] == "train" and r["status"] == "ok"]
         return statistics.fmean(got) if got else None
-    ref = success("navigator")
+    ref = mean("navigator", "success_rate")
     seeds = {r["seed"] for r in rows if r["kind"] == "train" and r["seed"]}
     variants = sorted({r["variant"] for r in rows if r["kind"] == "train"} - {"navigator"})
-    big = [(v, success(v)) for v in variants if success(v) is not None and ref - success(v) > 0.05]
-    small = [v for v in variants if success(v) is not None and ref - success(v) <= 0.05]
+    found = [(v, mean(v, "success_rate")) for v in variants if mean(v, "success_rate") is not None]
+    big = sorted([(v, x) for v, x in found if ref - x > 0.05], key=lambda t: t[1])
+    some = sorted([(v, x) for v, x in found if 0.02 < ref - x <= 0.05], key=lambda t: t[1])
+    small = [v for v, x in found if ref - x <= 0.02]
     n_seeds = f"{len(seeds)} seed{'s' if len(seeds) > 1 else ''}"
     parts = []
     if big:
-        parts.append(", ".join(f"{v} ({pct(x)})" for v, x in sorted(big, key=lambda t: t[1]))
-                     + " fell more than 5 points")
+        parts.append(", ".join(f"{v} ({pct(x)})" for v, x in big) + " fell more than 5 points")
+    if some:
+        def why(v):
+            c, t = mean(v, "collision_rate"), mean(v, "timeout_rate")
+            return f"{pct(c)} collisions" if c >= t else f"{pct(t)} timeouts"
+        parts.append(", ".join(f"{v} ({pct(x)}, {why(v)})" for v, x in some)
+                     + " fell 2-5 points")
     if small:
-        parts.append(", ".join(small) + " stayed within 5 points: too close for 300 cases "
-                     f"and {n_seeds} to tell apart")
+        parts.append(", ".join(small) + " stayed within 2 points of it (or above): too "
+                     f"close for 300 cases a mission and {n_seeds} to tell apart on a.yaml")
     return ("Mean success over both missions, against the navigator's "
-            f"{pct(ref)} at this budget: " + "; ".join(parts) + ".")
+            f"{pct(ref)} ({pct(mean('navigator', 'collision_rate'))} collisions) at this "
+            "budget: " + "; ".join(parts) + ".")
 
 
 def heldout_verdict(results: dict, seeds: list[int]) -> list[str]:
