@@ -45,11 +45,13 @@ def test_results_come_in_submission_order_like_in_line():
 def test_the_worker_leaves_ctrl_c_and_sigterm_to_the_run():
     import signal
 
+    signals = (signal.SIGINT, signal.SIGTERM)
+    ours = [signal.getsignal(sig) for sig in signals]
     with Background() as bg:
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in signals:
             bg.submit(signal.getsignal, sig)
         assert bg.wait() == [signal.SIG_IGN, signal.SIG_IGN]
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # ours is restored
+    assert [signal.getsignal(sig) for sig in signals] == ours  # restored after the start
 
 
 def test_a_failing_job_raises_with_its_traceback_and_the_worker_goes_on():
