@@ -31,6 +31,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results.md"
 BEGIN, END = "<!-- navigator: written by benchmarks/navigator_study.py -->", "<!-- /navigator -->"
+# The ablations' own part: kept as it stands when a run of the study does not run them.
+ABL_BEGIN, ABL_END = "<!-- navigator ablations -->", "<!-- /navigator ablations -->"
+ABL_HEAD = "### Ablations: each ingredient removed once (sweeps/navigator-ablations.yaml)"
 HELDOUT_CASES, CASE_SEED, A_CASES = 200, 6000, 1000
 VALIDATION_CASES, VALIDATION_SEED = 100, 100  # the ablations' look at worlds/validation/
 BASELINES = ("potential-field", "potential-field+shield", "potential-field+guide")
@@ -465,8 +468,21 @@ def ablation_table(rows: list[dict]) -> list[str]:
     return lines
 
 
+def kept_ablations_of(text: str) -> str:
+    """The ablations' part of the navigator section ``text`` as it stands ('' if none)."""
+    if ABL_BEGIN in text:
+        return ABL_BEGIN + text.split(ABL_BEGIN, 1)[1].split(ABL_END, 1)[0] + ABL_END
+    if ABL_HEAD in text:  # written before the part had its own markers
+        return ABL_BEGIN + "\n" + ABL_HEAD + text.split(ABL_HEAD, 1)[1].split(END, 1)[0].rstrip(
+            ) + "\n" + ABL_END
+    return ""
+
+
 def document(rows, shipped, held, curve, img, seeds, ablations, timing,
-             ablation_note="", best_at=None, budget=0, on_validation=None) -> str:
+             ablation_note="", best_at=None, budget=0, on_validation=None,
+             kept_ablations="") -> str:
+    """The navigator section; without ``ablations``, ``kept_ablations`` (the part as it
+    stood) stands in for their table."""
     out = [BEGIN, "", "## The navigator", "",
            "Written by `python benchmarks/navigator_study.py` (the sweep `sweeps/navigator.yaml`"
            ", then the held-out worlds). Training: `navrl train a --profile navigator --seed S`"
@@ -497,7 +513,9 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
                 + ", ".join(f"{k:,} env steps (seed {s})" for s, k in sorted(best_at.items()))
                 + f", of a budget of {budget:,}."]
     out += ["", TRIED]
-    if not ablations:
+    if not ablations and kept_ablations:
+        out += ["", kept_ablations]
+    elif not ablations:
         out += ["", "The training ablations (`sweeps/navigator-ablations.yaml`, each ingredient "
                 "removed once, 3 seeds each: 30 trainings of about 9 minutes on both cores) "
                 "are not in this document yet: `python benchmarks/navigator_study.py "
@@ -505,7 +523,7 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
     if ablations:
         budget = sorted({r["env_steps"] for r in ablations if r["env_steps"]})
         seeds = sorted({r["seed"] for r in ablations if r["seed"]})
-        out += ["", "### Ablations: each ingredient removed once (sweeps/navigator-ablations.yaml)",
+        out += ["", ABL_BEGIN, ABL_HEAD,
                 "", f"Training seeds {', '.join(seeds)}; "
                 f"{', '.join(f'{int(b):,}' for b in budget)} env steps per "
                 "trial, 300 cases per mission of case seed 6000: `python "
@@ -527,6 +545,7 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
         if missing:
             out += ["", "Not run yet at this budget: " + ", ".join(missing) + " (the same "
                     "command without --ablations-finished runs them)."]
+        out += [ABL_END]
     out += ["", END]
     return "\n".join(out)
 
@@ -587,8 +606,9 @@ def main(argv: list[str] | None = None) -> None:
     best_at = {s: int(load_weights(f / "best.npz")[1]["validation"]["env_steps"])
                for s, f in trials.items()}
     budget = max(int(x) for x in steps)
+    kept = kept_ablations_of(text.split(BEGIN, 1)[1]) if BEGIN in text else ""
     section = document(rows, shipped, held, curve, img, sorted(trials), ablations, timing, note,
-                       best_at, budget, on_validation)
+                       best_at, budget, on_validation, kept)
     if BEGIN in text:
         head, rest = text.split(BEGIN, 1)
         text = head + section + rest.split(END, 1)[1]

@@ -33,6 +33,10 @@ variants:
     base: navigator
     set: [navigator.guide=false]
     about: no sub-goals from the map (the robot heads for the waypoint, as in the paper)
+  - name: no-escape-prefer
+    base: navigator
+    set: [navigator.escape_prefer=0]
+    about: the depth-2 shield asks no more of the escape than d_col + 2 margin
   - name: shield-depth-1
     base: navigator
     set: [navigator.depth=1]

@@ -6,7 +6,9 @@ the robot's frame, as ``Sim`` moves it; the action is allowed when both points k
 ``margin`` covers the obstacles' own motion during the step (speed x dt). Directions no ray
 covers are unknown: an action heading more than ``blind_deg`` away from every ray is refused
 (without rear rays, B is). Depth 2 keeps an escape: where possible, only actions after which
-some second action still keeps ``d_col + 2 margin``. ``prefer`` keeps a buffer while one can:
+some second action still keeps ``d_col + 2 margin``; ``escape_prefer`` asks that much more of
+the escape while some action has it, so the robot stays out of places a moving obstacle can
+close (an escape with room to spare, not a last one). ``prefer`` keeps a buffer while one can:
 where some action keeps ``margin + prefer``, only those. When every action is refused, the one
 whose predicted points keep the largest clearance is allowed: the mask always allows one.
 
@@ -205,7 +207,7 @@ class Shield:
         clear = np.full((b, N_NAV_ACTIONS), np.inf)
         reach = self.L + self.d_safe + cfg.prefer
         if cfg.depth >= 2:
-            reach = max(reach, 2 * self.L + self.d_safe + cfg.margin)
+            reach = max(reach, 2 * self.L + self.d_safe + cfg.margin + cfg.escape_prefer)
         ahead = rays if motion is None else rays - 2 * np.linalg.norm(motion, axis=-1)
         close = ahead.min(1) < reach + 1e-6  # only these can refuse anything
         if self.static is not None:  # a wall seen end-on is in no ray
@@ -223,6 +225,9 @@ class Shield:
             esc[near] = self.escape(rays[near], bearing[near], at, off, moved)
             keep = ok & (esc > self.d_safe + cfg.margin)
             ok = np.where(keep.any(1, keepdims=True), keep, ok)
+            if cfg.escape_prefer > 0:  # room to escape two steps on, while some action has it
+                roomy = ok & (esc > self.d_safe + cfg.margin + cfg.escape_prefer)
+                ok = np.where(roomy.any(1, keepdims=True), roomy, ok)
         if cfg.prefer > 0:
             roomy = ok & (clear > self.d_safe + cfg.prefer)
             ok = np.where(roomy.any(1, keepdims=True), roomy, ok)

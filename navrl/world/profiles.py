@@ -21,7 +21,8 @@ _DQN = ["train.profile=dqn", "agent.alpha=1.0", "agent.optimizer=adam", "agent.l
 # The navigator (docs/paper.md, "The navigator"): its own trainer (run/navtrain.py) with the
 # navigator section's defaults (sensing, shield, world mix, teacher, reward), the map's
 # sub-goals (navigator.guide), a shield that moves each moving obstacle's hits by their last
-# step's motion (navigator.predict) and keeps 0.1 m beyond that and 0.05 m from the map, a
+# step's motion (navigator.predict) and keeps 0.1 m beyond that and 0.05 m from the map, an
+# escape with 0.3 m to spare where one has it (navigator.escape_prefer), a
 # potential-field hint that repels from moving obstacles only, generated worlds with
 # doorways; a 256-unit relu network, n-step
 # double DQN with Adam and Huber, and a budget of 1 M env steps (each seed's best validation
@@ -29,6 +30,7 @@ _DQN = ["train.profile=dqn", "agent.alpha=1.0", "agent.optimizer=adam", "agent.l
 _NAVIGATOR = ["train.profile=navigator", "train.steps=1000000", "train.validate_every=100000",
               "train.validate_cases=48", "train.validate_seed=101", "navigator.guide=true",
               "navigator.margin=0.1", "navigator.predict=true", "navigator.static_margin=0.05",
+              "navigator.escape_prefer=0.3",
               "navigator.hint_dynamic=true", "navigator.doorways=0.3",
               "agent.hidden=256", "agent.activation=relu", "agent.dtype=float32",
               "agent.optimizer=adam", "agent.lr=0.0005", "agent.loss=huber",

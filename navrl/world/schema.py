@@ -295,6 +295,9 @@ class Navigator:
                              "ahead.", omit_default=True)
     depth: int = f(2, "Shield: 2 also keeps an escape (some second action keeps d_col + 2 "
                       "margin), where one exists.", ge=1, le=2)
+    escape_prefer: float = f(0.0, "Shield, depth 2: where some allowed action's best escape "
+                                  "keeps d_col + 2 margin + escape_prefer, only those [m]; 0 = "
+                                  "off.", ge=0, le=10, omit_default=True)
     blind_deg: float = f(20.0, "Shield: an action heading farther than this from every ray "
                                "goes into a blind spot and is refused [deg].", gt=0, le=180)
     slot_worlds: int = f(48, "Worlds per group of the training mix.", ge=1, le=4096)

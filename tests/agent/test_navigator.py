@@ -18,7 +18,9 @@ from navrl.agent.shield import Shield
 from navrl.agent.weights import load_weights
 from navrl.engine.env import VecEnv
 from navrl.errors import WeightsError
+from navrl.kernels.geometry import arc_endpoint
 from navrl.run.evaluate import evaluate, summarize_eval
+from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG
 from navrl.world import load_world, tour, worldgen
 from navrl.world.loader import apply_overrides
 from navrl.world.schema import Navigator
@@ -55,6 +57,49 @@ def test_shield_clearance_is_the_distance_from_the_predicted_pose():
     rays = np.array([[1.0, world.sensors.range]])
     clear = shield.clearance(rays, np.zeros(1))[0]
     assert clear[F] == pytest.approx(0.8) and clear[B] == pytest.approx(1.1)  # B's midpoint
+
+
+def _escape_by_loop(rays, angles, world, bearing):
+    """The depth-2 escape for one row, pose by pose: each first action's end pose, then each
+    fixed second action's end point from there, its nearest hit; the best second action."""
+    L, rng = world.robot.step_length, world.sensors.range
+    hits = [(r * math.cos(a), r * math.sin(a)) for r, a in zip(rays, angles) if r < rng - 1e-9]
+    firsts = [(math.radians(t), d * L) for t, d in zip(ACTION_TURN_DEG, ACTION_TRAVEL)]
+    firsts.append((bearing, L))  # GOAL: face the waypoint (no turn limit), a straight step
+    out = []
+    for k, (turn, travel) in enumerate(firsts):
+        if k == len(firsts) - 1:
+            x1, y1, h1 = travel * math.cos(turn), travel * math.sin(turn), turn
+        else:
+            x1, y1, h1 = (float(v) for v in arc_endpoint(0.0, 0.0, 0.0, turn, travel))
+        best = 0.0
+        for turn2, travel2 in firsts[:-1]:
+            x2, y2, _ = (float(v) for v in arc_endpoint(x1, y1, h1, turn2, travel2))
+            best = max(best, min(math.hypot(x2 - hx, y2 - hy) for hx, hy in hits))
+        out.append(best)
+    return np.array(out)
+
+
+def test_shield_escape_prefer_keeps_the_actions_with_room_two_steps_on():
+    world = load_world(WORLDS / "a.yaml")
+    angles = np.radians(np.concatenate([-105 + 15 * np.arange(15), [150.0, 180.0, 210.0]]))
+    rng = np.random.default_rng(5)
+    rays = np.where(rng.random((60, angles.size)) < 0.3, rng.uniform(0.4, 1.0, (60, angles.size)),
+                    world.sensors.range)  # a few near hits, the rest free
+    bearing = rng.uniform(-math.pi, math.pi, 60)
+    plain = Shield(world, angles, Navigator(prefer=0.0))
+    cfg = Navigator(prefer=0.0, escape_prefer=0.3)
+    picky = Shield(world, angles, cfg)
+    base, got = plain.mask(rays, bearing), picky.mask(rays, bearing)
+    need = world.thresholds.d_col + 2 * cfg.margin + cfg.escape_prefer
+    narrowed = 0
+    for row in range(rays.shape[0]):
+        esc = _escape_by_loop(rays[row], angles, world, bearing[row])
+        roomy = base[row] & (esc > need)
+        want = roomy if roomy.any() else base[row]
+        np.testing.assert_array_equal(got[row], want)
+        narrowed += int(want.sum() < base[row].sum())
+    assert narrowed >= 3  # the case set exercises the rule
 
 
 def _map_shield(walls, static_margin):
