@@ -75,10 +75,13 @@ B 81.5 %.
 | e11 | e10's shipped seed 0 evaluated with the static map in the shield (`static_margin` 0.05 m) and the potential-field hint over moving obstacles only (`hint_dynamic`); on the validation worlds (100 cases of seed 100 each): doors18 40 % → 94 %, stubs14 0 % → 91 %, rooms20 0 % → 70 % (27 % collisions) | 97.0 % | 96.5 % |
 | e12 | e11's two settings in training too, and 30 % of the generated rooms with doorways (shipped before e14) | 97.5 % (1,000 cases of seed 6000 in that study, `python benchmarks/navigator_study.py` at commit 30ec1e4; 3 seeds 96.7 %, collisions 3.3 %; held-out means maze16 53.3 %, offices24 86.8 %) | 98.7 % (3 seeds 97.9 %) |
 | e13 | e12's shipped seed 0 evaluated with the shield moving each moving obstacle's hits by their last step's motion (`predict`), margin 0.25 / 0.15 / 0.1 m (300 cases of seed 100; B without predict not measured); on the validation worlds (200 cases of seed 100): rooms20 84.5 % → 76.5 % / 89.5 % / 86.5 %, doors18 97.0 % → - / 98.5 % / 97.5 % | 97.3 % → 98.3 % / 98.7 % / 99.7 % | - → - / 98.3 % / 99.0 % |
-| e14 | e13's predict with the 0.1 m margin in training too = the profile | the tables above | |
+| e14 | e13's predict with the 0.1 m margin in training too (shipped before e16) | 3 seeds 97.9 ± 0.3 %, collisions 2.1 ± 0.3 %, worst seed 2.4 % (1,000 cases of seed 6000, `python benchmarks/navigator_study.py` at commit cc2e328) | 3 seeds 98.3 ± 0.6 %, collisions 1.7 ± 0.6 %, worst 2.4 % |
+| e15 | e14's three seeds (seed 0 the shipped weights, seeds 1 and 2 retrained with `navrl train a --profile navigator --seed S`) evaluated with `escape_prefer` 0.3 / 0.5 m (`--vary escape_prefer=0,0.3,0.5 --mission A --mission B --cases 1000`, seed 0 with 0.15 / 0.3: 1.3 % / 0.9 % and 1.0 % / 0.8 %); on the validation worlds (100 cases of seed 100, seeds 0 and 2), 0.3 m: doors18 95 / 97 % → 94 / 99 %, stubs14 98 / 93 % → 96 / 91 %, rooms20 86 / 67 % → 90 / 73 %. An escape_prefer counting the moving obstacles only (the map left out) gave seed 2 1.2 % / 1.6 %: left out | collisions on 1,000 cases of seed 100, seeds 0 / 1 / 2: 1.4 / 1.8 / 2.0 % → 0.9 / 1.1 / 1.0 % (0.5 m: - / 1.2 / 1.3 %) | 0.9 / 1.6 / 1.7 % → 0.8 / 0.8 / 0.8 % (0.5 m: - / 1.2 / 0.4 %) |
+| e16 | e15's 0.3 m in training too = the profile | the tables above | |
 
-Step e8 was a sweep, so its numbers are of the report cases: they showed the collisions still
-above 2 %, and the margin of e9 was then chosen on validation cases only. Steps e6 and e7
+Steps e8 and e14 were sweeps, so their numbers are of the report cases: they showed the
+collisions still above 2 %, and the margin of e9 and the escape room of e15 were then chosen
+on validation cases only. Steps e6 and e7
 were looked at on three held-out worlds (case seed 100): walls20 0 % → 20 %
 (e6) → 98.3 % (e7), wide30x12 41.7 % → 91.7 % (e7), big30 13.3 % → 100 % (e7). Those three
 worlds are therefore not strictly held out for the guide; offices24 and maze16 were written
@@ -111,8 +114,8 @@ ray; e11's static map sees it); without the guide, the held-out failures were ti
 where a waypoint lies behind a wall, a trap for every reactive policy here (ablation
 no-guide).
 
-Where the last collisions come from, in the two cells above 2 % (seed 2 on A, seed 1 on B),
-on validation cases: `python benchmarks/collision_causes.py --weights
+Where e14's last collisions came from, in its two cells above 2 % (seed 2 on A, seed 1 on
+B), on validation cases: `python benchmarks/collision_causes.py --weights
 runs/navigator/trials/navigator-s2-3c8691a0/best.npz --seed 100 --cases 400 --mission A
 --trace 10`, and seed 1's (`navigator-s1-b803d67a`) with `--mission B`. They collided 8 and 6
 times. Before every one of the 14 colliding steps the shield allowed a single action: the robot
@@ -121,8 +124,17 @@ obstacle in 2). The traces show two ways in. One is a wanderer coming head-on wh
 network alternates L60 and R60: the heading stays, and the gap closes from 1.6 m to 0.36 m in
 9 steps. The other is a wanderer following the robot as it backs away, the mask allowing only
 B for five steps or more, until only GOAL or one turn is left. No action stops the robot (each
-moves 0.2 m), so the shield can refuse but never wait. What is left to try is avoiding the
-corner earlier: a longer look-ahead, or a cost on states where the shield allows one action.
+moves 0.2 m), so the shield can refuse but never wait. Step e15 keeps it out of such corners
+earlier: of the actions that keep an escape, only those whose escape has 0.3 m to spare, while
+some action has one.
+
+What e16 cost against e14 (the same study at commit cc2e328, 3 seeds each): SPL on a.yaml fell
+from 0.861-0.886 to 0.850-0.870 (wider berths), and on the held-out worlds offices24's mean
+success fell from 93.0 % to 81.8 %, from timeouts in its narrow passages (12.5 %, 5.5 % and
+21.0 % of the tours by seed), while collisions fell on seven of the ten worlds (crowd14 6.2 %
+→ 4.2 %, fast12 7.2 % → 4.3 %, maze16 13.7 % → 9.0 %) and rose by at most 0.5 points on the
+other three. offices24 is held out, so nothing was tuned against that; the validation world
+stubs14 showed the same direction, more weakly (e15).
 """
 
 
@@ -487,8 +499,8 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
            "Written by `python benchmarks/navigator_study.py` (the sweep `sweeps/navigator.yaml`"
            ", then the held-out worlds). Training: `navrl train a --profile navigator --seed S`"
            f" ({timing}). Every table judges each seed's best.npz, chosen on validation seed "
-           "101; the report cases (seed 6000) were not used while tuning, except in step e8 "
-           "below.", "",
+           "101; the report cases (seed 6000) were not used while tuning, except in steps e8 "
+           "and e14 below.", "",
            "### worlds/a.yaml, 1,000 cases per mission (case seed 6000)", ""]
     out += main_table(rows, shipped)
     out += ["", "The navigator's targets on these cases:", ""] + targets(rows)
@@ -592,7 +604,8 @@ def main(argv: list[str] | None = None) -> None:
     train_s = [float(r["train_s"]) for r in rows if r["variant"] == "navigator"
                and r["mission"] == "A" and r["train_s"]]
     steps = {r["env_steps"] for r in rows if r["variant"] == "navigator" and r["env_steps"]}
-    timing = (f"{', '.join(sorted(steps))} env steps, {min(train_s):.0f}-{max(train_s):.0f} s "
+    budgets = ", ".join(f"{int(x):,}" for x in sorted(steps))
+    timing = (f"{budgets} env steps, {min(train_s):.0f}-{max(train_s):.0f} s "
               "of training per seed here, one or two at a time on the 2 cores as the sweep "
               "ran them")
     text = RESULTS.read_text()

@@ -335,10 +335,10 @@ def test_the_shipped_navigator_reproduces_the_figure_readme_quotes(capsys):
     from support import ROOT, run_navrl
 
     readme = " ".join((ROOT / "README.md").read_text().split())
-    assert f"`navrl {' '.join(SHIPPED_RUN)}` finishes all 40 tours with an SPL of 0.881" \
+    assert f"`navrl {' '.join(SHIPPED_RUN)}` finishes all 40 tours with an SPL of 0.862" \
         in readme
     code, out, _ = run_navrl(SHIPPED_RUN + ["--json"], capsys)
     got = json.loads(out.splitlines()[0])
     assert code == 0 and got["policy"] == "learned"
     assert (got["success_count"], got["failed_cases"]) == (40, [])
-    assert round(got["spl"], 3) == 0.881
+    assert round(got["spl"], 3) == 0.862
