@@ -1,0 +1,34 @@
+"""benchmarks/navigator_study.py keeps the ablations' part of docs/results.md when a run of the
+study does not rerun them: the part is found whether or not it has its own markers yet."""
+
+from __future__ import annotations
+
+import importlib.util
+
+from support import ROOT
+
+
+def _study():
+    spec = importlib.util.spec_from_file_location(
+        "navigator_study", ROOT / "benchmarks" / "navigator_study.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_ablations_part_is_kept_with_or_without_its_own_markers():
+    s = _study()
+    body = "\n\nSeeds 0, 1.\n\n| variant | success |\n|---|---|\n| no-x | 90% |\n"
+    marked = f"intro\n\n{s.ABL_BEGIN}\n{s.ABL_HEAD}{body}{s.ABL_END}\n\n{s.END}\nafter"
+    old = f"intro\n\n{s.ABL_HEAD}{body}\n{s.END}\nafter"  # written before the markers
+    want = f"{s.ABL_BEGIN}\n{s.ABL_HEAD}{body.rstrip()}\n{s.ABL_END}"
+    assert s.kept_ablations_of(old) == want
+    assert s.kept_ablations_of(marked) == f"{s.ABL_BEGIN}\n{s.ABL_HEAD}{body}{s.ABL_END}"
+    assert s.kept_ablations_of(s.kept_ablations_of(old)) == want  # a fixed point
+    assert s.kept_ablations_of("intro\n\nno table yet\n" + s.END) == ""
+
+
+def test_the_navigator_section_in_results_md_has_its_ablations_part_once():
+    s = _study()
+    text = (ROOT / "docs" / "results.md").read_text().split(s.BEGIN, 1)[1].split(s.END, 1)[0]
+    assert text.count(s.ABL_BEGIN) == text.count(s.ABL_END) == text.count(s.ABL_HEAD) == 1
