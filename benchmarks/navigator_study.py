@@ -529,8 +529,9 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
         out += ["", kept_ablations]
     elif not ablations:
         out += ["", "The training ablations (`sweeps/navigator-ablations.yaml`, each ingredient "
-                "removed once, 3 seeds each: 30 trainings of about 9 minutes on both cores) "
-                "are not in this document yet: `python benchmarks/navigator_study.py "
+                "removed once, 3 seeds each: 45 trainings, about 73 minutes on 2 cores at "
+                "half the budget) are not in this document yet: `python "
+                "benchmarks/navigator_study.py "
                 "--ablations` runs them and adds their table."]
     if ablations:
         budget = sorted({r["env_steps"] for r in ablations if r["env_steps"]})

@@ -1,8 +1,8 @@
 # The navigator's ingredients, each removed once (issue 14's ablation table): 3 training seeds
 # each, judged with each run's best.npz on 300 cases of missions A and B of worlds/a.yaml
-# (case seed 6000). About 9 minutes per trial at the profile's 1 M env steps on the project's
-# 2-core machine, two at a time: 39 trials, a long study; it resumes where it stopped.
-#   python benchmarks/navigator_study.py --ablations
+# (case seed 6000). 45 trials; it resumes where it stopped. At half the profile's budget
+# (docs/results.md's table) they took 73 minutes two at a time on a 2-core AMD EPYC:
+#   python benchmarks/navigator_study.py --ablations --ablation-steps 500000
 world: a
 seeds: [0, 1, 2]
 variants:
