@@ -482,12 +482,9 @@ def ablation_table(rows: list[dict]) -> list[str]:
 
 def kept_ablations_of(text: str) -> str:
     """The ablations' part of the navigator section ``text`` as it stands ('' if none)."""
-    if ABL_BEGIN in text:
-        return ABL_BEGIN + text.split(ABL_BEGIN, 1)[1].split(ABL_END, 1)[0] + ABL_END
-    if ABL_HEAD in text:  # written before the part had its own markers
-        return ABL_BEGIN + "\n" + ABL_HEAD + text.split(ABL_HEAD, 1)[1].split(END, 1)[0].rstrip(
-            ) + "\n" + ABL_END
-    return ""
+    if ABL_BEGIN not in text:
+        return ""
+    return ABL_BEGIN + text.split(ABL_BEGIN, 1)[1].split(ABL_END, 1)[0] + ABL_END
 
 
 def document(rows, shipped, held, curve, img, seeds, ablations, timing,
@@ -525,14 +522,12 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
                 + ", ".join(f"{k:,} env steps (seed {s})" for s, k in sorted(best_at.items()))
                 + f", of a budget of {budget:,}."]
     out += ["", TRIED]
-    if not ablations and kept_ablations:
-        out += ["", kept_ablations]
-    elif not ablations:
-        out += ["", "The training ablations (`sweeps/navigator-ablations.yaml`, each ingredient "
-                "removed once, 3 seeds each: 45 trainings, about 73 minutes on 2 cores at "
+    if not ablations:
+        out += ["", kept_ablations or "The training ablations (`sweeps/navigator-ablations."
+                "yaml`, each ingredient removed once, 3 seeds each: 45 trainings, about 72 "
+                "minutes on 2 cores at "
                 "half the budget) are not in this document yet: `python "
-                "benchmarks/navigator_study.py "
-                "--ablations` runs them and adds their table."]
+                "benchmarks/navigator_study.py --ablations` runs them and adds their table."]
     if ablations:
         budget = sorted({r["env_steps"] for r in ablations if r["env_steps"]})
         seeds = sorted({r["seed"] for r in ablations if r["seed"]})

@@ -1,7 +1,7 @@
 # The navigator's ingredients, each removed once (issue 14's ablation table): 3 training seeds
 # each, judged with each run's best.npz on 300 cases of missions A and B of worlds/a.yaml
 # (case seed 6000). 45 trials; it resumes where it stopped. At half the profile's budget
-# (docs/results.md's table) they took 73 minutes two at a time on a 2-core AMD EPYC:
+# (docs/results.md's table) they took about 72 minutes of wall time, two at a time, on a 2-core AMD EPYC:
 #   python benchmarks/navigator_study.py --ablations --ablation-steps 500000
 world: a
 seeds: [0, 1, 2]

@@ -1,5 +1,5 @@
 """benchmarks/navigator_study.py keeps the ablations' part of docs/results.md when a run of the
-study does not rerun them: the part is found whether or not it has its own markers yet."""
+study does not rerun them: the part between its own markers."""
 
 from __future__ import annotations
 
@@ -16,15 +16,12 @@ def _study():
     return mod
 
 
-def test_the_ablations_part_is_kept_with_or_without_its_own_markers():
+def test_the_ablations_part_is_kept_between_its_markers():
     s = _study()
     body = "\n\nSeeds 0, 1.\n\n| variant | success |\n|---|---|\n| no-x | 90% |\n"
-    marked = f"intro\n\n{s.ABL_BEGIN}\n{s.ABL_HEAD}{body}{s.ABL_END}\n\n{s.END}\nafter"
-    old = f"intro\n\n{s.ABL_HEAD}{body}\n{s.END}\nafter"  # written before the markers
-    want = f"{s.ABL_BEGIN}\n{s.ABL_HEAD}{body.rstrip()}\n{s.ABL_END}"
-    assert s.kept_ablations_of(old) == want
-    assert s.kept_ablations_of(marked) == f"{s.ABL_BEGIN}\n{s.ABL_HEAD}{body}{s.ABL_END}"
-    assert s.kept_ablations_of(s.kept_ablations_of(old)) == want  # a fixed point
+    part = f"{s.ABL_BEGIN}\n{s.ABL_HEAD}{body}{s.ABL_END}"
+    assert s.kept_ablations_of(f"intro\n\n{part}\n\n{s.END}\nafter") == part
+    assert s.kept_ablations_of(part) == part  # a fixed point
     assert s.kept_ablations_of("intro\n\nno table yet\n" + s.END) == ""
 
 
