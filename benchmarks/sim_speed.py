@@ -17,6 +17,7 @@ batched engine on one world, which gives the same bits.
     python benchmarks/sim_speed.py --json     # one JSON object per line
     python benchmarks/sim_speed.py --quick    # fewer configurations, shorter runs
     python benchmarks/sim_speed.py --rounds 5 # more paired ir-sim / navrl rounds
+    python benchmarks/sim_speed.py --processes 2   # also: the worlds in two processes
 """
 
 from __future__ import annotations
@@ -39,18 +40,20 @@ IRSIM_SCRIPT = ROOT.parent / "shared" / "anchors" / "irsim_bench.py"
 
 
 def one(path: str, worlds: int, obstacles: int, steps: int, repeats: int, tune: bool,
-        engine: str = "auto") -> dict:
-    """Time one configuration in this process."""
+        engine: str = "auto", processes: int = 1) -> dict:
+    """Time one configuration in this process (and ``processes`` - 1 workers)."""
     import numpy as np
 
     from navrl.engine.env import VecEnv
+    from navrl.engine.shards import ShardedVecEnv
     from navrl.memory import tune_malloc
     from navrl.world import apply_overrides, load_world
 
     if tune:
         tune_malloc()
     world = apply_overrides(load_world(path), [f"dynamic.random.count={obstacles}"])
-    env = VecEnv(world, worlds, seed=0, engine=engine)
+    env = VecEnv(world, worlds, seed=0, engine=engine) if processes == 1 else \
+        ShardedVecEnv(world, worlds, seed=0, processes=processes)
     env.reset()
     rng = np.random.default_rng(0)
     actions = rng.integers(0, 6, (steps, worlds))
@@ -64,17 +67,20 @@ def one(path: str, worlds: int, obstacles: int, steps: int, repeats: int, tune: 
             if r.episodes is not None:
                 resets += len(r.episodes)
         rates.append(steps * worlds / (time.perf_counter() - t0))
+    env.close()
     return {"bench": "sim_speed", "world": Path(path).name, "worlds": worlds,
-            "obstacles": obstacles, "engine": env.engine,
+            "obstacles": obstacles,
+            "engine": env.engine if processes == 1 else f"{processes} proc",
             "malloc_tuned": tune, "steps": steps, "repeats": repeats,
             "env_steps_per_s": statistics.median(rates), "min": min(rates), "max": max(rates),
             "resets_per_1000_env_steps": 1000 * resets / (steps * worlds * repeats)}
 
 
 def in_subprocess(worlds: int, obstacles: int, steps: int, repeats: int, tune: bool,
-                  path: Path = WORLD, engine: str = "auto") -> dict:
+                  path: Path = WORLD, engine: str = "auto", processes: int = 1) -> dict:
     cmd = [sys.executable, __file__, "--one", str(worlds), str(obstacles), str(steps),
-           str(repeats), "--world", str(path), "--engine", engine] + (["--tune"] if tune else [])
+           str(repeats), "--world", str(path), "--engine", engine,
+           "--processes", str(processes)] + (["--tune"] if tune else [])
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -95,13 +101,17 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="fewer configurations, shorter runs")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--rounds", type=int, default=3, help="paired ir-sim / navrl rounds")
+    ap.add_argument("--processes", type=int, default=1, help="also: the batched rows from 256 "
+                    "worlds on with the worlds stepped in this many processes "
+                    "(navrl.engine.shards), beside the one-process rows")
     ap.add_argument("--one", nargs=4, type=int, help=argparse.SUPPRESS)
     ap.add_argument("--tune", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--world", default=str(WORLD), help=argparse.SUPPRESS)
     ap.add_argument("--engine", default="auto", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(one(args.world, *args.one, tune=args.tune, engine=args.engine)))
+        print(json.dumps(one(args.world, *args.one, tune=args.tune, engine=args.engine,
+                             processes=args.processes)))
         return
 
     batch = [1, 16, 256, 1024] if args.quick else [1, 16, 256, 1024, 4096]
@@ -118,6 +128,9 @@ def main() -> None:
         if b == 1:  # the batched engine on one world, for comparison
             rows.append(in_subprocess(b, 7, steps_for(b), args.repeats, True,
                                       engine="batched"))
+        if args.processes > 1 and b >= 256:
+            rows.append(in_subprocess(b, 7, steps_for(b), args.repeats, True,
+                                      processes=args.processes))
     for n in counts:
         if n != 7:
             rows.append(in_subprocess(256, n, steps_for(256), args.repeats, True))

@@ -21,6 +21,7 @@ a note says so.
     python benchmarks/train_speed.py --worlds 1024 --json # one JSON object per row
     python benchmarks/train_speed.py --replay-sizes 10000,100000,1000000 --worlds 1024
     python benchmarks/train_speed.py --worlds 1024 --two-cores   # both cores, at most
+    python benchmarks/train_speed.py --worlds 1024,4096 --sim-processes 1,2  # worlds sharded
     python benchmarks/train_speed.py --learner navigator --worlds 384 --no-sb3
 
 ``--learner navigator`` times the navigator profile's own loop (run/navtrain.py: sensing, the
@@ -121,8 +122,9 @@ class Window:
         return time.perf_counter() - self.t
 
 
-def measure_one(learner: str, b: int, replay_size: int, seconds: float) -> dict:
-    """One configuration, in this process."""
+def measure_one(learner: str, b: int, replay_size: int, seconds: float,
+                processes: int = 1) -> dict:
+    """One configuration, in this process (with ``processes`` - 1 simulator workers)."""
     from navrl.memory import tune_malloc
     from navrl.run.train import Trainer
     from navrl.world.loader import load_world
@@ -134,7 +136,7 @@ def measure_one(learner: str, b: int, replay_size: int, seconds: float) -> dict:
     preset, sets = _settings(learner, b, replay_size)
     world = apply_preset(load_world(WORLD), preset, sets)
     with tempfile.TemporaryDirectory() as tmp:
-        trainer = Trainer(world, Path(tmp) / "run")
+        trainer = Trainer(world, Path(tmp) / "run", sim_processes=processes)
         trainer.save_checkpoint = lambda *a, **k: None  # the disk's cost, not the loop's
         clock = Clock()
         lr = trainer.learner
@@ -161,9 +163,11 @@ def measure_one(learner: str, b: int, replay_size: int, seconds: float) -> dict:
         samples = getattr(lr, "samples", 0) - window.start["samples"]
         stored_per_step = env_steps  # upper bound; the ratio below is measured
         ratio = getattr(lr, "replay_ratio", None)
-    sim_rate = _pure_sim(world, b, seconds)  # same worlds, same process
+    sim_rate = _pure_sim(world, b, seconds, processes)  # same worlds, same process(es)
     phases = clock.shares(elapsed)
-    return {"worlds": b, "learner": learner, "replay_size": replay_size,
+    return {"worlds": b, "learner": learner if processes == 1 else
+            f"{learner}, worlds in {processes} processes", "sim_processes": processes,
+            "replay_size": replay_size,
             "batch_size": world.agent.batch_size,
             "env_steps_per_s": round(env_steps / elapsed, 1),
             "sim_env_steps_per_s": round(sim_rate, 1),
@@ -172,22 +176,33 @@ def measure_one(learner: str, b: int, replay_size: int, seconds: float) -> dict:
             "samples_per_update": round(samples / updates, 1) if updates else 0,
             "replay_ratio": round(ratio, 4) if ratio is not None else None,
             "samples_per_transition_timed": round(samples / max(stored_per_step, 1), 4),
-            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+            "peak_rss_mb": round(_peak_rss_kb() / 1024, 1),
             "phases": phases, "seconds": round(elapsed, 2)}
 
 
-def _pure_sim(world, b: int, seconds: float) -> float:
-    """env-steps/s of ``VecEnv.step`` alone with random actions, ``b`` worlds of ``world``."""
-    from navrl.engine.env import VecEnv
+def _peak_rss_kb() -> int:
+    """Peak RSS of this process plus its largest ended child (a simulator worker, when the
+    worlds were stepped in two processes; both share their pages from before the fork, so
+    this counts those twice)."""
+    return (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+            + resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)
 
-    env = VecEnv(world, b, 0)
+
+def _pure_sim(world, b: int, seconds: float, processes: int = 1) -> float:
+    """env-steps/s of ``VecEnv.step`` alone with random actions, ``b`` worlds of ``world``
+    (stepped in ``processes`` processes)."""
+    from navrl.engine.shards import make_env
+
+    env = make_env(world, b, 0, None, processes)
     env.reset()
     rng = np.random.default_rng(0)
     t0, n = time.perf_counter(), 0
     while time.perf_counter() - t0 < seconds:
         env.step(rng.integers(0, 6, b))
         n += 1
-    return n * b / (time.perf_counter() - t0)
+    rate = n * b / (time.perf_counter() - t0)
+    env.close()
+    return rate
 
 
 def measure_navigator(b: int, seconds: float) -> dict:
@@ -333,9 +348,10 @@ def _torch_dqn(seconds: float, gym, torch) -> dict:
     return best
 
 
-def run_child(learner: str, b: int, replay_size: int, seconds: float) -> dict:
+def run_child(learner: str, b: int, replay_size: int, seconds: float,
+              processes: int = 1) -> dict:
     proc = subprocess.run([sys.executable, __file__, "--one", learner, str(b), str(replay_size),
-                           str(seconds)], capture_output=True, text=True,
+                           str(seconds), str(processes)], capture_output=True, text=True,
                           env={**os.environ, "OPENBLAS_NUM_THREADS": "1",
                                "OMP_NUM_THREADS": "1"})
     if proc.returncode:
@@ -348,7 +364,7 @@ def run_pair(learner: str, b: int, replay_size: int, seconds: float) -> dict:
     cores could reach (it leaves out what sharing one learner between them would cost)."""
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
     cmd = [sys.executable, __file__, "--one", learner, str(b // 2), str(replay_size // 2),
-           str(seconds)]
+           str(seconds), "1"]
     procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                               env=env) for _ in range(2)]
     got = []
@@ -401,20 +417,26 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--two-cores", action="store_true", help="also: the largest --worlds as "
                     "two processes of half the worlds at once (what splitting the loop over "
                     "both cores could reach at most)")
-    ap.add_argument("--one", nargs=4, metavar=("LEARNER", "B", "REPLAY", "SECONDS"),
+    ap.add_argument("--sim-processes", default="1", help="comma separated: each row with the "
+                    "worlds stepped in this many processes (navrl train --sim-processes); "
+                    "more than 1 from 256 worlds on")
+    ap.add_argument("--one", nargs=5, metavar=("LEARNER", "B", "REPLAY", "SECONDS", "PROCS"),
                     help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.one:
-        learner, b, replay, seconds = args.one
-        print(json.dumps(measure_one(learner, int(b), int(replay), float(seconds))))
+        learner, b, replay, seconds, procs = args.one
+        print(json.dumps(measure_one(learner, int(b), int(replay), float(seconds), int(procs))))
         return
     rows = []
     worlds = [int(w) for w in args.worlds.split(",")]
     for learner in args.learner.split(","):
         for b in worlds:
-            rows.append(run_child(learner, b, args.replay_size, args.seconds))
-            if args.json:
-                print(json.dumps(rows[-1]), flush=True)
+            for procs in (int(p) for p in args.sim_processes.split(",")):
+                if procs > 1 and (b < 256 or learner == "navigator"):
+                    continue
+                rows.append(run_child(learner, b, args.replay_size, args.seconds, procs))
+                if args.json:
+                    print(json.dumps(rows[-1]), flush=True)
         if args.two_cores:
             rows.append(run_pair(learner, worlds[-1], args.replay_size, args.seconds))
             if args.json:

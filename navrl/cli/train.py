@@ -40,6 +40,7 @@ def _duration(s: float) -> str:
 
 
 SPARK = "▁▂▃▄▅▆▇█"
+AUTO_SHARDED_WORLDS = 2048  # --sim-processes defaults to 2 from this many worlds on
 
 
 def _spark(values: list[float]) -> str:
@@ -120,6 +121,8 @@ class _TrainDisplay:
     "navrl train a --profile shaped --out runs/a-shaped",
     "navrl train a --profile dqn --worlds 64 --steps 2000000 --set agent.hidden=64 "
     "--out runs/a-dqn",
+    "navrl train a --profile dqn --worlds 4096 --steps 20000000 --sim-processes 2 "
+    "--out runs/a-dqn-4k",
     "navrl train --out runs/a --resume",
     "navrl train b --init a-paper --out runs/b"))
 @click.argument("world_file", metavar="[WORLD]", type=click.Path(), required=False,
@@ -145,11 +148,17 @@ class _TrainDisplay:
               help="The navigator's validations in a second process while training goes on, "
               "or in line (the same files either way; default: in the background when this "
               "process may use two or more cores).")
+@click.option("--sim-processes", type=click.IntRange(1, 64), metavar="N",
+              help="Processes the worlds are stepped in: this one and N - 1 workers over "
+              "shared memory (the same files for any N; default: 2 from "
+              f"{AUTO_SHARDED_WORLDS:,} worlds when this process may use two or more cores, "
+              "else 1).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress display, no chart.")
 def train(world_file: str, episodes: int | None, steps: int | None, seed: int | None,
           out_dir: str | None, profile: str | None, worlds: int | None, resume: bool,
           force: bool, init_weights: str | None, sets: tuple[str, ...],
-          checkpoint_every: int | None, background: bool | None, quiet: bool) -> None:
+          checkpoint_every: int | None, background: bool | None, sim_processes: int | None,
+          quiet: bool) -> None:
     """Train the Q-network on WORLD and write a run folder.
 
     --resume continues the run in --out with the settings it was started with (WORLD and
@@ -179,20 +188,29 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
         existed = out_dir is not None and Path(out_dir).exists()
         out = Path(out_dir) if out_dir else next_free_dir(Path("runs") / Path(world_file).stem)
     with removed_if_left_empty(out, existed=resume or existed):
-        _start(world, out, resume, force, init_weights, quiet, background)
+        _start(world, out, resume, force, init_weights, quiet, background, sim_processes)
 
 
-def _usable_cores() -> int:
-    import os
+def _sim_processes(asked: int | None, worlds: int) -> int:
+    """--sim-processes, checked against the worlds; by default 2 where it pays (from
+    AUTO_SHARDED_WORLDS worlds on: below, the per-step cost that does not shrink with the
+    worlds eats the gain, benchmarks/sim_speed.py --processes 2)."""
+    from navrl.engine.shards import can_fork, usable_cores
 
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
+    if asked is None:
+        return 2 if worlds >= AUTO_SHARDED_WORLDS and usable_cores() >= 2 and can_fork() \
+            else 1
+    if asked > worlds:
+        raise click.BadParameter(f"{asked} processes for {worlds} worlds: at most one process "
+                                 "per world", param_hint="--sim-processes")
+    if asked > 1 and not can_fork():
+        raise click.BadParameter("worlds stepped in several processes need the fork start "
+                                 "method (Linux, macOS); use 1", param_hint="--sim-processes")
+    return asked
 
 
 def _start(world: World, out: Path, resume: bool, force: bool, init_weights: str | None,
-           quiet: bool, background: bool | None) -> None:
+           quiet: bool, background: bool | None, sim_processes: int | None) -> None:
     """Check what a run needs, then train (the navigator by its own trainer) and report."""
     from navrl.engine.footprint import check_worlds_fit
     from navrl.run.train import Trainer
@@ -203,14 +221,21 @@ def _start(world: World, out: Path, resume: bool, force: bool, init_weights: str
     stop.install()
     display = _TrainDisplay(quiet)
     if world.train.profile == "navigator":
+        if sim_processes is not None and sim_processes > 1:
+            raise click.UsageError("the navigator's trainer steps its world groups in one "
+                                   "process (its time goes to sensing and the shield, not "
+                                   "the simulator): --sim-processes is not available for it")
         if background is None:
-            background = _usable_cores() >= 2
+            from navrl.engine.shards import usable_cores
+
+            background = usable_cores() >= 2
         _train_navigator(world, out, resume, force, init_weights, display, stop, quiet,
                          background)
         return
     trainer = Trainer(world, out, resume=resume, force=force,
                       init_weights=bundled.weights_path(init_weights) if init_weights else None,
-                      callback=display, should_stop=stop)
+                      callback=display, should_stop=stop,
+                      sim_processes=_sim_processes(sim_processes, world.train.worlds))
     with display:
         result = trainer.run()
     if result.interrupted:

@@ -280,6 +280,13 @@ class VecEnv:
         self._start(rows, np.asarray(episodes, np.int64))
         self._started = True
 
+    def restart_rows(self, rows: np.ndarray, episodes: np.ndarray, first: dict) -> None:
+        """Start ``episodes`` in ``rows`` as autoreset does, from first_states drawn elsewhere."""
+        self._start(np.asarray(rows, np.int64), np.asarray(episodes, np.int64), first)
+
+    def close(self) -> None:
+        """Nothing to release (``ShardedVecEnv.close`` ends its workers)."""
+
     # what an episode's first state sets besides the obstacles (see first_states)
     _FIRST = ("obs", "sector_range", "wall", "target_bearing", "target_distance", "dmin",
               "level", "zone", "clearance")
@@ -302,14 +309,15 @@ class VecEnv:
                      zone=zone(d_min, self._d_bou, self._th.d_cozy), clearance=clear)
         return first
 
-    def _start(self, rows: np.ndarray, episodes: np.ndarray) -> None:
+    def _start(self, rows: np.ndarray, episodes: np.ndarray, first: dict | None = None) -> None:
         self.episode[rows] = episodes
         self.mission[rows] = self.mission_of(episodes)
         self.wp[rows] = 0
         self.steps[rows] = 0
         self.done[rows] = False
         self._update_targets(rows)
-        first = self._drawn_ahead(episodes)
+        if first is None:
+            first = self._drawn_ahead(episodes)
         if first is None:
             first = self.first_states(episodes)
         self.sim.reset_rows(rows, first["keys"], first)

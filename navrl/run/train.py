@@ -27,8 +27,9 @@ from navrl.agent.qlearning import (
     linear_schedule,
 )
 from navrl.agent.settings import check_init_weights
-from navrl.engine.env import Episodes, VecEnv
+from navrl.engine.env import Episodes
 from navrl.engine.reward import TERMS
+from navrl.engine.shards import make_env
 from navrl.errors import RunDirError, TrainingDiverged, WeightsError
 from navrl.kernels import rng as crng
 from navrl.run.chart import trend
@@ -127,8 +128,9 @@ class Trainer:
     def __init__(self, world: World, out_dir: Path, *, resume: bool = False,
                  force: bool = False, init_weights: Path | None = None,
                  callback: Callable[[Progress], None] | None = None,
-                 should_stop: Callable[[], bool] = lambda: False):
+                 should_stop: Callable[[], bool] = lambda: False, sim_processes: int = 1):
         self.dir = RunDir(out_dir)
+        self.sim_processes = sim_processes  # the same bits for any number
         self.out = self.dir.path
         self.callback = callback
         self.should_stop = should_stop
@@ -139,6 +141,8 @@ class Trainer:
         try:
             self._start(world, resume, init_weights)
         except BaseException:
+            if hasattr(self, "env"):
+                self.env.close()
             self.dir.abandon()
             self.dir.unlock()
             raise
@@ -158,7 +162,7 @@ class Trainer:
         self.seed = t.seed
         self.episode_budget = None if t.steps else t.episodes
         self.step_budget = t.steps
-        self.env = VecEnv(world, t.worlds, t.seed, episode_limit=self.episode_budget)
+        self.env = make_env(world, t.worlds, t.seed, self.episode_budget, self.sim_processes)
         self.learner = make_learner(world, self.env.obs_size, t.seed)
         self.explore_rng = crng.child_generator(t.seed, crng.EXPLORE_STREAM)
         self.rows: list[dict] = []
@@ -215,7 +219,10 @@ class Trainer:
         whatever happens, and a forced run that fails before its first checkpoint puts the
         previous run back."""
         with self.dir.held():
-            return self._loop()
+            try:
+                return self._loop()
+            finally:
+                self.env.close()
 
     def _marks(self) -> dict[str, int | None]:
         """The next checkpoint (by episodes or env steps) and validation due, from now."""

@@ -44,3 +44,15 @@ def test_the_largest_case_still_renders(capsys):
     code, _, err = run_navrl(["render", "tiny", "--policy", "goal", "--steps", "1",
                                 "--plain", "--case", str(2**63 - 1)], capsys)
     assert code == 0, err
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--worlds", "4", "--sim-processes", "5"], "--sim-processes"),
+    (["--sim-processes", "0"], "--sim-processes"),
+    (["--profile", "navigator", "--sim-processes", "2"], "--sim-processes"),
+], ids=["more-processes-than-worlds", "zero", "navigator"])
+def test_sim_processes_that_cannot_run_are_refused_before_any_folder(tmp_path, capsys, argv,
+                                                                      option):
+    out = tmp_path / "run"
+    refused(*run_navrl(["train", "tiny", "--out", str(out), *argv], capsys)[::2], option)
+    assert not out.exists()

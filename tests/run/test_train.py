@@ -9,6 +9,7 @@ import pytest
 from support import make_world
 
 from navrl.agent.weights import load_weights
+from navrl.engine.shards import can_fork
 from navrl.errors import RunDirError
 from navrl.run.train import CSV_FIELDS, Trainer
 
@@ -67,6 +68,21 @@ def test_resume_ends_with_the_same_weights_and_csv(tmp_path, profile, worlds, st
     assert a[0] == b[0]
     for k in a[1]:
         np.testing.assert_array_equal(a[1][k], b[1][k])
+
+
+@pytest.mark.skipif(not can_fork(), reason="shards need the fork start method")
+def test_worlds_stepped_in_two_processes_write_the_same_files_and_resume_in_one(tmp_path):
+    world = small(**{"train.profile": "dqn", "train.worlds": 5, "agent.learning_starts": 16,
+                     "agent.batch_size": 8, "agent.target_update": 10})
+    Trainer(world, tmp_path / "one").run()
+    Trainer(world, tmp_path / "two", sim_processes=2).run()
+    part = tmp_path / "part"
+    assert Trainer(world, part, sim_processes=2, should_stop=StopAfter(40)).run().interrupted
+    Trainer(world, part, resume=True).run()
+    for name in ("weights.npz", "episodes.csv", "checkpoint.npz", "summary.json"):
+        whole = (tmp_path / "one" / name).read_bytes()
+        assert (tmp_path / "two" / name).read_bytes() == whole, name
+        assert (part / name).read_bytes() == whole, name
 
 
 @pytest.mark.slow
