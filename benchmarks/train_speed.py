@@ -276,14 +276,14 @@ def _sb3_rows(seconds: float) -> list[dict] | str:
 
     torch.set_num_threads(1)
     rows = []
-    for n_envs in (1, 8, 64):
+    for n_envs in (1, 8, 64, 256, 1024):
         # SB3 asks for rgb_array frames by default; navrl renders text frames only
         venv = make_vec_env("navrl/A-v0", n_envs=n_envs, env_kwargs={"render_mode": None})
         model = DQN("MlpPolicy", venv, learning_starts=1000, verbose=0, seed=0)
         model.learn(2000)  # warm-up past learning_starts
         t0 = time.perf_counter()
         steps = 0
-        chunk = 2000
+        chunk = max(2000, 8 * n_envs)  # a few of SB3's updates (every 4 vector steps) a chunk
         while time.perf_counter() - t0 < seconds:
             model.learn(chunk, reset_num_timesteps=False)
             steps += chunk
@@ -452,16 +452,32 @@ def main(argv: list[str] | None = None) -> None:
         note, extra = extra, []
     else:
         note = ""
+    ratios = _against_sb3(rows, extra)
     if args.json:
-        for r in extra:
+        for r in extra + ratios:
             print(json.dumps(r))
         if note:
             print(json.dumps({"note": note}))
         return
     for r in extra:
         print(f"{r['learner']} (B = {r['worlds']}): {r['env_steps_per_s']:,.0f} env-steps/s")
+    for r in ratios:
+        print(f"navrl {r['navrl']} at B = {r['worlds']:,}: {r['ratio']:.1f}x SB3 DQN's best "
+              f"({r['sb3_env_steps_per_s']:,.0f} env-steps/s with {r['sb3_envs']:,} envs)")
     if note:
         print(f"note: {note}")
+
+
+def _against_sb3(rows: list[dict], extra: list[dict]) -> list[dict]:
+    """Each navrl row's env-steps/s over SB3 DQN's best in the same run (none without SB3)."""
+    sb3 = [r for r in extra if r["learner"] == "sb3-dqn"]
+    if not sb3:
+        return []
+    best = max(sb3, key=lambda r: r["env_steps_per_s"])
+    return [{"navrl": r["learner"], "worlds": r["worlds"],
+             "ratio": round(r["env_steps_per_s"] / best["env_steps_per_s"], 2),
+             "sb3_env_steps_per_s": best["env_steps_per_s"], "sb3_envs": best["worlds"]}
+            for r in rows]
 
 
 if __name__ == "__main__":
