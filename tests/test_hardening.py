@@ -22,6 +22,7 @@ from support import ROOT
 from navrl import cli
 from navrl.agent.weights import load_weights
 from navrl.cli import common
+from navrl.engine.shards import can_fork
 from navrl.errors import OutputError, TrainingDiverged, WeightsError
 from navrl.run.train import Trainer
 from navrl.world.loader import apply_overrides, load_world
@@ -261,6 +262,32 @@ def test_interrupted_then_resumed_equals_the_uninterrupted_run(tmp_path, whole_r
     assert proc.returncode == 0, proc.stderr
     for name in RUN_FILES:
         assert (out / name).read_bytes() == (whole_run / name).read_bytes(), name
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not can_fork(), reason="shards need the fork start method")
+def test_a_run_in_two_processes_stopped_by_ctrl_c_resumes_to_the_same_files(tmp_path):
+    # Ctrl-C reaches the whole process group: the worker ignores it, the run checkpoints
+    train = ["train", TINY, "--episodes", "300", "--seed", "1", "--checkpoint-every", "5",
+             "--worlds", "2", "-q"]
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "navrl.cli", *train, "--out", str(out),
+                             "--sim-processes", "2"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while not (out / "config.yaml").exists() and proc.poll() is None:
+        assert time.monotonic() < deadline
+        time.sleep(0.002)
+    time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    proc = navrl(*train, "--out", str(out), "--resume", "--sim-processes", "2")
+    assert proc.returncode == 0, proc.stderr
+    whole = tmp_path / "whole"
+    assert navrl(*train, "--out", str(whole)).returncode == 0
+    for name in RUN_FILES:
+        assert (out / name).read_bytes() == (whole / name).read_bytes(), name
 
 
 def test_resume_from_a_corrupt_checkpoint_is_one_line_naming_it(tmp_path):
