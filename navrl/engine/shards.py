@@ -14,10 +14,13 @@ is the numbering of new episodes: autoreset hands out ``next_episode`` in row or
 shards step without autoreset and this process numbers the worlds that ended, in row order
 over all shards, and has each shard restart its own.
 
-What it costs: a step waits for the slowest shard, and new episodes are numbered between the
-step and the restart (a second exchange with a worker whose worlds ended). Each shard draws
-the first states of every new episode ahead (``VecEnv.restart_rows``), so drawing them is not
-split; only the stepping is.
+New episodes' first states are drawn ahead as autoreset draws them, into a ring in shared
+memory (``FirstStates``) that every process fills a part of, so drawing is split as well.
+
+What it costs: a step waits for the slowest shard, new episodes are numbered between the
+step and the restart (a second exchange with a worker whose worlds ended), and the part of a
+step that does not shrink with the worlds is paid by every shard: two processes pay from
+about 2,048 worlds (README, Speed).
 """
 
 from __future__ import annotations
