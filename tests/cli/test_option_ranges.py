@@ -56,3 +56,17 @@ def test_sim_processes_that_cannot_run_are_refused_before_any_folder(tmp_path, c
     out = tmp_path / "run"
     refused(*run_navrl(["train", "tiny", "--out", str(out), *argv], capsys)[::2], option)
     assert not out.exists()
+
+
+@pytest.mark.parametrize("worlds, cores, expected", [
+    (2048, 2, 2), (2047, 2, 1), (8192, 1, 1), (4096, 4, 2)],
+    ids=["from-2048-on-two-cores", "below-2048", "one-core", "four-cores"])
+def test_sim_processes_default_to_two_from_2048_worlds_on_two_cores(monkeypatch, worlds, cores,
+                                                                    expected):
+    from navrl.cli import train
+    from navrl.engine import shards
+
+    monkeypatch.setattr(shards, "usable_cores", lambda: cores)
+    monkeypatch.setattr(shards, "can_fork", lambda: True)
+    assert train._sim_processes(None, worlds) == expected
+    assert train._sim_processes(3, worlds) == 3  # asked for: as asked
