@@ -194,7 +194,7 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
 def _sim_processes(asked: int | None, worlds: int) -> int:
     """--sim-processes, checked against the worlds; by default 2 where it pays (from
     AUTO_SHARDED_WORLDS worlds on: below, the per-step cost that does not shrink with the
-    worlds eats the gain, benchmarks/sim_speed.py --processes 2)."""
+    worlds eats the gain: benchmarks/train_speed.py --sim-processes 1,2)."""
     from navrl.engine.shards import can_fork, usable_cores
 
     if asked is None:

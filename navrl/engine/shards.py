@@ -306,14 +306,16 @@ class ShardedVecEnv:
         self.target_bearing = np.zeros(num_worlds)
 
     # ------------------------------------------------------------------ state
+    def _join(self, mine: np.ndarray, name: str) -> np.ndarray:
+        """Shard 0's array ``mine`` followed by every worker's array ``name``, along B (the
+        last axis of the terms (T, B), the first of every other array)."""
+        axis = 1 if name == "terms" else 0
+        return np.concatenate([mine] + [getattr(w.box, name) for w in self.workers], axis)
+
     def _gather(self) -> None:
         """This process's copy of what the next step acts on, from every shard."""
-        boxes = [w.box for w in self.workers]
-        self.obs = np.concatenate([self.local.obs] + [b.obs for b in boxes])
-        self.zone = np.concatenate([self.local.zone] + [b.zone for b in boxes])
-        self.active = np.concatenate([self.local.active] + [b.active for b in boxes])
-        self.target_bearing = np.concatenate([self.local.target_bearing]
-                                             + [b.target_bearing for b in boxes])
+        for name in ("obs", "zone", "active", "target_bearing"):
+            setattr(self, name, self._join(getattr(self.local, name), name))
 
     def reset(self, episodes: np.ndarray | None = None) -> np.ndarray:
         """Start world b on ``episodes[b]`` (default b); returns obs (B, D)."""
@@ -360,17 +362,14 @@ class ShardedVecEnv:
         lo, hi = self.bounds[0]
         mine = self.local.step(actions[lo:hi])
         ended = [mine.episodes] + [w.reply() for w in self.workers]
-        boxes = [w.box for w in self.workers]
+        terms = self._join(np.array([mine.terms[name] for name in TERMS]), "terms")
         result = StepResult(
-            obs=None, final_obs=np.concatenate([mine.final_obs] + [b.final_obs for b in boxes]),
-            reward=np.concatenate([mine.reward] + [b.reward for b in boxes]),
-            terms={name: np.concatenate([mine.terms[name]] + [b.terms[i] for b in boxes])
-                   for i, name in enumerate(TERMS)},
-            terminated=np.concatenate([mine.terminated] + [b.terminated for b in boxes]),
-            truncated=np.concatenate([mine.truncated] + [b.truncated for b in boxes]),
-            state_class=np.concatenate([mine.state_class] + [b.state_class for b in boxes]),
-            zone=None,
-            final_zone=np.concatenate([mine.final_zone] + [b.final_zone for b in boxes]))
+            obs=None, final_obs=self._join(mine.final_obs, "final_obs"),
+            reward=self._join(mine.reward, "reward"), terms=dict(zip(TERMS, terms)),
+            terminated=self._join(mine.terminated, "terminated"),
+            truncated=self._join(mine.truncated, "truncated"),
+            state_class=self._join(mine.state_class, "state_class"), zone=None,
+            final_zone=self._join(mine.final_zone, "final_zone"))
         if any(e is not None for e in ended):
             result.episodes = self._restart(ended)
         self._gather()
