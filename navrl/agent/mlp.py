@@ -99,6 +99,47 @@ def forward(params: Params, x: np.ndarray, activation: str) -> tuple[np.ndarray,
     return (q[0] if single else q), cache
 
 
+_ALIGN = 64  # bytes: a cache line, and more than any SIMD load needs
+
+
+def _aligned_rows(a: np.ndarray) -> np.ndarray:
+    """A copy of ``a (N,K)`` whose every row starts on a 64-byte boundary."""
+    n, k = a.shape
+    item = a.dtype.itemsize
+    stride = -(-k * item // _ALIGN) * _ALIGN // item
+    buf = np.empty(n * stride + _ALIGN // item, a.dtype)
+    skip = (-buf.ctypes.data % _ALIGN) // item
+    rows = buf[skip:skip + n * stride].reshape(n, stride)[:, :k]
+    rows[...] = a
+    return rows
+
+
+def _each_row_times(a: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """``a (N,K) @ W (K,M)`` as N products ``(1,K) @ (K,M)``, one per row."""
+    return np.matmul(_aligned_rows(a)[:, None, :], W)[:, 0]
+
+
+def forward_rows(params: Params, x: np.ndarray, activation: str) -> np.ndarray:
+    """``forward``'s Q-values ``x (N,D) -> q (N,A)`` with each row's bits independent of N.
+
+    Evaluation and rendering run one case among any number of others, and a near-tie argmax
+    must not depend on how many. BLAS picks the order of a matrix product's sums by its shape
+    and the CPU, and not only by the shape of a row: OpenBLAS's Haswell, Zen and Prescott
+    kernels sum a row of a 3-row product in another order than the same row of a 300-row one,
+    and their float32 kernels by the row's place in the block. Here each row is a product of
+    its own, ``(1,D) @ (D,H)`` then ``(1,H) @ (H,A)``, read from an address with the same
+    alignment, so BLAS gets the same call for that row in any batch. A few ulps from ``forward``.
+    """
+    W1 = params["W1"]
+    x2 = np.asarray(x, dtype=W1.dtype).reshape(-1, W1.shape[0])
+    z = _each_row_times(x2, W1)
+    z += params["b1"]
+    h = _activate(z, activation)
+    q = _each_row_times(h, params["W2"])
+    q += params["b2"]
+    return q
+
+
 def backward(params: Params, cache: dict, dq: np.ndarray) -> Params:
     """Gradients of a loss with respect to every parameter, given ``dq = dL/dq (N,A)``.
 

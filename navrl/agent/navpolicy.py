@@ -64,10 +64,7 @@ class NavPolicy(Policy):
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """obs (N, D) -> Q (N, 7), each row's bits independent of N (see LearnedPolicy)."""
-        n = obs.shape[0]
-        q, _ = mlp.forward(self.params, np.repeat(obs, 2, 0) if n == 1 else obs,
-                           self.activation)
-        return q[:n]
+        return mlp.forward_rows(self.params, obs, self.activation)
 
     def __call__(self, env) -> np.ndarray:
         p = self.parts(env)

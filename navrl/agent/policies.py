@@ -125,10 +125,10 @@ class LearnedPolicy(Policy):
     """Greedy on the trained network (one batched forward), with the paper's hybrid rule:
     GOAL wherever the zone of the current observation is the Safe State.
 
-    The forward runs in float64 on at least two rows: a single row takes BLAS's
-    matrix-vector path and float32 kernels change with the batch size, and either rounds
-    Q-values differently from a batch, so near a tie case i would act differently with B = 1
-    (``navrl render``) than with B = 64 (``navrl eval``).
+    The forward runs in float64 through ``mlp.forward_rows``, whose rows' bits do not depend
+    on the batch: BLAS rounds a matrix product by a kernel chosen for its shape and CPU, so
+    near a tie case i could act differently with B = 1 (``navrl render``) than with B = 64
+    (``navrl eval``).
     """
 
     name = "learned"
@@ -140,11 +140,7 @@ class LearnedPolicy(Policy):
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """obs (N, D) -> Q (N, A) float64, each row's bits independent of N."""
-        obs = np.asarray(obs, np.float64)
-        n = obs.shape[0]
-        q, _ = mlp.forward(self.params, np.repeat(obs, 2, axis=0) if n == 1 else obs,
-                           self.activation)
-        return q[:n]
+        return mlp.forward_rows(self.params, np.asarray(obs, np.float64), self.activation)
 
     def __call__(self, env) -> np.ndarray:
         return hybrid_actions(self.q_values(env.obs).argmax(axis=1), env.zone, self.hybrid)

@@ -107,6 +107,7 @@ def test_the_goal_rule_passes_a_wall_with_the_guide_and_never_without_it():
         assert int((rec.outcome == SUCCESS).sum()) == expect, guide
 
 
+@pytest.mark.determinism
 def test_guided_cases_do_not_depend_on_how_many_run_at_once():
     # the guide's paths are keyed by episode, like the sensor's memory
     world = walled(**{"dynamic.random.count": 3, "episode.step_cap": 150})

@@ -123,6 +123,41 @@ def test_forward_single_row_equals_batch_row():
     np.testing.assert_allclose(q_one, q_batch[1], rtol=1e-14)
 
 
+@pytest.mark.parametrize("activation", mlp.ACTIVATIONS)
+def test_forward_rows_is_the_network_of_eq_4(activation):
+    # a slow reference in Python floats, one unit at a time: q_a = b2_a + sum_j W2_ja act(z_j)
+    import math
+
+    p = _params(activation, np.float64)
+    x = np.random.default_rng(8).normal(size=(5, D))
+    act = {"tanh": math.tanh, "relu": lambda z: max(z, 0.0),
+           "sigmoid": lambda z: 1.0 / (1.0 + math.exp(-z))}[activation]
+    for n, row in enumerate(x):
+        h = [act(p["b1"][j] + sum(row[i] * p["W1"][i, j] for i in range(D))) for j in range(H)]
+        q = [p["b2"][a] + sum(h[j] * p["W2"][j, a] for j in range(H)) for a in range(A)]
+        np.testing.assert_allclose(mlp.forward_rows(p, x, activation)[n], q, rtol=1e-12)
+
+
+@pytest.mark.determinism
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+@pytest.mark.parametrize("shape", [(16, 32, 6), (83, 256, 7), (7, 20, 3)], ids=str)
+def test_forward_rows_gives_a_row_the_same_bits_in_any_batch(shape, dtype):
+    # the same row alone, among 1..300 others, at any place in the batch: one bit pattern
+    n_in, n_hidden, n_out = shape
+    rng = np.random.default_rng(11)
+    p = mlp.init_params(n_in, n_hidden, n_out, "relu", rng, dtype)
+    x = rng.normal(size=(300, n_in)).astype(dtype)
+    whole = mlp.forward_rows(p, x, "relu")
+    assert whole.dtype == dtype
+    for b in (1, 2, 3, 5, 7, 63, 64, 65, 150):
+        parts = [mlp.forward_rows(p, x[s:s + b], "relu") for s in range(0, 300, b)]
+        np.testing.assert_array_equal(np.concatenate(parts), whole, err_msg=f"B={b}")
+    order = rng.permutation(300)
+    np.testing.assert_array_equal(mlp.forward_rows(p, x[order], "relu"), whole[order])
+    view = np.asfortranarray(x)[1::2]  # another layout and alignment of the same rows
+    np.testing.assert_array_equal(mlp.forward_rows(p, view, "relu"), whole[1::2])
+
+
 def _grads(seed: int) -> dict:
     rng = np.random.default_rng(seed)
     return {"W1": rng.normal(size=(D, H)), "b1": rng.normal(size=H),

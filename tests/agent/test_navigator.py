@@ -211,6 +211,7 @@ def test_sensor_memory_gives_the_range_change_and_previous_action():
     assert prev[0, F] == 1 and prev[1, G] == 1 and prev.sum() == 2
 
 
+@pytest.mark.determinism
 @pytest.mark.slow
 @pytest.mark.parametrize("settings", [{}, {"predict": True, "static_margin": 0.05}])
 def test_navigator_cases_do_not_depend_on_how_many_run_at_once(settings):

@@ -96,6 +96,7 @@ def test_random_policy_is_uniform_over_the_six_actions():
     assert GOAL not in counts.nonzero()[0]
 
 
+@pytest.mark.determinism
 def test_random_actions_of_a_case_do_not_depend_on_the_other_worlds():
     keys = np.array([11, 22, 33, 44], np.uint64)
     steps = np.array([0, 5, 9, 2])
@@ -169,6 +170,7 @@ def test_learned_without_weights_and_unknown_names_are_user_errors():
         make_policy("potential_field", make_world())
 
 
+@pytest.mark.determinism
 @pytest.mark.parametrize("dtype", ["float64", "float32"])
 def test_learned_q_values_of_a_world_do_not_depend_on_the_batch_size(dtype):
     # bit for bit: one row alone takes BLAS's matrix-vector path, and float32 kernels change

@@ -70,6 +70,7 @@ def test_resume_ends_with_the_same_weights_and_csv(tmp_path, profile, worlds, st
         np.testing.assert_array_equal(a[1][k], b[1][k])
 
 
+@pytest.mark.determinism
 @pytest.mark.skipif(not can_fork(), reason="shards need the fork start method")
 def test_worlds_stepped_in_two_processes_write_the_same_files_and_resume_in_one(tmp_path):
     world = small(**{"train.profile": "dqn", "train.worlds": 5, "agent.learning_starts": 16,
@@ -122,6 +123,7 @@ def test_resume_with_a_row_missing_from_the_csv_names_the_file(tmp_path):
     assert "\n" not in str(info.value)
 
 
+@pytest.mark.determinism
 @pytest.mark.slow
 def test_same_seed_gives_byte_identical_files(tmp_path):
     world = small()
@@ -282,6 +284,7 @@ def test_a_step_budget_not_divisible_by_the_worlds_rounds_up_to_whole_steps(tmp_
     assert Trainer(world, tmp_path / "r").run().env_steps == 603
 
 
+@pytest.mark.determinism
 @pytest.mark.slow
 def test_resume_with_a_step_budget_nstep_and_replay_is_byte_identical(tmp_path):
     world = small(**DQN_STEPS)
