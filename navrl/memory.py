@@ -2,7 +2,7 @@
 
 On these VMs, temporaries above glibc's mmap threshold (~128 KiB) are returned to the OS on
 free and page-faulted back on the next operation, which can halve the speed of a batched step
-(RESULTS.md, finding F1). Raising the mmap and trim thresholds keeps them in the heap. This is
+(`python benchmarks/sim_speed.py` times each configuration with and without it). Raising the mmap and trim thresholds keeps them in the heap. This is
 process-wide, so only entry points (the CLI, benchmarks) call it; elsewhere it does nothing.
 """
 

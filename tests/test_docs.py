@@ -1,4 +1,5 @@
-"""README documents what navrl writes: every key of `navrl eval --json`, every `--csv` column."""
+"""docs/usage.md documents what navrl writes: every key of `navrl eval --json`, every `--csv`
+column."""
 
 from __future__ import annotations
 
@@ -10,11 +11,11 @@ from navrl.agent.policies import make_policy
 from navrl.engine.reward import TERMS
 from navrl.run.evaluate import CSV_FIELDS, evaluate, summarize_eval
 
-README = (ROOT / "README.md").read_text()
+USAGE = (ROOT / "docs" / "usage.md").read_text()
 
 
 def _section(title: str) -> str:
-    return README.split(title, 1)[1].split("\n### ", 1)[0].split("\n## ", 1)[0]
+    return USAGE.split(title, 1)[1].split("\n## ", 1)[0]
 
 
 def _documented(section: str) -> set[str]:
@@ -26,8 +27,8 @@ def _documented(section: str) -> set[str]:
     return names
 
 
-def test_every_eval_json_key_and_csv_column_is_in_the_readme():
-    section = _section("### What `navrl eval --json` and `--csv` write")
+def test_every_eval_json_key_and_csv_column_is_documented():
+    section = _section("## What `navrl eval --json` and `--csv` write")
     world = make_world({"episode.step_cap": 20})
     summary = summarize_eval(evaluate(world, make_policy("goal", world), 2, worlds=2))
     documented = _documented(section)

@@ -415,7 +415,7 @@ def test_same_eval_twice_gives_identical_json_and_csv(tmp_path, whole_run):
 
 @pytest.mark.slow
 def test_worlds_b_changes_training_results(tmp_path):
-    # documented in the README: B is part of the experiment (the worlds feed one network)
+    # documented in docs/guarantees.md: B is part of the experiment (the worlds feed one network)
     a = tmp_path / "b1"
     b = tmp_path / "b2"
     Trainer(tiny(), a).run()

@@ -1,4 +1,4 @@
-# The ir-sim anchor scenario (../shared/anchors/irsim_bench.py) in navrl's terms, for
+# The ir-sim anchor scenario (docs/speed.md, "The simulator") in navrl's terms, for
 # like-for-like speed comparisons (benchmarks/sim_speed.py): a 10 x 10 m room with only its
 # boundary walls, 7 wandering obstacles (4 cylinders r 0.4 m, 3 boxes 0.6 x 0.4 m, 0.5 m/s),
 # one 7-ray scan over 180 deg with a 3 m range, a robot of radius 0.2 m at (1, 1), dt 0.1 s.

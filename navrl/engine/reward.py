@@ -1,4 +1,4 @@
-"""Table 1 as SPEC.md reads it: every rule a named term, one (B,) array each.
+"""Table 1 as docs/paper.md reads it: every rule a named term, one (B,) array each.
 
 One Table 1 value per transition, by precedence: R1 (-> FS), R2 (-> WS), then the zone change
 (R3..R8), then the same-zone rules (approaching inside DS, evading in non-safe states). The

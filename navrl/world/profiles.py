@@ -1,6 +1,6 @@
 """Named presets: lists of config overrides, applied after the world file and before --set.
 
-``paper`` is the config's defaults: the paper's method as SPEC.md reads it. The others are
+``paper`` is the config's defaults: the paper's method as docs/paper.md reads it. The others are
 measured against it in docs/results.md. Evaluating or rendering weights
 trained with a preset needs the same preset (``--profile``): it sets the state encoding and
 the Safe-State move the network was trained with.

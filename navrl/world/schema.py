@@ -112,7 +112,7 @@ class Robot:
     step_length: float = f(0.2, "Step length L: distance travelled per action [m].", gt=0, le=10)
     goal_turn_max_deg: float | None = f(
         None, "The Safe-State move (GOAL): the largest turn toward the waypoint in one step "
-              "[deg]. null = face it at once, then step (SPEC.md's reading); 60 = no sharper "
+              "[deg]. null = face it at once, then step (docs/paper.md's reading); 60 = no sharper "
               "than L60/R60, an arc like the other actions.", gt=0, le=180)
     start: Pose = f(factory=lambda: Pose(1.0, 1.0, 0.0), doc="Start pose of every episode.")
 

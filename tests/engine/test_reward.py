@@ -1,4 +1,4 @@
-"""Each Table 1 rule (as SPEC.md reads it) on a hand-made transition."""
+"""Each Table 1 rule (as docs/paper.md reads it) on a hand-made transition."""
 
 from __future__ import annotations
 

@@ -401,8 +401,8 @@ def test_a_bug_in_one_trial_is_its_row_with_the_traceback_kept(tmp_path, monkeyp
 
 
 @pytest.mark.slow
-def test_the_readmes_sweep_example_is_a_valid_sweep(tmp_path):
-    text = (ROOT / "README.md").read_text()
+def test_the_documented_sweep_example_is_a_valid_sweep(tmp_path):
+    text = (ROOT / "docs" / "sweeps.md").read_text()
     start = text.index("```yaml\nworld: a ") + len("```yaml\n")
     path = tmp_path / "example.yaml"
     path.write_text(text[start:text.index("```", start)])
