@@ -1,7 +1,8 @@
 """Cross-field checks of a World: the relations between fields that no field's metadata states.
 
 Each check is named for what it guards (threshold order, walls and obstacles inside the arena,
-random obstacles that fit, no tunnelling, a clear start and waypoints, the schedule). They run
+random obstacles that fit, no tunnelling, a clear start and waypoints, the schedule, a replay
+grid that holds an n-step window). They run
 in a fixed order and stop at the first broken relation, so a file with several errors always
 gets the same one-line message.
 """
@@ -79,6 +80,7 @@ def check_world(world: World, file: str) -> None:
     check_patrol_routes(world, file, layout)
     check_missions(world, file, arena, layout)
     check_schedule(world, file)
+    check_replay_window(world, file)
 
 
 def check_thresholds(world: World, file: str) -> None:
@@ -342,3 +344,13 @@ def check_schedule(world: World, file: str) -> None:
                              f"must be > the previous entry's from_episode {previous} "
                              f"(got {entry.from_episode})")
         previous = entry.from_episode
+
+
+def check_replay_window(world: World, file: str) -> None:
+    """The navigator's replay grid is longer than the n-step window: a sample reads n steps and
+    the state after them, all still in the grid."""
+    steps, n = world.navigator.replay_steps, world.agent.n_step
+    if steps <= n:
+        raise WorldError(file, "navigator.replay_steps",
+                         f"must be > agent.n_step = {n} (got {steps}): the replay grid holds "
+                         f"each n-step window and the state it bootstraps from")

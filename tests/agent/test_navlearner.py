@@ -400,3 +400,15 @@ def test_adam_steps_on_the_reference_gradient_and_the_target_follows_by_polyak(g
         np.testing.assert_allclose(learner.target[k],
                                    (1 - tau) * target_before[k] + tau * learner.params[k],
                                    rtol=1e-6, atol=1e-7, err_msg=k)
+
+
+def test_a_grid_one_step_longer_than_the_window_draws_its_one_window():
+    # the shortest grid the world checks allow (navigator.replay_steps > agent.n_step)
+    n, gamma = 4, 0.5
+    hist = filled(n + 1, 3, 2, 12, seed=8)
+    obs, _, g, _, _, boot_gamma, _, _ = hist.replay.sample(30, n, gamma, np.random.default_rng(0))
+    starts = hist.identify(obs)
+    assert {t for t, _ in starts} == {12 - 1 - n}
+    for (t, w), gi, bg in zip(starts, g, boot_gamma):
+        want_g, want_bg, _, _ = reference_window(hist, t, w, n, gamma)
+        assert (gi, bg) == (pytest.approx(want_g, rel=1e-6), want_bg)

@@ -64,3 +64,21 @@ def test_huge_integers_in_set_are_one_line(capsys, setting, key):
                               "--set", setting], capsys)
     err = one_line_error(code, err)
     assert "--set" in err and key in err
+
+
+@pytest.mark.parametrize("replay_steps", [1, 5])
+def test_a_replay_grid_no_longer_than_the_n_step_window_is_refused(tmp_path, capsys,
+                                                                  replay_steps):
+    """The navigator profile's n-step window is 5 steps; a grid of 5 or fewer steps cannot hold
+    a window and the state it bootstraps from, and is refused before anything is trained
+    (the run's worlds are cut down so that, unrefused, it would reach its first update)."""
+    code, _, err = run_navrl(["train", "tiny", "--profile", "navigator", "--steps", "200",
+                              "--out", str(tmp_path / "run"),
+                              "--set", f"navigator.replay_steps={replay_steps}",
+                              "--set", "navigator.slot_worlds=2",
+                              "--set", "navigator.slots_room=0",
+                              "--set", "navigator.slots_generated=0",
+                              "--set", "agent.learning_starts=0"], capsys)
+    err = one_line_error(code, err)
+    assert "--set" in err and "navigator.replay_steps" in err and "agent.n_step = 5" in err
+    assert not (tmp_path / "run").exists()
