@@ -55,9 +55,9 @@ def moving_distance(lay, moving, circles, boxes):
 
 
 def main() -> None:
-    from navrl.agent.navpolicy import NavPolicy
-    from navrl.agent.navsense import NAV_ACTIONS
-    from navrl.agent.policies import make_policy
+    from navrl.agent.navigator.policy import NavPolicy
+    from navrl.agent.navigator.observation import NAV_ACTIONS
+    from navrl.agent.registry import make_policy
     from navrl.agent.settings import apply_weights_settings
     from navrl.agent.weights import load_weights
     from navrl.engine.env import VecEnv

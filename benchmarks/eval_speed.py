@@ -14,7 +14,7 @@ import json
 import time
 from pathlib import Path
 
-from navrl.agent.policies import BASELINES, make_policy
+from navrl.agent.registry import baselines, make_policy
 from navrl.run.evaluate import evaluate, summarize_eval
 from navrl.world import load_world
 
@@ -34,7 +34,7 @@ def main() -> None:
     args = ap.parse_args()
 
     world = load_world(args.world)
-    names = args.policy or list(BASELINES)
+    names = args.policy or list(baselines())
     rows = []
     for name in names:
         policy = make_policy(name, world, args.weights)

@@ -174,7 +174,7 @@ def _world_case(path: str, label: str, weights: str | None, cases: int = HELDOUT
                 seed: int = CASE_SEED) -> list[float]:
     """[success, collision, timeout] of one policy (``label``, or the learned one of
     ``weights``) on ``cases`` cases of seed ``seed`` of one world."""
-    from navrl.agent.policies import make_policy
+    from navrl.agent.registry import make_policy
     from navrl.agent.settings import apply_weights_settings
     from navrl.agent.weights import load_weights
     from navrl.run.evaluate import evaluate, summarize_eval
@@ -222,7 +222,7 @@ def heldout(out: Path, trials: dict[int, Path], jobs: int = 1) -> dict:
 def shipped_on_a(out: Path) -> dict:
     """{mission: {label: eval summary}} of the shipped shaped and paper weights on the sweep's
     cases of worlds/a.yaml, cached in OUT/shipped.json."""
-    from navrl.agent.policies import make_policy
+    from navrl.agent.registry import make_policy
     from navrl.agent.settings import apply_weights_settings
     from navrl.agent.weights import load_weights
     from navrl.run.evaluate import evaluate, summarize_eval

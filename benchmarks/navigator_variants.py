@@ -46,7 +46,7 @@ def typed(cfg, key: str, text: str):
 def main() -> None:
     import numpy as np
 
-    from navrl.agent.navpolicy import NavPolicy
+    from navrl.agent.navigator.policy import NavPolicy
     from navrl.run.evaluate import evaluate
     from navrl.world import load_world
     from navrl.world.bundled import world_path

@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     import torch
 
-    from navrl.agent.policies import make_policy
+    from navrl.agent.registry import make_policy
     from navrl.gym import NavrlEnv
     from navrl.world import load_world
 

@@ -211,9 +211,9 @@ def measure_navigator(b: int, seconds: float) -> dict:
     field's hint), the shield and the network's forward pass; ``swap`` gives a group a new
     world (generating it, planning its graph); validation is off (train.validate_every=null),
     and the teacher stays at its starting probability (the budget is endless)."""
-    from navrl.agent.navlearner import GridReplay, NStepDQN
-    from navrl.agent.navsense import NavSensor
-    from navrl.agent.shield import Shield
+    from navrl.agent.navigator.learner import GridReplay, NStepDQN
+    from navrl.agent.navigator.observation import NavSensor
+    from navrl.agent.navigator.shield import Shield
     from navrl.engine.env import VecEnv
     from navrl.run.navtrain import NavTrainer
     from navrl.world.loader import load_world

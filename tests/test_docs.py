@@ -7,7 +7,7 @@ import re
 
 from support import ROOT, make_world
 
-from navrl.agent.policies import make_policy
+from navrl.agent.registry import make_policy
 from navrl.engine.reward import TERMS
 from navrl.run.evaluate import CSV_FIELDS, evaluate, summarize_eval
 

@@ -1,8 +1,8 @@
 """navrl's layers, read from the code: which module imports which, and whether any reaches up.
 
 ``python tools/layers.py`` prints the module table of docs/design.md; ``--write`` puts it
-there (between the ``<!-- layers -->`` markers); tests/test_house.py fails when the two differ
-or when an import goes upward.
+there (between the ``<!-- layers -->`` markers); tests/test_house.py fails when the two differ,
+when an import goes upward, or when modules import each other round a circle.
 """
 
 from __future__ import annotations
@@ -87,6 +87,46 @@ def upward_imports(module: str, imported: set[str]) -> list[str]:
             if rank(layer_of(m)) > own]
 
 
+def import_cycles(graph: dict[str, frozenset[str] | set[str]]) -> list[list[str]]:
+    """Every group of modules that import each other round a circle (the strongly connected
+    components of more than one module, Tarjan's algorithm), each sorted; imports inside
+    functions and under ``TYPE_CHECKING`` count, as they tie the modules together all the same.
+    """
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    cycles: list[list[str]] = []
+
+    def visit(node: str) -> None:  # recursion depth is bounded by the number of modules
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for nxt in sorted(graph.get(node, ())):
+            if nxt not in graph:
+                continue
+            if nxt not in index:
+                visit(nxt)
+                low[node] = min(low[node], low[nxt])
+            elif nxt in on_stack:
+                low[node] = min(low[node], index[nxt])
+        if low[node] == index[node]:
+            group = []
+            while True:
+                top = stack.pop()
+                on_stack.discard(top)
+                group.append(top)
+                if top == node:
+                    break
+            if len(group) > 1:
+                cycles.append(sorted(group))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return sorted(cycles)
+
+
 @functools.cache
 def sources() -> dict[str, tuple[str, ast.Module]]:
     """Every module of the package: name -> (text, parsed tree); parsed once per process, since
@@ -139,22 +179,25 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--write", action="store_true", help="update docs/design.md in place")
     args = ap.parse_args(argv)
+    generated = table()
+    if args.write:
+        text = DESIGN.read_text()
+        if design_section(text) is None:
+            raise SystemExit(f"{DESIGN}: no {BEGIN} ... {END} markers")
+        head, rest = text.split(BEGIN, 1)
+        tail = rest.split(END, 1)[1]
+        DESIGN.write_text(f"{head}{BEGIN}\n{generated}\n{END}{tail}")
+        print(f"wrote {DESIGN}")
+    else:
+        print(generated)
     bad = [u for name, (_, imp) in modules().items() for u in upward_imports(name, imp)]
     if bad:
         print("upward imports:\n  " + "\n  ".join(bad), file=sys.stderr)
-        return 1
-    generated = table()
-    if not args.write:
-        print(generated)
-        return 0
-    text = DESIGN.read_text()
-    if design_section(text) is None:
-        raise SystemExit(f"{DESIGN}: no {BEGIN} ... {END} markers")
-    head, rest = text.split(BEGIN, 1)
-    tail = rest.split(END, 1)[1]
-    DESIGN.write_text(f"{head}{BEGIN}\n{generated}\n{END}{tail}")
-    print(f"wrote {DESIGN}")
-    return 0
+    cycles = import_cycles({name: imp for name, (_, imp) in modules().items()})
+    if cycles:
+        print("import circles:\n  " + "\n  ".join(" <-> ".join(c) for c in cycles),
+              file=sys.stderr)
+    return 1 if bad or cycles else 0
 
 
 if __name__ == "__main__":

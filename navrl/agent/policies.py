@@ -9,7 +9,6 @@ alone, so an episode's actions do not depend on how many worlds run beside it.
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,16 +18,10 @@ from navrl.agent import mlp
 from navrl.agent.qlearning import hybrid_actions
 from navrl.agent.weights import load_weights
 from navrl.engine.perception import observation_size
-from navrl.errors import NavrlError, WeightsError
+from navrl.errors import WeightsError
 from navrl.kernels import rng as crng
 from navrl.spaces import ACTION_NAMES, GOAL, NUM_ACTIONS, nearest_forward_action
 from navrl.world.schema import World
-
-POLICY_NAMES: tuple[str, ...] = ("learned", "random", "goal", "potential-field",
-                                 "potential-field+shield", "potential-field+guide")
-BASELINES: tuple[str, ...] = ("random", "goal", "potential-field")
-#: Every policy that needs no weights (the sweep's baselines may be any of these).
-WEIGHTLESS: tuple[str, ...] = BASELINES + ("potential-field+shield", "potential-field+guide")
 
 _SECTOR_THETA = np.radians(spaces.SECTOR_CENTRES_DEG)  # [rad]
 _SECTOR_COS, _SECTOR_SIN = np.cos(_SECTOR_THETA), np.sin(_SECTOR_THETA)
@@ -153,49 +146,25 @@ def expected_weights(world: World) -> dict:
             "actions": list(ACTION_NAMES)}
 
 
-def make_policy(name: str, world: World, weights_path=None) -> Policy:
-    """A policy by name (see POLICY_NAMES) for ``world``; ``learned`` loads ``weights_path``
-    and refuses weights trained for another state encoding or action set (WeightsError)."""
-    if name == "learned":
-        if weights_path is None:
-            raise NavrlError("policy 'learned' needs a weights file (--weights PATH)")
-        params, meta = load_weights(weights_path)
-        if meta.get("encoding") == "navigator":  # its own sensing and shield (agent/navpolicy)
-            from navrl.agent.navpolicy import NavPolicy
-
-            return NavPolicy.load(weights_path, meta, params)
-        try:
-            params, meta = load_weights(weights_path, expect=expected_weights(world))
-        except WeightsError as e:
-            if "encoding" not in e.message:
-                raise
-            raise WeightsError(e.file, e.message + "; evaluate it with navrl eval, which applies "
-                               "the settings the weights carry") from None
-        trained = (meta.get("config") or {}).get("robot", {}).get("goal_turn_max_deg")
-        if "config" in meta and trained != world.robot.goal_turn_max_deg:
-            raise WeightsError(str(weights_path), f"trained with robot.goal_turn_max_deg="
-                               f"{trained}, this world has {world.robot.goal_turn_max_deg}: the "
-                               "Safe-State move differs; pass the same --profile or --set")
-        return LearnedPolicy(params, meta.get("activation", world.agent.activation),
-                             bool(meta.get("hybrid", True)))
-    if name == "random":
-        return RandomPolicy()
-    if name == "goal":
-        return GoToGoalPolicy()
-    if name == "potential-field":
-        return PotentialFieldPolicy.for_world(world)
-    if name == "potential-field+shield":  # behind the navigator's shield (world.navigator)
-        from navrl.agent.navpolicy import ShieldedField
-
-        return ShieldedField(world.navigator)
-    if name == "potential-field+guide":  # heading for the navigator's sub-goals
-        from navrl.agent.navpolicy import GuidedField
-
-        return GuidedField(world.navigator)
-    close = difflib.get_close_matches(name, POLICY_NAMES, n=1)
-    hint = f" (did you mean '{close[0]}'?)" if close else ""
-    raise NavrlError(f"unknown policy '{name}'{hint}; choose from {', '.join(POLICY_NAMES)}")
+def load_learned(world: World, weights_path) -> LearnedPolicy:
+    """The paper's or dqn's network from its weights file, for ``world``: refused
+    (WeightsError) where it was trained for another state encoding, action set or Safe-State
+    move."""
+    try:
+        params, meta = load_weights(weights_path, expect=expected_weights(world))
+    except WeightsError as e:
+        if "encoding" not in e.message:
+            raise
+        raise WeightsError(e.file, e.message + "; evaluate it with navrl eval, which applies "
+                           "the settings the weights carry") from None
+    trained = (meta.get("config") or {}).get("robot", {}).get("goal_turn_max_deg")
+    if "config" in meta and trained != world.robot.goal_turn_max_deg:
+        raise WeightsError(str(weights_path), f"trained with robot.goal_turn_max_deg="
+                           f"{trained}, this world has {world.robot.goal_turn_max_deg}: the "
+                           "Safe-State move differs; pass the same --profile or --set")
+    return LearnedPolicy(params, meta.get("activation", world.agent.activation),
+                         bool(meta.get("hybrid", True)))
 
 
 __all__ = ["Policy", "RandomPolicy", "GoToGoalPolicy", "PotentialFieldPolicy", "LearnedPolicy",
-           "make_policy", "POLICY_NAMES", "BASELINES"]
+           "load_learned", "expected_weights"]

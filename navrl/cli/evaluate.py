@@ -98,7 +98,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     """Evaluate policies on the same N cases of WORLD: success, collision and timeout rates
     with 95 % Wilson intervals, SPL, path over the optimal tour, clearance, near misses,
     reward and the failed case ids (replay one with `navrl render --case N`)."""
-    from navrl.agent.policies import BASELINES, make_policy
+    from navrl.agent.registry import baselines, make_policy
     from navrl.atomic import atomic_open, check_writable
     from navrl.engine.footprint import check_worlds_fit
     from navrl.run.evaluate import CsvStream, check_mission, evaluate, summarize_eval
@@ -108,7 +108,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
                          f"{', '.join(policies)} does not include it (drop --weights, or add "
                          f"--policy learned)")
     weights = str(bundled.weights_path(weights)) if weights else None
-    names = list(policies) or (["learned"] if weights else list(BASELINES))
+    names = list(policies) or (["learned"] if weights else list(baselines()))
     world = policy_world(world_file, sets, profile, weights, names)
     check_mission(world, mission)
     chosen = [make_policy(name, world, weights) for name in names]  # every check first

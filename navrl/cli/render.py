@@ -93,7 +93,7 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
     picture instead: obstacles with their tracks, the robot's path coloured by state class,
     numbered waypoints and the collision marked."""
 
-    from navrl.agent.policies import make_policy
+    from navrl.agent.registry import make_policy
     from navrl.atomic import atomic_open, check_writable
     from navrl.run.evaluate import check_mission
     from navrl.run.render import replay

@@ -28,12 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
-from navrl.agent.navlearner import GridReplay, NStepDQN
-from navrl.agent.navpolicy import NavPolicy
-from navrl.agent.navsense import GOAL_OUTPUT, N_NAV_ACTIONS, NavSensor, obs_size
+from navrl.agent.navigator.learner import GridReplay, NStepDQN
+from navrl.agent.navigator.policy import NavPolicy
+from navrl.agent.navigator.observation import GOAL_OUTPUT, N_NAV_ACTIONS, NavSensor, obs_size
 from navrl.agent.policies import PotentialFieldPolicy
 from navrl.agent.qlearning import linear_schedule
-from navrl.agent.shield import Shield
+from navrl.agent.navigator.shield import Shield
 from navrl.engine.env import VecEnv
 from navrl.errors import RunDirError
 from navrl.kernels.folds import min_last

@@ -27,7 +27,7 @@ from typing import Any
 import yaml
 
 import navrl
-from navrl.agent.policies import WEIGHTLESS
+from navrl.agent.registry import weightless
 from navrl.errors import WorldError
 
 # The world loader's generic machinery: the strict YAML reader (no aliases, no duplicate keys,
@@ -81,7 +81,7 @@ class Evaluation:
     seed: int = f(2026, "Case seed: case i depends on (seed, i) alone; never a training seed "
                         "(its cases would be training episodes).", ge=0)
     baselines: tuple[str, ...] = f((), "Baseline policies evaluated on the same cases (one "
-                                       "trial each).", choices=WEIGHTLESS)
+                                       "trial each).", choices=weightless())
 
 
 @dataclass(frozen=True)

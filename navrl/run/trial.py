@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from navrl import __version__
-from navrl.agent.policies import make_policy
+from navrl.agent.registry import make_policy
 from navrl.agent.settings import apply_weights_settings
 from navrl.agent.weights import load_weights
 from navrl.engine.reward import TERMS

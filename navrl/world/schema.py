@@ -291,7 +291,7 @@ class Navigator:
               "off the map need d_col + margin [m]; null = every hit needs margin.", ge=0,
         le=10, omit_default=True)
     predict: bool = f(False, "Shield: move each off-map hit by its surface's motion over the "
-                             "last step (agent/motion.py) before measuring, once per step "
+                             "last step (agent/navigator/motion.py) before measuring, once per step "
                              "ahead.", omit_default=True)
     depth: int = f(2, "Shield: 2 also keeps an escape (some second action keeps d_col + 2 "
                       "margin), where one exists.", ge=1, le=2)
@@ -334,7 +334,7 @@ class Navigator:
                                 gt=0, le=100)
     guide: bool = f(False, "Head for the farthest visible corner of the static map's shortest "
                            "path to the waypoint, where a wall stands in the way "
-                           "(agent/guide.py).")
+                           "(agent/navigator/subgoals.py).")
     guide_clearance: float = f(0.3, "Guide: room beyond the robot's radius that the planned "
                                     "path keeps from static shapes [m].", ge=0, le=10)
     validate_from: float = f(0.4, "Fraction of the budget after which train.validate_every "

@@ -11,9 +11,9 @@ import pytest
 from support import make_world
 
 from navrl.agent import mlp
-from navrl.agent.guide import Guide, align
-from navrl.agent.navpolicy import NavPolicy
-from navrl.agent.navsense import GOAL_OUTPUT, N_NAV_ACTIONS, NavSensor, obs_size
+from navrl.agent.navigator.subgoals import Guide, align
+from navrl.agent.navigator.policy import NavPolicy
+from navrl.agent.navigator.observation import GOAL_OUTPUT, N_NAV_ACTIONS, NavSensor, obs_size
 from navrl.engine.env import VecEnv
 from navrl.run.evaluate import evaluate
 from navrl.spaces import SUCCESS
@@ -122,7 +122,7 @@ def test_guided_cases_do_not_depend_on_how_many_run_at_once():
 def test_weights_from_before_the_guide_load_unguided_and_a_guided_file_keeps_it(tmp_path):
     import dataclasses
 
-    from navrl.agent.navpolicy import navigator_settings
+    from navrl.agent.navigator.policy import navigator_settings
 
     old = dataclasses.asdict(Navigator())
     del old["guide"], old["guide_clearance"]
@@ -136,7 +136,7 @@ def test_weights_from_before_the_guide_load_unguided_and_a_guided_file_keeps_it(
 
 
 def test_the_field_heading_for_sub_goals_leaves_the_pocket_the_plain_field_stays_in():
-    from navrl.agent.policies import make_policy
+    from navrl.agent.registry import make_policy
 
     world = walled(**{"episode.step_cap": 400})
     done = {name: int((evaluate(world, make_policy(name, world), 4, seed=1, worlds=4)

@@ -1,4 +1,4 @@
-"""Surface motion from two scans (agent/motion.py) and the shield that extrapolates with it,
+"""Surface motion from two scans (agent/navigator/motion.py) and the shield that extrapolates with it,
 against closed-form geometry: lines and circles moved by known vectors."""
 
 from __future__ import annotations
@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from support import make_world
 
-from navrl.agent.motion import outline, surface_motion
-from navrl.agent.navsense import NavSensor
-from navrl.agent.shield import Shield
+from navrl.agent.navigator.motion import outline, surface_motion
+from navrl.agent.navigator.observation import NavSensor
+from navrl.agent.navigator.shield import Shield
 from navrl.engine.env import VecEnv
 from navrl.world.schema import Navigator
 

@@ -10,11 +10,12 @@ import pytest
 from support import WORLDS, make_world
 
 from navrl.agent import mlp
-from navrl.agent.navpolicy import NavPolicy
-from navrl.agent.navsense import N_NAV_ACTIONS, NavSensor, cast, obs_size, ray_angles
-from navrl.agent.policies import GoToGoalPolicy, make_policy
+from navrl.agent.navigator.policy import NavPolicy
+from navrl.agent.navigator.observation import N_NAV_ACTIONS, NavSensor, cast, obs_size, ray_angles
+from navrl.agent.policies import GoToGoalPolicy
+from navrl.agent.registry import make_policy
 from navrl.agent.settings import apply_weights_settings
-from navrl.agent.shield import Shield
+from navrl.agent.navigator.shield import Shield
 from navrl.agent.weights import load_weights
 from navrl.engine.env import VecEnv
 from navrl.errors import WeightsError

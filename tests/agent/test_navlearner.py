@@ -1,4 +1,4 @@
-"""The navigator's learner (agent/navlearner.py) against slow references written from its
+"""The navigator's learner (agent/navigator/learner.py) against slow references written from its
 definitions, one world and one time index at a time in plain Python:
 
 - ``GridReplay.sample``: the n-step return sum_{k<m} gamma^k r_{t+k}, where m is n or the first
@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 from navrl.agent import mlp
-from navrl.agent.navlearner import GridReplay, NStepDQN
-from navrl.agent.navsense import GOAL_OUTPUT, N_NAV_ACTIONS
+from navrl.agent.navigator.learner import GridReplay, NStepDQN
+from navrl.agent.navigator.observation import GOAL_OUTPUT, N_NAV_ACTIONS
 
 A = N_NAV_ACTIONS
 

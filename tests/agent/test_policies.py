@@ -14,8 +14,8 @@ from navrl.agent.policies import (
     LearnedPolicy,
     PotentialFieldPolicy,
     RandomPolicy,
-    make_policy,
 )
+from navrl.agent.registry import make_policy
 from navrl.agent.weights import save_weights
 from navrl.errors import NavrlError, WeightsError
 from navrl.run.train import weights_metadata

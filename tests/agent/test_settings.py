@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from support import WEIGHTS, WORLDS, make_world, run_navrl
 
-from navrl.agent.policies import make_policy
+from navrl.agent.registry import make_policy
 from navrl.agent.settings import apply_weights_settings, carried_settings, settings_of
 from navrl.agent.weights import load_weights
 from navrl.errors import WeightsError

@@ -9,7 +9,7 @@ import pytest
 import yaml
 from support import run_navrl
 
-from navrl.agent.policies import make_policy
+from navrl.agent.registry import make_policy
 from navrl.run.evaluate import evaluate, summarize_eval
 from navrl.world.loader import parse_world
 

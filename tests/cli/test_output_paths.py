@@ -111,7 +111,7 @@ def test_eval_csv_streams_into_a_temporary_file(tmp_path, capsys, monkeypatch):
 def test_streamed_csv_is_csv_text(room):
     import io
 
-    from navrl.agent.policies import make_policy
+    from navrl.agent.registry import make_policy
 
     results = [evaluate_module.evaluate(room, make_policy(n, room, None), 5)
                for n in ("goal", "random")]

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from support import make_world, room_file, run_navrl
 
-from navrl.agent.policies import make_policy
+from navrl.agent.registry import make_policy
 from navrl.engine.env import Episodes
 from navrl.engine.reward import TERMS
 from navrl.run.evaluate import (

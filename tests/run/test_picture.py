@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from support import make_world
 
-from navrl.agent.policies import make_policy
+from navrl.agent.registry import make_policy
 from navrl.run import picture
 from navrl.run.evaluate import evaluate
 from navrl.run.render import HEADING_CHARS, replay, shown, text_frame, walk

@@ -9,7 +9,8 @@ import pytest
 from support import make_world, room_file, run_navrl
 
 from navrl.agent.mlp import init_params
-from navrl.agent.policies import LearnedPolicy, make_policy
+from navrl.agent.policies import LearnedPolicy
+from navrl.agent.registry import make_policy
 from navrl.engine.env import VecEnv
 from navrl.run.evaluate import evaluate
 from navrl.run.render import frame_rows, render_frame, replay

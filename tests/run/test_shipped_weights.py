@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from support import WEIGHTS, WORLDS
 
-from navrl.agent.policies import make_policy
+from navrl.agent.registry import make_policy
 from navrl.errors import WeightsError
 from navrl.run.evaluate import evaluate, summarize_eval
 from navrl.world.loader import load_world

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from navrl.agent import mlp
-from navrl.agent.navsense import GOAL_OUTPUT, N_NAV_ACTIONS
+from navrl.agent.navigator.observation import GOAL_OUTPUT, N_NAV_ACTIONS
 
 HUBER_CLIP = 1.0  # the gradient of the Huber loss (delta 1) is the error clipped to +-1
 

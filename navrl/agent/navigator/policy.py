@@ -14,10 +14,10 @@ import dataclasses
 import numpy as np
 
 from navrl.agent import mlp
-from navrl.agent.guide import Guide
-from navrl.agent.navsense import GOAL_OUTPUT, NAV_ACTIONS, NavSensor, obs_size
+from navrl.agent.navigator.subgoals import Guide
+from navrl.agent.navigator.observation import GOAL_OUTPUT, NAV_ACTIONS, NavSensor, obs_size
 from navrl.agent.policies import Policy, PotentialFieldPolicy
-from navrl.agent.shield import Shield
+from navrl.agent.navigator.shield import Shield
 from navrl.agent.weights import load_weights, save_weights
 from navrl.errors import WeightsError
 from navrl.spaces import SS
@@ -147,7 +147,7 @@ class ShieldedField(Policy):
 
 
 class GuidedField(Policy):
-    """The potential field heading for the navigator's sub-goals (agent/guide.py) instead of
+    """The potential field heading for the navigator's sub-goals (agent/navigator/subgoals.py) instead of
     the waypoint (a baseline): the same map knowledge as a guided navigator, no learning."""
 
     name = "potential-field+guide"

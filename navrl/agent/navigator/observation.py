@@ -8,7 +8,7 @@ the ranges one step ago (so an approaching obstacle differs from a receding one)
 taken. That memory is keyed by the episode key (``env.sim.keys``), so it survives
 ``navrl.run.evaluate``'s shrinking of the env (``VecEnv.subset``), and a new episode starts with
 none (changes 0, no previous action). With ``navigator.predict`` it also keeps the last hits off
-the static map, in the map's frame, from which ``agent/motion.py`` measures each sensed
+the static map, in the map's frame, from which ``agent/navigator/motion.py`` measures each sensed
 surface's motion for the shield (``motion``).
 
 The front fan is the env's own scan (``env.last_scan.ray_range``); the rear rays (the
@@ -28,8 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from navrl.agent.guide import Guide, align
-from navrl.agent.motion import surface_motion
+from navrl.agent.navigator.subgoals import Guide, align
+from navrl.agent.navigator.motion import surface_motion
 from navrl.agent.policies import PotentialFieldPolicy
 from navrl.engine.sensors import ray_offsets
 from navrl.kernels import geometry as geo

@@ -20,7 +20,7 @@ only the hits off the map (moving obstacles) need ``d_col + margin``. In a 1.6 m
 0.25 m margin leaves the robot's centre 0.6 m; a 0.05 m static margin leaves 1.0 m.
 
 With ``predict``, each hit is first moved by its surface's motion over the last step
-(``agent/motion.py``, measured by the sensor): to where it will be at the end point's time (one
+(``agent/navigator/motion.py``, measured by the sensor): to where it will be at the end point's time (one
 step), the midpoint's (half a step) and the escape's (two steps). The margin then covers only
 what that misses (motion along a surface, a change of course, the outline between rays), and
 an obstacle that closes in from the side is refused a step earlier than its distance alone says.
@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from navrl.agent.navsense import GOAL_OUTPUT, HIT_EPS, N_NAV_ACTIONS, map_hits
+from navrl.agent.navigator.observation import GOAL_OUTPUT, HIT_EPS, N_NAV_ACTIONS, map_hits
 from navrl.kernels import geometry as geo
 from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG, NUM_ACTIONS, nearest_forward_action
 from navrl.world.layout import static_layout
