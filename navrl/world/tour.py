@@ -264,6 +264,55 @@ class VisibilityGraph:
         points.append(tuple(q))
         return float(total.min()), points
 
+    def paths_to(self, P: np.ndarray, q: Point) -> tuple[np.ndarray, np.ndarray]:
+        """``path_to`` from each of P (R,2) to the one point q, without a loop over the rows:
+        (corners (R, M, 2), count (R,)), each row's path after its start point (its vertices,
+        then q), NaN-padded to the longest; count 0 where q cannot be reached. The same
+        points as ``path_to`` row by row (each test is elementwise, each choice the same
+        argmin), in blocks of CHUNK_TESTS tests."""
+        R = len(P)
+        target = np.array([q], dtype=float)
+        count = np.zeros(R, np.int64)
+        first = np.full(R, -1)  # the path's first vertex; -1: straight to q
+        ok = self.free(P) & self.free(target)[0]
+        rows = np.flatnonzero(ok)
+        straight = self.clear(P[rows], np.broadcast_to(target, (len(rows), 2)))
+        count[rows[straight]] = 1
+        rows = rows[~straight]
+        n = len(self.verts)
+        nxt = np.full(n, -1)
+        if rows.size and n:
+            way, nxt = self.toward(q)
+            every = np.arange(n)
+            block = max(1, CHUNK_TESTS // (n * max(1, len(self.circles), len(self._reach))))
+            for s in range(0, rows.size, block):
+                part = rows[s:s + block]
+                points = np.repeat(P[part], n, axis=0)  # (r n, 2): row-major, vertex fastest
+                verts = np.tile(self.verts, (len(part), 1))
+                length = np.where(self.clear(verts, points),
+                                  np.linalg.norm(verts - points, axis=-1), np.inf)
+                length[~self._tangent(np.tile(every, len(part)), points)] = np.inf
+                total = length.reshape(len(part), n) + way
+                u = np.argmin(total, axis=1)
+                found = np.isfinite(total[np.arange(len(part)), u])
+                first[part[found]] = u[found]
+        # follow each row's chain of next vertices to q (-1)
+        steps = np.zeros(R, np.int64)
+        chain = [first]
+        cur = first
+        while (cur >= 0).any():
+            steps += cur >= 0
+            cur = np.where(cur >= 0, nxt[np.maximum(cur, 0)], -1)
+            chain.append(cur)
+        reached = (first >= 0)
+        count[reached] = steps[reached] + 1
+        corners = np.full((R, max(1, int(count.max(initial=0))), 2), np.nan)
+        for k, node in enumerate(chain[:-1]):
+            on = node >= 0
+            corners[on, k] = self.verts[node[on]]
+        corners[np.arange(R)[count > 0], count[count > 0] - 1] = target[0]
+        return corners, count
+
     def path(self, p: Point, q: Point) -> tuple[float, list[Point]]:
         """Dijkstra over {p, vertices, q}; (inf, []) when q cannot be reached."""
         ends = np.array([p, q], dtype=float)

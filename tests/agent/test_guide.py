@@ -143,3 +143,38 @@ def test_the_field_heading_for_sub_goals_leaves_the_pocket_the_plain_field_stays
                        .records.outcome == SUCCESS).sum())
             for name in ("potential-field", "potential-field+guide")}
     assert done == {"potential-field": 0, "potential-field+guide": 4}
+
+
+def _plan_one_row(graphs, p, q):
+    """The slow reference: ``path_to`` for one robot on each graph in turn, else straight."""
+    for graph in graphs:
+        length, points = graph.path_to(tuple(p.tolist()), tuple(q.tolist()))
+        if math.isfinite(length):
+            return np.array(points[1:], float)
+    return np.array([q], float)
+
+
+@pytest.mark.parametrize("name", ["walled", "maze16"])
+def test_planning_many_rows_at_once_gives_each_row_its_own_path(name):
+    # every corner the same bits as planning the rows one at a time, on free and blocked
+    # starts, waypoints and points off every path (inside walls, outside the arena)
+    from support import WORLDS
+
+    from navrl.world.loader import load_world
+
+    world = walled() if name == "walled" else load_world(WORLDS / "heldout" / "maze16.yaml")
+    guide = Guide(world, CLEARANCE)
+    rng = np.random.default_rng(3)
+    w, h = world.arena.width, world.arena.height
+    starts = rng.uniform([-0.5, -0.5], [w + 0.5, h + 0.5], (240, 2))
+    waypoints = np.array([wp for m in world.missions for wp in m.waypoints], float)
+    goals = waypoints[rng.integers(0, len(waypoints), 240)]
+    goals[:40] = rng.uniform([0, 0], [w, h], (40, 2))
+    corners, count = guide._plan(starts, goals)
+    lengths = []
+    for r in range(240):
+        ref = _plan_one_row(guide.graphs, starts[r], goals[r])
+        np.testing.assert_array_equal(corners[r, :count[r]], ref, err_msg=f"row {r}")
+        assert np.isnan(corners[r, count[r]:]).all()
+        lengths.append(len(ref))
+    assert max(lengths) > 3  # some paths turn round several corners

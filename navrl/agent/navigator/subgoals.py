@@ -17,8 +17,6 @@ Where the sub-goal is the waypoint, bearing and distance are the env's own, bit 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from navrl.kernels import geometry as geo
@@ -56,12 +54,26 @@ class Guide:
         self.to_go = np.zeros(0)
         self.active = np.zeros(0, bool)  # the sub-goal is a corner, not the waypoint
 
-    def _plan(self, p: np.ndarray, q: np.ndarray) -> list[tuple[float, float]]:
+    def _plan(self, P: np.ndarray, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Paths from P (R,2) to Q (R,2) on the grown graph, else on the radius-only one, else
+        straight at the waypoint: (corners (R, M, 2) after the robot, NaN-padded; count (R,))."""
+        out = np.full((len(P), 1, 2), np.nan)
+        count = np.zeros(len(P), np.int64)
         for graph in self.graphs:
-            length, points = graph.path_to(tuple(p.tolist()), tuple(q.tolist()))
-            if math.isfinite(length):
-                return points[1:]
-        return [tuple(q.tolist())]  # no path on the map: straight at the waypoint
+            left = count == 0
+            for q in np.unique(Q[left], axis=0):
+                rows = np.flatnonzero(left & (Q == q).all(1))
+                corners, k = graph.paths_to(P[rows], tuple(q.tolist()))
+                if corners.shape[1] > out.shape[1]:
+                    grow = corners.shape[1] - out.shape[1]
+                    out = np.concatenate([out, np.full((len(P), grow, 2), np.nan)], 1)
+                got = k > 0
+                out[rows[got], : corners.shape[1]] = corners[got]
+                count[rows[got]] = k[got]
+        none = count == 0  # no path on the map: straight at the waypoint
+        out[none, 0] = Q[none]
+        count[none] = 1
+        return out, count
 
     def _carry(self, env) -> np.ndarray:
         """Align the memory with the env's rows; returns the rows that need a new plan."""
@@ -79,21 +91,28 @@ class Guide:
         return np.flatnonzero((wp != env.wp) | (env.steps == 0) | ~hit)
 
     def _store(self, rows: np.ndarray, env) -> None:
-        plans = [self._plan(env.sim.pose[r, :2], env.target[r]) for r in rows]
-        m = max([self.corners.shape[1]] + [len(p) for p in plans])
+        if not rows.size:
+            return
+        plans, count = self._plan(env.sim.pose[rows, :2], env.target[rows])
+        m = max(self.corners.shape[1], plans.shape[1])
         if m > self.corners.shape[1]:
             b, grow = len(self.keys), m - self.corners.shape[1]
             self.corners = np.concatenate([self.corners, np.full((b, grow, 2), np.nan)], 1)
             self.rest = np.concatenate([self.rest, np.zeros((b, grow))], 1)
-        for r, plan in zip(rows, plans):
-            pts = np.array(plan, float)
-            legs = np.hypot(*np.diff(pts, axis=0).T) if len(pts) > 1 else np.zeros(0)
-            self.corners[r] = np.nan
-            self.corners[r, : len(pts)] = pts
-            self.rest[r] = 0.0
-            self.rest[r, : len(pts)] = np.concatenate([np.cumsum(legs[::-1])[::-1], [0.0]])
-            self.count[r], self.index[r] = len(pts), 0
-            self.planned[r] = env.steps[r]
+        corners = np.full((rows.size, m, 2), np.nan)
+        corners[:, : plans.shape[1]] = plans
+        # the way left from each corner: its legs summed from the waypoint back (zeros past
+        # the waypoint add nothing, so each sum is the one of that path alone)
+        cols = np.arange(m - 1)[None]
+        legs = np.hypot(*np.moveaxis(np.diff(corners, axis=1), -1, 0))
+        legs = np.where(cols < count[:, None] - 1, legs, 0.0)
+        rest = np.zeros((rows.size, m))
+        rest[:, :-1] = np.cumsum(legs[:, ::-1], axis=1)[:, ::-1]
+        rest[np.arange(m)[None] >= count[:, None] - 1] = 0.0
+        self.corners[rows] = corners
+        self.rest[rows] = rest
+        self.count[rows], self.index[rows] = count, 0
+        self.planned[rows] = env.steps[rows]
         self.wp[rows] = env.wp[rows]
 
     def _in_sight(self, env, rows: np.ndarray) -> np.ndarray:
