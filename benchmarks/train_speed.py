@@ -13,7 +13,7 @@ Where the time goes: each phase's share of the loop, timed by wrapping the calls
 and the n-step window), ``update`` (sampling and minibatch updates), ``log`` (episode rows),
 ``other`` (the rest of the loop).
 
-When stable-baselines3 and torch import (a separate venv, as benchmarks/sb3_baseline.py
+When stable-baselines3 and torch import (a separate venv, as studies/sb3_baseline.py
 uses), SB3's DQN and a plain torch DQN run through ``navrl.gym`` in the same run; otherwise
 a note says so.
 

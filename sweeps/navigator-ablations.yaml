@@ -2,7 +2,7 @@
 # each, judged with each run's best.npz on 300 cases of missions A and B of worlds/a.yaml
 # (case seed 6000). 45 trials; it resumes where it stopped. At half the profile's budget
 # (docs/results.md's table) they took about 72 minutes of wall time, two at a time, on a 2-core AMD EPYC:
-#   python benchmarks/navigator_study.py --ablations --ablation-steps 500000
+#   python studies/navigator_study.py --ablations --ablation-steps 500000
 world: a
 seeds: [0, 1, 2]
 variants:

@@ -1,5 +1,5 @@
 # The paper's experiment, reproduced and extended: docs/results.md's tables.
-#   python benchmarks/reproduce_paper.py --jobs 2     # runs this sweep, writes docs/results.md
+#   python studies/reproduce_paper.py --jobs 2     # runs this sweep, writes docs/results.md
 #   navrl sweep sweeps/paper.yaml --out runs/paper    # the same trials, without the document
 # Protocol: worlds/a.yaml's 400 episodes (its train.schedule: 1-200 mission A, 201-400 mission
 # B, learning carried across), 7 dynamic obstacles placed anew each episode; 5 training seeds
@@ -48,5 +48,5 @@ eval:
   baselines: [random, goal, potential-field]
 # The navigator ablations go in sweeps/navigator.yaml (added with the navigator study): the
 # navigator as one variant, then one variant per ingredient with `base: navigator` and the
-# `set` that undoes it. benchmarks/reproduce_paper.py puts its table in docs/results.md when
+# `set` that undoes it. studies/reproduce_paper.py puts its table in docs/results.md when
 # that file exists.

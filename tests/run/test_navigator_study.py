@@ -1,4 +1,4 @@
-"""benchmarks/navigator_study.py keeps the ablations' part of docs/results.md when a run of the
+"""studies/navigator_study.py keeps the ablations' part of docs/results.md when a run of the
 study does not rerun them: the part between its own markers."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from support import ROOT
 
 def _study():
     spec = importlib.util.spec_from_file_location(
-        "navigator_study", ROOT / "benchmarks" / "navigator_study.py")
+        "navigator_study", ROOT / "studies" / "navigator_study.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod

@@ -447,7 +447,7 @@ def test_reproduce_paper_writes_its_tables_from_the_sweeps_summary(small_sweep, 
 
     out, sweep = small_sweep
     doc = tmp_path / "results.md"
-    script = ROOT / "benchmarks" / "reproduce_paper.py"
+    script = ROOT / "studies" / "reproduce_paper.py"
     proc = subprocess.run([sys.executable, str(script), "--sweep", sweep.file, "--out", str(out),
                            "--jobs", "1", "--doc", str(doc), "--img", str(tmp_path)],
                           capture_output=True, text=True, timeout=300)

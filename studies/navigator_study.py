@@ -10,8 +10,8 @@
    from each trial's validation.csv (a picture in docs/img/ when matplotlib is there).
 4. With ``--ablations``, ``sweeps/navigator-ablations.yaml`` too: each ingredient removed once.
 
-    python benchmarks/navigator_study.py --jobs 2                # runs, then writes the doc
-    python benchmarks/navigator_study.py --ship worlds/weights   # also ships seed 0's best.npz
+    python studies/navigator_study.py --jobs 2                # runs, then writes the doc
+    python studies/navigator_study.py --ship worlds/weights   # also ships seed 0's best.npz
 
 The per-leg rates divide by the legs attempted: waypoints reached plus the leg a tour ended on
 (a tour of 16 legs fails on one leg at most).
@@ -30,7 +30,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "docs" / "results.md"
-BEGIN, END = "<!-- navigator: written by benchmarks/navigator_study.py -->", "<!-- /navigator -->"
+BEGIN, END = "<!-- navigator: written by studies/navigator_study.py -->", "<!-- /navigator -->"
 # The ablations' own part: kept as it stands when a run of the study does not run them.
 ABL_BEGIN, ABL_END = "<!-- navigator ablations -->", "<!-- /navigator ablations -->"
 ABL_HEAD = "### Ablations: each ingredient removed once (sweeps/navigator-ablations.yaml)"
@@ -49,7 +49,7 @@ TRIED = """### How the recipe was found, and what did not help
 Each step was measured on validation cases (seeds 100 and 101, never the report seeds, except
 e8). Steps e1-e5 ran the branch `exp-nav`'s `experiments/nav_train.py`; its log (`git show
 exp-nav:experiments/LOG.md`) has the command and the numbers of every run. Steps e6, e7 and e9
-are evaluation-time looks at trained weights with `benchmarks/navigator_variants.py` (e6/e7:
+are evaluation-time looks at trained weights with `studies/navigator_variants.py` (e6/e7:
 `--weights worlds/weights/navigator.npz --vary guide=false,true --cases 60`, on a.yaml
 mission B and worlds/heldout/walls20, wide30x12 and big30, the unguided weights of e5 shipped
 then; e9: `--vary margin=0.15,0.2,0.25 --mission A --mission B` on e8's seed 0 best.npz;
@@ -115,7 +115,7 @@ where a waypoint lies behind a wall, a trap for every reactive policy here (abla
 no-guide).
 
 Where e14's last collisions came from, in its two cells above 2 % (seed 2 on A, seed 1 on
-B), on validation cases: `python benchmarks/collision_causes.py --weights
+B), on validation cases: `python studies/collision_causes.py --weights
 runs/navigator/trials/navigator-s2-3c8691a0/best.npz --seed 100 --cases 400 --mission A
 --trace 10`, and seed 1's (`navigator-s1-b803d67a`) with `--mission B`. They collided 8 and 6
 times. Before every one of the 14 colliding steps the shield allowed a single action: the robot
@@ -493,7 +493,7 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
     """The navigator section; without ``ablations``, ``kept_ablations`` (the part as it
     stood) stands in for their table."""
     out = [BEGIN, "", "## The navigator", "",
-           "Written by `python benchmarks/navigator_study.py` (the sweep `sweeps/navigator.yaml`"
+           "Written by `python studies/navigator_study.py` (the sweep `sweeps/navigator.yaml`"
            ", then the held-out worlds). Training: `navrl train a --profile navigator --seed S`"
            f" ({timing}). Every table judges each seed's best.npz, chosen on validation seed "
            "101; the report cases (seed 6000) were not used while tuning, except in steps e8 "
@@ -527,7 +527,7 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
                 "yaml`, each ingredient removed once, 3 seeds each: 45 trainings, about 72 "
                 "minutes on 2 cores at "
                 "half the budget) are not in this document yet: `python "
-                "benchmarks/navigator_study.py --ablations` runs them and adds their table."]
+                "studies/navigator_study.py --ablations` runs them and adds their table."]
     if ablations:
         budget = sorted({r["env_steps"] for r in ablations if r["env_steps"]})
         seeds = sorted({r["seed"] for r in ablations if r["seed"]})
@@ -535,7 +535,7 @@ def document(rows, shipped, held, curve, img, seeds, ablations, timing,
                 "", f"Training seeds {', '.join(seeds)}; "
                 f"{', '.join(f'{int(b):,}' for b in budget)} env steps per "
                 "trial, 300 cases per mission of case seed 6000: `python "
-                "benchmarks/navigator_study.py --ablations"
+                "studies/navigator_study.py --ablations"
                 + (f" {ablation_note}" if ablation_note else "") + "`.", ""] \
             + ablation_table(ablations) + ["", ablation_reading(ablations)]
         if on_validation:

@@ -1,9 +1,9 @@
 """A trained navigator's weights evaluated with some of its settings changed: a quick look at
 an evaluation-time change (the guide, the shield's margin) before training with it.
 
-    python benchmarks/navigator_variants.py --weights worlds/weights/navigator.npz \\
+    python studies/navigator_variants.py --weights worlds/weights/navigator.npz \\
         --vary guide=false,true --world a --mission B --cases 60
-    python benchmarks/navigator_variants.py --weights runs/nav/best.npz \\
+    python studies/navigator_variants.py --weights runs/nav/best.npz \\
         --vary margin=0.15,0.2,0.25 --mission A --mission B --cases 200
 
 Use validation case seeds only (the default, 100): the report seed is 6000. Prints one line per

@@ -1,8 +1,8 @@
 """Which action, in which state, ends each collision of a policy: a diagnosis for the learner.
 
-    python benchmarks/collision_causes.py --weights worlds/weights/a-shaped.npz --profile shaped
-    python benchmarks/collision_causes.py --policy potential-field --cases 500
-    python benchmarks/collision_causes.py --weights worlds/weights/navigator.npz --seed 100 \\
+    python studies/collision_causes.py --weights worlds/weights/a-shaped.npz --profile shaped
+    python studies/collision_causes.py --policy potential-field --cases 500
+    python studies/collision_causes.py --weights worlds/weights/navigator.npz --seed 100 \\
         --mission B --cases 400 --trace 10
 
 Runs cases 0..N-1 of one mission (seed --seed) and counts collisions by who acted (the

@@ -1,6 +1,6 @@
 """The Safe-State move with and without a turn limit, in front of the potential field.
 
-    python benchmarks/safe_state_turn.py            # mission A, 200 cases of seed 2000
+    python studies/safe_state_turn.py            # mission A, 200 cases of seed 2000
 
 Three policies on the same cases of worlds/a.yaml: the potential field alone; the paper's
 hybrid rule (GOAL in the Safe State) in front of it with the instant turn SPEC.md reads; and

@@ -6,9 +6,9 @@ greedy evaluation on 500 cases of each mission beside the random, go-to-goal and
 potential-field baselines) are sweeps/paper.yaml's; this script only runs that sweep and turns
 its summary into the document, so every number in it is one the sweep wrote.
 
-    python benchmarks/reproduce_paper.py --jobs 2                    # the study, ~15 min here
-    python benchmarks/reproduce_paper.py --sweep my-copy.yaml --doc /tmp/r.md --img /tmp
-    python benchmarks/reproduce_paper.py --ship worlds/weights       # + the bundled weights
+    python studies/reproduce_paper.py --jobs 2                    # the study, ~15 min here
+    python studies/reproduce_paper.py --sweep my-copy.yaml --doc /tmp/r.md --img /tmp
+    python studies/reproduce_paper.py --ship worlds/weights       # + the bundled weights
 
 A second run over the same --out skips the trials that finished (the sweep resumes); when
 sweeps/navigator.yaml exists its variants get their own table. With matplotlib (the extra
@@ -157,7 +157,7 @@ def render(summary: dict, out: Path, args, total: float, shipped: dict, extra: d
     episodes = config["train"]["episodes"]
     world = load_world(world_file(summary["world"], load_sweep(sweep_path(args.sweep)),
                                   "world"))
-    cmd = "python benchmarks/reproduce_paper.py " + " ".join(sys.argv[1:])
+    cmd = "python studies/reproduce_paper.py " + " ".join(sys.argv[1:])
     load = os.getloadavg()
     lengths = "; ".join(f"{a}-{b} mission {m}, optimal tour {tour.tour_length(world, m):.0f} m"
                         for m, a, b in segs)

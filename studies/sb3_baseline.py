@@ -12,7 +12,7 @@ navrl's trained runs (``--navrl-run DIR``) and baselines are evaluated with
 Needs ``pip install stable-baselines3 torch==2.13.0`` (the CPU wheel) besides navrl[gym];
 not run in CI. Example (a navrl run folder from ``navrl train worlds/a.yaml --out runs/a``)::
 
-    nice -n 10 python benchmarks/sb3_baseline.py worlds/a.yaml --navrl-run runs/a --cases 100
+    nice -n 10 python studies/sb3_baseline.py worlds/a.yaml --navrl-run runs/a --cases 100
 """
 
 from __future__ import annotations
