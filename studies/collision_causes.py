@@ -20,11 +20,10 @@ from __future__ import annotations
 import argparse
 import os
 from collections import Counter
-from pathlib import Path
+
+from study_common import ROOT
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def nearest_kind(lay, moving, walls, circles, boxes, row: int) -> tuple[str, float]:

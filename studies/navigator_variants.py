@@ -17,11 +17,8 @@ import dataclasses
 import itertools
 import os
 import time
-from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def parse_vary(items: list[str]) -> list[tuple[str, list[str]]]:

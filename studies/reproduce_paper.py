@@ -24,14 +24,13 @@ import json
 import os
 import platform
 import shutil
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import yaml
 
-ROOT = Path(__file__).resolve().parent.parent
+from study_common import ROOT, mean_sd, run_sweep
+
 SWEEP = ROOT / "sweeps" / "paper.yaml"
 # The navigator study's ablations (added with the study): their table goes in the document
 # when the file exists, beside the paper's.
@@ -41,16 +40,10 @@ BASELINES = ("random", "goal", "potential-field")
 
 def sweep(path: Path, out: Path, args) -> tuple[dict, float]:
     """Run ``navrl sweep`` on ``path`` into ``out``; (its summary.json, wall seconds)."""
-    cmd = [sys.executable, "-m", "navrl.cli", "sweep", str(path), "--out", str(out)]
-    cmd += ["--jobs", str(args.jobs)] if args.jobs else []
-    cmd += ["--ray", args.ray] if args.ray else []
-    t0 = time.perf_counter()
-    code = subprocess.run(cmd).returncode
-    if code == 130:
-        sys.exit(f"navrl sweep {path} was interrupted; run the same command again to continue")
-    if code != 0:
-        sys.exit(f"navrl sweep {path} exited {code}; its rows in {out}/sweep.csv say why")
-    return json.loads((out / "summary.json").read_text()), time.perf_counter() - t0
+    options = (["--jobs", str(args.jobs)] if args.jobs else []) + \
+        (["--ray", args.ray] if args.ray else [])
+    seconds = run_sweep(path, out, *options)
+    return json.loads((out / "summary.json").read_text()), seconds
 
 
 def main() -> None:
@@ -117,14 +110,8 @@ def ship(summary: dict, out: Path, folder: Path) -> dict[str, Path]:
 
 
 # --------------------------------------------------------------------------- the document
-def mean_sd(mean, sd, scale: float = 1.0, fmt: str = ".3f", unit: str = "") -> str:
-    if mean is None:
-        return "-"
-    text = format(scale * mean, fmt)
-    return text + ("" if sd is None else f" ± {format(scale * sd, fmt)}") + unit
-
-
-def pct(g: dict, name: str) -> str:
+def group_pct(g: dict, name: str) -> str:
+    """A summary group's rate ``name`` as 'mean ± sd%' over seeds."""
     return mean_sd(g[f"{name}_mean"], g[f"{name}_sd"], 100, ".1f", "%")
 
 
@@ -229,8 +216,9 @@ def render(summary: dict, out: Path, args, total: float, shipped: dict, extra: d
             worst = "-" if g["worst_seed"] is None else \
                 f"s{g['worst_seed']}: {100 * g['worst_success_rate']:.1f}%"
             lines.append(f"| {g['variant']} | {ab.get(g['variant'], '')} | {g['world']} "
-                         f"{g['mission']} | {pct(g, 'success_rate')} | "
-                         f"{pct(g, 'collision_rate')} | {mean_sd(g['spl_mean'], g['spl_sd'])} | "
+                         f"{g['mission']} | {group_pct(g, 'success_rate')} | "
+                         f"{group_pct(g, 'collision_rate')} | "
+                         f"{mean_sd(g['spl_mean'], g['spl_sd'])} | "
                          f"{worst} | {100 * g['success_pooled']:.1f}% "
                          f"[{100 * g['success_ci95_low']:.1f}, "
                          f"{100 * g['success_ci95_high']:.1f}] |")
@@ -242,8 +230,8 @@ def eval_line(g: dict, training: dict) -> str:
     t = training.get(g["variant"])
     wall = mean_sd(t["train_s_mean"], t["train_s_sd"]) if t else "-"
     waypoints = mean_sd(g["mean_waypoints_reached_mean"], g["mean_waypoints_reached_sd"])
-    return (f"| {g['variant']} | {g['mission']} | {pct(g, 'success_rate')} | "
-            f"{pct(g, 'collision_rate')} | {pct(g, 'timeout_rate')} | "
+    return (f"| {g['variant']} | {g['mission']} | {group_pct(g, 'success_rate')} | "
+            f"{group_pct(g, 'collision_rate')} | {group_pct(g, 'timeout_rate')} | "
             f"{mean_sd(g['spl_mean'], g['spl_sd'])} | "
             f"{mean_sd(g['path_over_optimal_mean'], g['path_over_optimal_sd'])} | "
             f"{waypoints} / {g['mean_waypoints_total']:.0f} | {wall} |")

@@ -12,11 +12,10 @@ from __future__ import annotations
 
 import argparse
 import os
-from pathlib import Path
+
+from study_common import ROOT
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def main() -> None:

@@ -4,11 +4,15 @@ study does not rerun them: the part between its own markers."""
 from __future__ import annotations
 
 import importlib.util
+import sys
 
 from support import ROOT
 
 
 def _study():
+    studies = str(ROOT / "studies")
+    if studies not in sys.path:  # where the study's own modules are (as when run as a script)
+        sys.path.insert(0, studies)
     spec = importlib.util.spec_from_file_location(
         "navigator_study", ROOT / "studies" / "navigator_study.py")
     mod = importlib.util.module_from_spec(spec)
