@@ -12,18 +12,17 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 
 from navrl.agent.policies import BASELINES, make_policy
 from navrl.run.evaluate import evaluate, summarize_eval
 from navrl.world import load_world
 
-ROOT = Path(__file__).resolve().parent.parent
+from speed_common import WORLD
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--world", default=str(ROOT / "worlds" / "a.yaml"))
+    ap.add_argument("--world", default=str(WORLD))
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--worlds", default="64,256,1000", help="comma-separated B values")
     ap.add_argument("--policy", action="append", help="repeatable; default: the baselines")

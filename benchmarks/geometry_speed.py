@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
-import time
+import argparse
 
 import numpy as np
 
 from navrl.kernels.geometry import ray_boxes, ray_circles, ray_segments
+
+from speed_common import per_second
 
 K, M, S = 21, 7, 8
 
@@ -25,15 +27,8 @@ def worlds(b: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
     }
 
 
-def calls_per_second(fn, args: tuple, min_time: float = 0.3) -> float:
-    n, start = 0, time.perf_counter()
-    while (elapsed := time.perf_counter() - start) < min_time:
-        fn(*args)
-        n += 1
-    return n / elapsed
-
-
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     rng = np.random.default_rng(0)
     print(f"{'B':>6} {'circles/s':>11} {'segments/s':>11} {'boxes/s':>11} {'all three/s':>12}")
     for b in (1, 256, 1024):
@@ -43,7 +38,7 @@ def main() -> None:
             (ray_segments, (w["origins"], w["dirs"], w["a"], w["b"])),
             (ray_boxes, (w["origins"], w["dirs"], w["centers"], w["half"], w["headings"])),
         ]
-        rates = [calls_per_second(fn, args) for fn, args in calls]
+        rates = [per_second(lambda: fn(*args), 0.3) for fn, args in calls]
         total = 1.0 / sum(1.0 / r for r in rates)
         print(f"{b:>6} {rates[0]:>11.0f} {rates[1]:>11.0f} {rates[2]:>11.0f} {total:>12.0f}")
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
-import time
+
+from speed_common import seconds_of, spread
 
 
 def single(env_id: str, steps: int) -> float:
@@ -22,12 +22,12 @@ def single(env_id: str, steps: int) -> float:
     env = gym.make(env_id)
     env.reset(seed=0)
     actions = np.random.default_rng(0).integers(0, 6, steps).tolist()
-    t0 = time.perf_counter()
-    for a in actions:
-        _, _, terminated, truncated, _ = env.step(a)
+
+    def step(t: int) -> None:
+        _, _, terminated, truncated, _ = env.step(actions[t])
         if terminated or truncated:
             env.reset()
-    return steps / (time.perf_counter() - t0)
+    return steps / seconds_of(step, steps)
 
 
 def vector(env_id: str, num_envs: int, steps: int) -> float:
@@ -37,10 +37,8 @@ def vector(env_id: str, num_envs: int, steps: int) -> float:
     env = gym.make_vec(env_id, num_envs=num_envs)
     env.reset(seed=0)
     actions = np.random.default_rng(0).integers(0, 6, (steps, num_envs))
-    t0 = time.perf_counter()
-    for a in actions:
-        env.step(a)  # the vector env resets finished worlds itself
-    return steps * num_envs / (time.perf_counter() - t0)
+    # the vector env resets finished worlds itself
+    return steps * num_envs / seconds_of(lambda t: env.step(actions[t]), steps)
 
 
 def main() -> None:
@@ -55,10 +53,11 @@ def main() -> None:
     for num_envs, steps in ((1, 5000), (8, 2000), (64, 500)):
         runs = [single(args.id, steps) if num_envs == 1 else vector(args.id, num_envs, steps)
                 for _ in range(args.repeats)]
+        rate = spread(runs)
         rows.append({"bench": "gym_speed", "id": args.id,
                      "api": "make" if num_envs == 1 else "make_vec", "num_envs": num_envs,
-                     "env_steps_per_s": statistics.median(runs), "min": min(runs),
-                     "max": max(runs)})
+                     "env_steps_per_s": rate["median"], "min": rate["min"],
+                     "max": rate["max"]})
     for r in rows:
         if args.json:
             print(json.dumps(r))

@@ -21,7 +21,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from speed_common import WORLD
 
 
 def loop(world: str, worlds: int, steps: int, engine: str) -> None:
@@ -47,7 +47,7 @@ def collected(world: str, worlds: int, steps: int, engine: str) -> int:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--world", default=str(ROOT / "worlds" / "a.yaml"))
+    ap.add_argument("--world", default=str(WORLD))
     ap.add_argument("--worlds", type=int, action="append", help="B (repeatable; default 1 "
                     "and 1024)")
     ap.add_argument("--engine", default="auto", choices=("auto", "batched", "single"))

@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import time
 from collections.abc import Callable
 
@@ -33,6 +32,8 @@ import numpy as np
 from navrl.agent import mlp
 from navrl.agent.qlearning import DQNLearner, PaperLearner
 from navrl.world.schema import Agent
+
+from speed_common import WORLD, seconds_of, spread, torch_mlp
 
 N_INPUTS = 16
 N_ACTIONS = 6
@@ -48,19 +49,13 @@ def _time(call: Callable[[int], None], reset: Callable[[], None], items_per_call
     n, elapsed = 16, 0.0
     while elapsed < 0.05:  # warm-up and calibration
         n *= 2
-        t0 = time.perf_counter()
-        for i in range(n):
-            call(i)
-        elapsed = time.perf_counter() - t0
+        elapsed = seconds_of(call, n)
     n = max(1, int(n * REPEAT_SECONDS / elapsed))
     rates = []
     for _ in range(REPEATS):
         reset()
-        t0 = time.perf_counter()
-        for i in range(n):
-            call(i)
-        rates.append(n * items_per_call / (time.perf_counter() - t0))
-    return statistics.median(rates)
+        rates.append(n * items_per_call / seconds_of(call, n))
+    return spread(rates)["median"]
 
 
 def _data(seed: int, dtype: str):
@@ -120,17 +115,9 @@ def measure_numpy(hidden: int, dtype: str, data: dict) -> dict[str, float]:
 
 # --------------------------------------------------------------------------- torch
 def _torch_net(torch, params: dict, dtype: str):
-    D, H = params["W1"].shape
-    A = params["W2"].shape[1]
-    tdtype = getattr(torch, dtype)
-    net = torch.nn.Sequential(torch.nn.Linear(D, H), torch.nn.Tanh(), torch.nn.Linear(H, A))
-    net = net.to(tdtype)
-    with torch.no_grad():  # the same weights as the numpy network (Linear stores W^T)
-        net[0].weight.copy_(torch.from_numpy(params["W1"].T.copy()))
-        net[0].bias.copy_(torch.from_numpy(params["b1"]))
-        net[2].weight.copy_(torch.from_numpy(params["W2"].T.copy()))
-        net[2].bias.copy_(torch.from_numpy(params["b2"]))
-    return net
+    """The numpy network of ``params`` in torch, the same weights."""
+    (D, H), A = params["W1"].shape, params["W2"].shape[1]
+    return torch_mlp(torch, D, H, A, params, dtype)
 
 
 def _torch_online_step(torch, net, opt, cfg: Agent, s, a: int, r: float, s2, done: bool):
@@ -219,10 +206,9 @@ def measure_train_step(worlds: tuple[int, ...] = (1, 8), episodes: int = 6) -> l
     from navrl.run.train import Trainer
     from navrl.world import apply_overrides, load_world
 
-    world_file = Path(__file__).resolve().parent.parent / "worlds" / "a.yaml"
     rows = []
     for b in worlds:
-        world = apply_overrides(load_world(world_file),
+        world = apply_overrides(load_world(WORLD),
                                 [f"train.episodes={episodes * b}", f"train.worlds={b}",
                                  "train.checkpoint_every=100000"])
         with tempfile.TemporaryDirectory() as tmp:

@@ -9,6 +9,7 @@ B = 1,024 worlds (best of 5 repeats) and prints their ratio.
 
 from __future__ import annotations
 
+import argparse
 import timeit
 
 import numpy as np
@@ -19,10 +20,13 @@ from navrl.memory import tune_malloc
 
 
 def best_us(fn, number: int = 200) -> float:
+    """Microseconds per call, best of 5 repeats of ``number`` calls: timed by ``timeit``, whose
+    loop adds the least to calls of a few microseconds, with garbage collection off."""
     return min(timeit.repeat(fn, number=number, repeat=5)) / number * 1e6
 
 
 def main() -> None:
+    argparse.ArgumentParser(description=__doc__.split("\n\n")[0]).parse_args()
     tune_malloc()
     rng = np.random.default_rng(0)
     x, y = rng.random(37_000), rng.random(37_000)  # (S'=4, B, M=9) wall clearances

@@ -33,8 +33,8 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-WORLD = ROOT / "worlds" / "a.yaml"
+from speed_common import ROOT, WORLD, spread
+
 ANCHOR_WORLD = ROOT / "worlds" / "anchor.yaml"
 IRSIM_SCRIPT = ROOT.parent / "shared" / "anchors" / "irsim_bench.py"
 
@@ -68,11 +68,12 @@ def one(path: str, worlds: int, obstacles: int, steps: int, repeats: int, tune: 
                 resets += len(r.episodes)
         rates.append(steps * worlds / (time.perf_counter() - t0))
     env.close()
+    rate = spread(rates)
     return {"bench": "sim_speed", "world": Path(path).name, "worlds": worlds,
             "obstacles": obstacles,
             "engine": env.engine if processes == 1 else f"{processes} proc",
             "malloc_tuned": tune, "steps": steps, "repeats": repeats,
-            "env_steps_per_s": statistics.median(rates), "min": min(rates), "max": max(rates),
+            "env_steps_per_s": rate["median"], "min": rate["min"], "max": rate["max"],
             "resets_per_1000_env_steps": 1000 * resets / (steps * worlds * repeats)}
 
 

@@ -37,13 +37,12 @@ import resource
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-WORLD = ROOT / "worlds" / "a.yaml"
+from speed_common import WORLD, Clock, Window, per_second, torch_mlp
+
 PHASES = ("sim", "act", "replay", "update", "log", "swap")
 
 
@@ -57,69 +56,6 @@ def _settings(learner: str, b: int, replay_size: int) -> tuple[str, list[str]]:
     if learner == "dqn":
         return "dqn", common + ["agent.explore_decay_steps=1000000"]
     return learner, common
-
-
-class Clock:
-    """Wall time per phase of wrapped calls, exclusive: the time of a wrapped call made inside
-    another counts for the inner one's phase only, so the shares add up to at most 1."""
-
-    def __init__(self):
-        self.total = dict.fromkeys(PHASES, 0.0)
-        self.stack: list[list] = []  # [phase, time its current stretch began]
-
-    def reset(self) -> None:
-        self.total = dict.fromkeys(PHASES, 0.0)
-
-    def wrap(self, obj, name: str, phase: str) -> None:
-        """Wrap ``obj.name`` (an instance's or a class's method) to time it as ``phase``."""
-        inner = getattr(obj, name)
-        clock = self
-
-        def wrapper(*args, **kwargs):
-            now = time.perf_counter()
-            if clock.stack:  # pause the caller's phase
-                outer = clock.stack[-1]
-                clock.total[outer[0]] += now - outer[1]
-            clock.stack.append([phase, now])
-            try:
-                return inner(*args, **kwargs)
-            finally:
-                now = time.perf_counter()
-                done = clock.stack.pop()
-                clock.total[done[0]] += now - done[1]
-                if clock.stack:
-                    clock.stack[-1][1] = now
-        setattr(obj, name, wrapper)
-
-    def shares(self, elapsed: float) -> dict:
-        """Each phase's share of ``elapsed`` seconds, and the rest as ``other``."""
-        phases = {k: round(v / elapsed, 4) for k, v in self.total.items()}
-        phases["other"] = round(max(0.0, 1 - sum(phases.values())), 4)
-        return phases
-
-
-class Window:
-    """A trainer's ``should_stop``: warm up until ``ready()`` (at least 0.5 s, at most
-    ``warm_max`` s), then keep ``mark()``'s counters as ``start``, reset the clock, and stop
-    ``seconds`` later."""
-
-    def __init__(self, clock: Clock, seconds: float, ready, mark, warm_max: float):
-        self.clock, self.seconds, self.ready, self.mark = clock, seconds, ready, mark
-        self.warm_max = warm_max
-        self.t = time.perf_counter()
-        self.start: dict | None = None
-
-    def __call__(self) -> bool:
-        now = time.perf_counter()
-        if self.start is None:
-            if self.ready() and now - self.t > 0.5 or now - self.t > self.warm_max:
-                self.t, self.start = now, self.mark()
-                self.clock.reset()
-            return False
-        return now - self.t >= self.seconds
-
-    def elapsed(self) -> float:
-        return time.perf_counter() - self.t
 
 
 def measure_one(learner: str, b: int, replay_size: int, seconds: float,
@@ -138,7 +74,7 @@ def measure_one(learner: str, b: int, replay_size: int, seconds: float,
     with tempfile.TemporaryDirectory() as tmp:
         trainer = Trainer(world, Path(tmp) / "run", sim_processes=processes)
         trainer.save_checkpoint = lambda *a, **k: None  # the disk's cost, not the loop's
-        clock = Clock()
+        clock = Clock(PHASES)
         lr = trainer.learner
         clock.wrap(trainer.env, "step", "sim")
         clock.wrap(lr, "act", "act")
@@ -169,15 +105,21 @@ def measure_one(learner: str, b: int, replay_size: int, seconds: float,
             f"{learner}, worlds in {processes} processes", "sim_processes": processes,
             "replay_size": replay_size,
             "batch_size": world.agent.batch_size,
-            "env_steps_per_s": round(env_steps / elapsed, 1),
-            "sim_env_steps_per_s": round(sim_rate, 1),
-            "share_of_sim": round(env_steps / elapsed / sim_rate, 4),
-            "updates_per_s": round(updates / elapsed, 2),
+            **_rates(env_steps, updates, elapsed, sim_rate),
             "samples_per_update": round(samples / updates, 1) if updates else 0,
             "replay_ratio": round(ratio, 4) if ratio is not None else None,
             "samples_per_transition_timed": round(samples / max(stored_per_step, 1), 4),
             "peak_rss_mb": round(_peak_rss_kb() / 1024, 1),
             "phases": phases, "seconds": round(elapsed, 2)}
+
+
+def _rates(env_steps: int, updates: int, elapsed: float, sim_rate: float) -> dict:
+    """A timed window's env-steps and updates per second, and its share of the pure
+    simulator's env-steps per second."""
+    return {"env_steps_per_s": round(env_steps / elapsed, 1),
+            "sim_env_steps_per_s": round(sim_rate, 1),
+            "share_of_sim": round(env_steps / elapsed / sim_rate, 4),
+            "updates_per_s": round(updates / elapsed, 2)}
 
 
 def _peak_rss_kb() -> int:
@@ -196,11 +138,7 @@ def _pure_sim(world, b: int, seconds: float, processes: int = 1) -> float:
     env = make_env(world, b, 0, None, processes)
     env.reset()
     rng = np.random.default_rng(0)
-    t0, n = time.perf_counter(), 0
-    while time.perf_counter() - t0 < seconds:
-        env.step(rng.integers(0, 6, b))
-        n += 1
-    rate = n * b / (time.perf_counter() - t0)
+    rate = b * per_second(lambda: env.step(rng.integers(0, 6, b)), seconds)
     env.close()
     return rate
 
@@ -223,7 +161,7 @@ def measure_navigator(b: int, seconds: float) -> dict:
     world = apply_preset(load_world(WORLD), "navigator", [
         f"navigator.slot_worlds={max(1, b // groups)}", "train.steps=1000000000000",
         "train.validate_every=null"])
-    clock = Clock()
+    clock = Clock(PHASES)
     for cls, name, phase in ((VecEnv, "step", "sim"), (NavSensor, "observe", "act"),
                              (Shield, "mask_for", "act"), (NStepDQN, "q", "act"),
                              (GridReplay, "add_state", "replay"),
@@ -250,10 +188,7 @@ def measure_navigator(b: int, seconds: float) -> dict:
     sim_rate = _pure_sim(load_world(WORLD), n, seconds)
     return {"worlds": n, "learner": "navigator", "replay_size": world.navigator.replay_steps * n,
             "batch_size": agent.batch_size,
-            "env_steps_per_s": round(env_steps / elapsed, 1),
-            "sim_env_steps_per_s": round(sim_rate, 1),
-            "share_of_sim": round(env_steps / elapsed / sim_rate, 4),
-            "updates_per_s": round(updates / elapsed, 2),
+            **_rates(env_steps, updates, elapsed, sim_rate),
             "samples_per_update": agent.batch_size,
             "replay_ratio": round(agent.batch_size * agent.updates_per_step / n, 4),
             "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
@@ -281,13 +216,9 @@ def _sb3_rows(seconds: float) -> list[dict] | str:
         venv = make_vec_env("navrl/A-v0", n_envs=n_envs, env_kwargs={"render_mode": None})
         model = DQN("MlpPolicy", venv, learning_starts=1000, verbose=0, seed=0)
         model.learn(2000)  # warm-up past learning_starts
-        t0 = time.perf_counter()
-        steps = 0
         chunk = max(2000, 8 * n_envs)  # a few of SB3's updates (every 4 vector steps) a chunk
-        while time.perf_counter() - t0 < seconds:
-            model.learn(chunk, reset_num_timesteps=False)
-            steps += chunk
-        rate = steps / (time.perf_counter() - t0)
+        rate = chunk * per_second(lambda: model.learn(chunk, reset_num_timesteps=False),
+                                  seconds)
         rows.append({"worlds": n_envs, "learner": "sb3-dqn", "env_steps_per_s": round(rate, 1)})
     rows.append(_torch_dqn(seconds, gym, torch))
     return rows
@@ -298,54 +229,59 @@ def _torch_dqn(seconds: float, gym, torch) -> dict:
     vector env, the same per-step work as navrl's dqn learner."""
     best = None
     for n in (64, 256, 1024):
-        venv = gym.make_vec("navrl/A-v0", num_envs=n, vectorization_mode="vector_entry_point")
-        d = venv.single_observation_space.shape[0]
-        net = torch.nn.Sequential(torch.nn.Linear(d, 64), torch.nn.Tanh(), torch.nn.Linear(64, 6))
-        target = torch.nn.Sequential(torch.nn.Linear(d, 64), torch.nn.Tanh(),
-                                     torch.nn.Linear(64, 6))
-        target.load_state_dict(net.state_dict())
-        opt = torch.optim.Adam(net.parameters(), lr=1e-3)
-        cap, batch = 1_000_000, max(64, n // 4)
-        buf_o = torch.zeros(cap, d)
-        buf_n = torch.zeros(cap, d)
-        buf_a = torch.zeros(cap, dtype=torch.long)
-        buf_r = torch.zeros(cap)
-        buf_t = torch.zeros(cap)
-        obs, _ = venv.reset(seed=0)
-        pos = size = steps = 0
-        t0 = None
-        while t0 is None or time.perf_counter() - t0 < seconds:
-            if t0 is None and size >= 4 * batch:
-                t0 = time.perf_counter()
-                steps = 0
-            with torch.no_grad():
-                q = net(torch.as_tensor(obs, dtype=torch.float32))
-            actions = q.argmax(1).numpy()
-            explore = np.random.random(n) < 0.1
-            actions = np.where(explore, np.random.randint(0, 6, n), actions)
-            nxt, r, term, trunc, _ = venv.step(actions)
-            idx = (pos + np.arange(n)) % cap
-            buf_o[idx] = torch.as_tensor(obs, dtype=torch.float32)
-            buf_n[idx] = torch.as_tensor(nxt, dtype=torch.float32)
-            buf_a[idx] = torch.as_tensor(actions)
-            buf_r[idx] = torch.as_tensor(r, dtype=torch.float32)
-            buf_t[idx] = torch.as_tensor(term, dtype=torch.float32)
-            pos, size = (pos + n) % cap, min(size + n, cap)
-            obs = nxt
-            steps += n
-            if size >= batch:
-                j = torch.randint(0, size, (batch,))
-                with torch.no_grad():
-                    y = buf_r[j] + 0.9 * (1 - buf_t[j]) * target(buf_n[j]).max(1).values
-                qsa = net(buf_o[j]).gather(1, buf_a[j, None])[:, 0]
-                loss = torch.nn.functional.smooth_l1_loss(qsa, y)
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-        rate = steps / (time.perf_counter() - t0)
+        step, filled, batch = _torch_dqn_step(gym, torch, n)
+        while filled() < 4 * batch:  # warm-up: the replay holds a few minibatches
+            step()
+        rate = n * per_second(step, seconds)
         if best is None or rate > best["env_steps_per_s"]:
             best = {"worlds": n, "learner": "torch-dqn", "env_steps_per_s": round(rate, 1)}
     return best
+
+
+def _torch_dqn_step(gym, torch, n: int):
+    """(one step of the torch DQN on ``n`` worlds: act, step, store, one minibatch update;
+    how many transitions its replay holds; its minibatch size)."""
+    venv = gym.make_vec("navrl/A-v0", num_envs=n, vectorization_mode="vector_entry_point")
+    d = venv.single_observation_space.shape[0]
+    net, target = torch_mlp(torch, d, 64, 6), torch_mlp(torch, d, 64, 6)
+    target.load_state_dict(net.state_dict())
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3)
+    cap, batch = 1_000_000, max(64, n // 4)
+    buf_o = torch.zeros(cap, d)
+    buf_n = torch.zeros(cap, d)
+    buf_a = torch.zeros(cap, dtype=torch.long)
+    buf_r = torch.zeros(cap)
+    buf_t = torch.zeros(cap)
+    obs, _ = venv.reset(seed=0)
+    pos = size = 0
+
+    def step() -> None:
+        nonlocal obs, pos, size
+        with torch.no_grad():
+            q = net(torch.as_tensor(obs, dtype=torch.float32))
+        actions = q.argmax(1).numpy()
+        explore = np.random.random(n) < 0.1
+        actions = np.where(explore, np.random.randint(0, 6, n), actions)
+        nxt, r, term, trunc, _ = venv.step(actions)
+        idx = (pos + np.arange(n)) % cap
+        buf_o[idx] = torch.as_tensor(obs, dtype=torch.float32)
+        buf_n[idx] = torch.as_tensor(nxt, dtype=torch.float32)
+        buf_a[idx] = torch.as_tensor(actions)
+        buf_r[idx] = torch.as_tensor(r, dtype=torch.float32)
+        buf_t[idx] = torch.as_tensor(term, dtype=torch.float32)
+        pos, size = (pos + n) % cap, min(size + n, cap)
+        obs = nxt
+        if size >= batch:
+            j = torch.randint(0, size, (batch,))
+            with torch.no_grad():
+                y = buf_r[j] + 0.9 * (1 - buf_t[j]) * target(buf_n[j]).max(1).values
+            qsa = net(buf_o[j]).gather(1, buf_a[j, None])[:, 0]
+            loss = torch.nn.functional.smooth_l1_loss(qsa, y)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+    return step, lambda: size, batch
 
 
 def run_child(learner: str, b: int, replay_size: int, seconds: float,
