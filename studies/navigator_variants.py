@@ -1,9 +1,9 @@
 """A trained navigator's weights evaluated with some of its settings changed: a quick look at
 an evaluation-time change (the guide, the shield's margin) before training with it.
 
-    python benchmarks/navigator_variants.py --weights worlds/weights/navigator.npz \\
+    python studies/navigator_variants.py --weights worlds/weights/navigator.npz \\
         --vary guide=false,true --world a --mission B --cases 60
-    python benchmarks/navigator_variants.py --weights runs/nav/best.npz \\
+    python studies/navigator_variants.py --weights runs/nav/best.npz \\
         --vary margin=0.15,0.2,0.25 --mission A --mission B --cases 200
 
 Use validation case seeds only (the default, 100): the report seed is 6000. Prints one line per
@@ -17,11 +17,8 @@ import dataclasses
 import itertools
 import os
 import time
-from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def parse_vary(items: list[str]) -> list[tuple[str, list[str]]]:

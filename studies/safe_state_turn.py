@@ -1,6 +1,6 @@
 """The Safe-State move with and without a turn limit, in front of the potential field.
 
-    python benchmarks/safe_state_turn.py            # mission A, 200 cases of seed 2000
+    python studies/safe_state_turn.py            # mission A, 200 cases of seed 2000
 
 Three policies on the same cases of worlds/a.yaml: the potential field alone; the paper's
 hybrid rule (GOAL in the Safe State) in front of it with the instant turn SPEC.md reads; and
@@ -12,11 +12,10 @@ from __future__ import annotations
 
 import argparse
 import os
-from pathlib import Path
+
+from study_common import ROOT
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def main() -> None:
