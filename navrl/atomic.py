@@ -1,13 +1,21 @@
 """Atomic file writes: a temporary file in the same folder, flushed, fsynced, then os.replace.
 
 A reader sees either the old file or the complete new one, never a half-written file; when
-writing fails the old file is left as it was and the temporary file is removed.
+writing fails the old file is left as it was and the temporary file is removed. A symlink is
+written through: its target is replaced (the temporary file beside it), the link stays.
+
+A command's output named by the user (``open_output``) may also be ``-`` (standard output),
+or a FIFO or character device that exists (``/dev/stdout``, ``/dev/null``, a pipe of the
+shell's): those are streamed to, as they cannot be replaced. Anything else that is not a
+regular file (a folder, a block device, a socket) is refused.
 """
 
 from __future__ import annotations
 
 import errno
 import os
+import stat
+import sys
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -18,30 +26,78 @@ import numpy as np
 
 from navrl.errors import OutputError
 
+STDOUT = "-"  # as an output path: standard output
+_TEMP_NAME_BYTES = 200  # of the target's name in a temporary file's; NAME_MAX is 255
+
+
+def _error(path, code: int, reason: str) -> OutputError:
+    return OutputError(str(path), OSError(code, reason), False, kept="nothing was written")
+
+
+def _target(path: Path) -> Path:
+    """The file a write of ``path`` replaces: a symlink's final target (so the link stays a
+    link, and the temporary file goes beside the target), else ``path`` itself."""
+    if not os.path.islink(path):
+        return path
+    target = Path(os.path.realpath(path))
+    if os.path.islink(target):  # realpath stops at a loop of links
+        raise _error(path, errno.ELOOP, "a loop of symbolic links")
+    return target
+
+
+def _not_regular(path, mode: int) -> OutputError | None:
+    """Why a file of ``mode`` cannot be replaced by a write of ``path`` (None: it can)."""
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return OutputError(str(path), IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR)),
+                           True)
+    kind = ("a FIFO" if stat.S_ISFIFO(mode) else "a character device" if stat.S_ISCHR(mode)
+            else "a block device" if stat.S_ISBLK(mode) else "a socket" if stat.S_ISSOCK(mode)
+            else "not a regular file")
+    return _error(path, errno.EINVAL, f"it is {kind}, not a regular file")
+
+
+def _stat(path) -> os.stat_result | None:
+    try:
+        return os.stat(path)
+    except FileNotFoundError:
+        return None
+    except OSError as e:
+        raise OutputError(str(path), e, False) from e
+
+
+def _temp_prefix(name: str) -> str:
+    """``.NAME.`` with NAME cut so that the temporary file's name stays within NAME_MAX."""
+    cut = os.fsdecode(os.fsencode(name)[:_TEMP_NAME_BYTES])
+    return f".{cut}."
+
 
 @contextmanager
 def atomic_open(path: str | os.PathLike) -> Iterator[IO[bytes]]:
     """A binary file to write ``path`` through, a piece at a time: a temporary file in the
     same folder, renamed over ``path`` when the block ends without an exception (and removed
-    when it raises). Raises OutputError (a NavrlError and an OSError) when it cannot be
-    written."""
-    path = Path(path)
+    when it raises). A symlink is written through to its target. Raises OutputError (a
+    NavrlError and an OSError) when it cannot be written, or when what stands at ``path`` is
+    not a regular file (a folder, a FIFO, a device: a rename would put a file in its place)."""
+    given = Path(path)
+    path = _target(given)
+    st = _stat(path)
+    refused = _not_regular(given, st.st_mode) if st is not None else None
+    if refused is not None:
+        raise refused
     folder = path.parent
     try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.name}.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=folder, prefix=_temp_prefix(path.name), suffix=".tmp")
     except OSError as e:
-        raise OutputError(str(path), e, path.exists()) from e
+        raise OutputError(str(given), e, st is not None) from e
     try:
         with os.fdopen(fd, "wb") as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
         # mkstemp makes the file 0600; keep an existing file's mode, else the usual 0644
-        try:
-            mode = path.stat().st_mode & 0o777
-        except OSError:
-            mode = 0o644
-        os.chmod(tmp, mode)
+        os.chmod(tmp, stat.S_IMODE(st.st_mode) if st is not None else 0o644)
         os.replace(tmp, path)
     except BaseException as e:
         try:
@@ -49,7 +105,7 @@ def atomic_open(path: str | os.PathLike) -> Iterator[IO[bytes]]:
         except OSError:
             pass
         if isinstance(e, OSError) and not isinstance(e, OutputError):
-            raise OutputError(str(path), e, path.exists()) from e
+            raise OutputError(str(given), e, os.path.exists(path)) from e
         raise
     _fsync_dir(folder)
 
@@ -62,18 +118,95 @@ def _atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -
 
 def check_writable(path: str | os.PathLike) -> None:
     """OutputError now, before any work, when ``path`` could not be written later: its
-    folder is missing or read-only, or a folder stands where the file would go. (A temporary
-    file is created in the folder and removed, as the write itself will.)"""
-    path = Path(path)
-    if path.is_dir():
-        raise OutputError(str(path), IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR)),
-                          True)
+    folder is missing or read-only, or a folder (a block device, a socket) stands where the
+    file would go. (A temporary file is created in the folder and removed, as the write
+    itself will.) ``-``, a FIFO and a character device need only be writable: opening a FIFO
+    here would end its reader's input."""
+    if _output_kind(path)[0] != "file":
+        return
+    given = Path(path)
+    target = _target(given)
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=_temp_prefix(target.name),
+                                   suffix=".tmp")
     except OSError as e:
-        raise OutputError(str(path), e, path.exists()) from e
+        raise OutputError(str(given), e, os.path.exists(target)) from e
     os.close(fd)
     os.unlink(tmp)
+
+
+def _output_kind(path: str | os.PathLike) -> tuple[str, int | None]:
+    """("file", None): written atomically; ("stream", None): opened and written in place;
+    ("std", fd): this process's standard output (1) or error (2), such as ``/dev/stdout``.
+    OutputError for anything that is none of them."""
+    if os.fspath(path) == STDOUT:
+        return "std", 1
+    st = _stat(path)  # through links, /proc's too (/dev/stdout -> /proc/self/fd/1 -> a pipe)
+    if st is None:
+        return "file", None
+    for fd in (1, 2):
+        try:
+            if os.path.samestat(st, os.fstat(fd)):
+                return "std", fd
+        except OSError:  # not open
+            pass
+    if stat.S_ISREG(st.st_mode):
+        return "file", None
+    if stat.S_ISFIFO(st.st_mode) or stat.S_ISCHR(st.st_mode):
+        if not os.access(path, os.W_OK):
+            raise OutputError(str(path), PermissionError(errno.EACCES,
+                                                         os.strerror(errno.EACCES)), True)
+        return "stream", None
+    raise _not_regular(path, st.st_mode)
+
+
+def is_stdout(path: str | os.PathLike) -> bool:
+    """``path`` is ``-`` or names this process's standard output (``/dev/stdout`` ...)."""
+    return _output_kind(path) == ("std", 1)
+
+
+@contextmanager
+def open_output(path: str | os.PathLike) -> Iterator[IO[bytes]]:
+    """A binary file for a command's output named ``path``: a regular file (or a new one) is
+    written atomically (``atomic_open``); ``-`` or a path naming standard output or error
+    writes there; a FIFO or a character device is opened and written in place. OutputError
+    (one line) when it cannot be written; an error writing standard output is raised as it
+    is (the CLI reports it)."""
+    kind, fd = _output_kind(path)
+    if kind == "file":
+        with atomic_open(path) as fh:
+            yield fh
+        return
+    if kind == "std":
+        text = sys.stdout if fd == 1 else sys.stderr
+        text.flush()
+        yield text.buffer
+        text.buffer.flush()
+        return
+    fifo = stat.S_ISFIFO(os.stat(path).st_mode)
+    try:  # a FIFO without a reader: refused at once, not waited for
+        out = os.open(path, os.O_WRONLY | os.O_CLOEXEC | (os.O_NONBLOCK if fifo else 0))
+    except OSError as e:
+        if e.errno == errno.ENXIO:
+            raise _error(path, e.errno, "no process reads from this FIFO") from None
+        raise OutputError(str(path), e, True, kept="nothing was written") from e
+    if fifo:
+        os.set_blocking(out, True)
+    try:
+        with os.fdopen(out, "wb") as fh:
+            yield fh
+            fh.flush()
+    except OSError as e:
+        if isinstance(e, OutputError):
+            raise
+        raise OutputError(str(path), e, True, kept="what was written before stays written") \
+            from e
+
+
+def write_output(path: str | os.PathLike, data: bytes) -> None:
+    """``data`` as a command's output named ``path`` (see ``open_output``)."""
+    with open_output(path) as fh:
+        fh.write(data)
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -119,14 +252,14 @@ def append_at(path: str | os.PathLike, offset: int, data: bytes) -> int:
     """
     path = Path(path)
     try:
-        with open(path, "r+b" if path.exists() else "w+b") as fh:
+        with open(path, "r+b" if os.path.exists(path) else "w+b") as fh:
             fh.truncate(offset)
             fh.seek(offset)
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
     except OSError as e:
-        raise OutputError(str(path), e, path.exists()) from e
+        raise OutputError(str(path), e, os.path.exists(path)) from e
     return offset + len(data)
 
 
@@ -140,8 +273,12 @@ def create_exclusive(path: str | os.PathLike, data: bytes) -> bool:
     except OSError as e:
         raise OutputError(str(path), e, False) from e
     try:
-        os.write(fd, data)
+        if os.write(fd, data) != len(data):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         os.fsync(fd)
-    finally:
+    except OSError as e:  # a full disk: no empty or torn file is left to be taken for data
         os.close(fd)
+        os.unlink(path)
+        raise OutputError(str(path), e, False) from e
+    os.close(fd)
     return True

@@ -134,7 +134,9 @@ def test_failed_checkpoint_write_keeps_the_previous_files_and_says_so(tmp_path, 
         trainer.run()
     monkeypatch.undo()
     assert str(info.value) == (f"{out / 'checkpoint.npz'}: cannot write (No space left on "
-                               "device); the previous file is unchanged")
+                               "device); the previous file is unchanged (free some space and "
+                               "run it again)")
+    assert info.value.exit_code == 1  # the machine's failure, not the input's
     _, meta, extra = load_checkpoint_meta(out / "checkpoint.npz")
     assert len(meta["episodes"]) == 2  # the first checkpoint, after episode 2, intact
     assert not [p for p in os.listdir(out) if p.endswith(".tmp")]
@@ -172,7 +174,7 @@ def test_cli_eval_csv_that_cannot_be_written_is_one_line(tmp_path, capsys, monke
         monkeypatch.setattr(os, "replace", failing_replace("e.csv"))
     code, err = run_main(capsys, monkeypatch, "eval", TINY, "--policy", "goal", "--episodes",
                          "2", "--csv", str(target))
-    assert code == 2
+    assert code == (1 if where == "no-space" else 2)  # a full disk is the machine's failure
     assert_one_error_line(err, f"{target}: cannot write (")
     if where == "no-space":
         assert target.read_text() == "previous\n" and "previous file is unchanged" in err

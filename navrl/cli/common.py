@@ -59,6 +59,15 @@ def policy_world(world_file: str, sets: tuple[str, ...], profile: str | None,
     return apply_weights_settings(world, meta, weights, explicit)
 
 
+def not_empty(ctx, param, value):  # noqa: ARG001 - click's callback signature
+    """A path or name option given as "": it names no file, and would otherwise quietly mean
+    the default (no CSV, the baselines, a new network, the current folder)."""
+    if value == "":
+        raise click.BadParameter("an empty value names no file (leave the option out for "
+                                 "its default)")
+    return value
+
+
 MAX_INDEX = 2**63 - 1  # seeds and case ids: what the simulator's int64 counters hold
 INDEX = click.IntRange(0, MAX_INDEX)
 

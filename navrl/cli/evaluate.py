@@ -12,6 +12,7 @@ from navrl.cli import CONTEXT, WEIGHTS_NAMES, WORLD_NAMES, cli, example
 from navrl.cli.common import (
     INDEX,
     console,
+    not_empty,
     policy_world,
     profile_option,
 )
@@ -73,7 +74,7 @@ def _eval_table(summaries: list[dict], title: str):
 @click.argument("world_file", metavar="WORLD", type=click.Path(),
                 shell_complete=WORLD_NAMES)
 @click.option("--weights", metavar="WEIGHTS", shell_complete=WEIGHTS_NAMES,
-              help="Weights for the learned policy: a file "
+              callback=not_empty, help="Weights for the learned policy: a file "
               "(runs/a/weights.npz) or a bundled name (a-shaped).")
 @click.option("--policy", "policies", multiple=True, metavar="NAME",
               help="learned, random, goal, potential-field, potential-field+shield or "
@@ -88,7 +89,9 @@ def _eval_table(summaries: list[dict], title: str):
 @click.option("--worlds", type=click.IntRange(1, 65536), default=1000, show_default=True,
               help="Worlds stepped at once.")
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per policy on stdout.")
-@click.option("--csv", "csv_path", type=click.Path(), help="Write one row per episode here.")
+@click.option("--csv", "csv_path", type=click.Path(), callback=not_empty,
+              help="Write one row per episode here (- for standard output; the table then "
+              "goes to standard error).")
 @profile_option("A preset over the world file (weights bring their own settings).")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override any config field (repeatable), as for train.")
@@ -99,7 +102,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     with 95 % Wilson intervals, SPL, path over the optimal tour, clearance, near misses,
     reward and the failed case ids (replay one with `navrl render --case N`)."""
     from navrl.agent.policies import BASELINES, make_policy
-    from navrl.atomic import atomic_open, check_writable
+    from navrl.atomic import check_writable, is_stdout, open_output
     from navrl.engine.footprint import check_worlds_fit
     from navrl.run.evaluate import CsvStream, check_mission, evaluate, summarize_eval
 
@@ -112,12 +115,16 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     world = policy_world(world_file, sets, profile, weights, names)
     check_mission(world, mission)
     chosen = [make_policy(name, world, weights) for name in names]  # every check first
+    csv_to_stdout = csv_path is not None and is_stdout(csv_path)
+    if csv_to_stdout and as_json:
+        raise click.UsageError("--csv to standard output and --json would share it: give "
+                               "--csv a file")
     if csv_path:
         check_writable(csv_path)
     check_worlds_fit(world, min(worlds, episodes), "--worlds")
     summaries = []
     with ExitStack() as files:  # the CSV streams to a temporary file, renamed at the end
-        stream = CsvStream(files.enter_context(atomic_open(csv_path))) if csv_path else None
+        stream = CsvStream(files.enter_context(open_output(csv_path))) if csv_path else None
         for name, policy in zip(names, chosen):
             display, callback = _eval_progress(name)
             if display is not None:
@@ -140,7 +147,9 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
         title = (f"navrl eval {world_file}: {episodes} cases, seed {seed}, mission "
                  f"{mission or 'per train.schedule'}")
         # piped: wide enough that no column is cut (a terminal uses its own width)
-        wide = None if sys.stdout.isatty() else 180
-        Console(highlight=False, width=wide).print(_eval_table(summaries, title))
-    if csv_path:
+        shown = sys.stderr if csv_to_stdout else sys.stdout
+        wide = None if shown.isatty() else 180
+        Console(highlight=False, width=wide, stderr=csv_to_stdout).print(
+            _eval_table(summaries, title))
+    if csv_path and not csv_to_stdout:
         click.echo(f"wrote {csv_path} ({episodes * len(names)} rows)", err=True)

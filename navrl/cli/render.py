@@ -13,6 +13,7 @@ from navrl.cli.common import (
     INDEX,
     FiniteRange,
     console,
+    not_empty,
     policy_world,
     profile_option,
 )
@@ -55,7 +56,7 @@ PICTURE_SUFFIXES = (".png", ".gif")
 @click.argument("world_file", metavar="WORLD", type=click.Path(),
                 shell_complete=WORLD_NAMES)
 @click.option("--weights", metavar="WEIGHTS", shell_complete=WEIGHTS_NAMES,
-              help="Weights (policy learned): a file or a "
+              callback=not_empty, help="Weights (policy learned): a file or a "
               "bundled name.")
 @click.option("--policy", metavar="NAME", help="learned, random, goal, potential-field, "
               "potential-field+shield or potential-field+guide "
@@ -75,9 +76,10 @@ PICTURE_SUFFIXES = (".png", ".gif")
               "(piped: frames one after another).")
 @click.option("--delay", type=FiniteRange(0, 60), default=0.05, show_default=True,
               help="--live: seconds between frames.")
-@click.option("--out", "out_path", type=click.Path(), help="Write to FILE: FILE.png the "
-              "episode as one picture, FILE.gif an animation of the shown steps (both need "
-              "navrl[plot]), any other name the plain text frames.")
+@click.option("--out", "out_path", type=click.Path(), callback=not_empty,
+              help="Write to FILE: FILE.png the episode as one picture, FILE.gif an animation "
+              "of the shown steps (both need navrl[plot]), any other name (- for standard "
+              "output) the plain text frames.")
 @click.option("--fps", type=FiniteRange(0.1, 100), default=10.0, show_default=True,
               help="--out FILE.gif: frames per second.")
 @profile_option("A preset over the world file (weights bring their own settings).")
@@ -94,7 +96,7 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
     numbered waypoints and the collision marked."""
 
     from navrl.agent.policies import make_policy
-    from navrl.atomic import atomic_open, check_writable
+    from navrl.atomic import check_writable, is_stdout, open_output
     from navrl.run.evaluate import check_mission
     from navrl.run.render import replay
 
@@ -119,18 +121,20 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
         title = f"navrl render {world_file}: {policy}, seed {seed}, case {case}"
         episode = picture.record(world, chosen, seed, case, steps, every, mission, title)
         n = picture.save(episode, out_path, fps)
-        click.echo(f"wrote {out_path} ({n} frame{'s' if n != 1 else ''}, {episode.steps} "
-                   f"steps)", err=True)
+        if not is_stdout(out_path):
+            click.echo(f"wrote {out_path} ({n} frame{'s' if n != 1 else ''}, "
+                       f"{episode.steps} steps)", err=True)
         return
     frames = replay(world, chosen, seed, case, steps, every, mission, width, height)
     if out_path:  # one frame at a time into a temporary file, renamed at the end
         n = 0
-        with atomic_open(out_path) as fh:
+        with open_output(out_path) as fh:
             for f in frames:
                 fh.write((b"\n\n" if n else b"") + f.text().encode("utf-8"))
                 n += 1
             fh.write(b"\n")
-        click.echo(f"wrote {out_path} ({n} frames)", err=True)
+        if not is_stdout(out_path):
+            click.echo(f"wrote {out_path} ({n} frames)", err=True)
         return
     tty = sys.stdout.isatty()
     colour = tty and not plain

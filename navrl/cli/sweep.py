@@ -10,6 +10,7 @@ import click
 from navrl.cli import CONTEXT, cli, example
 from navrl.cli.common import (
     StopFlag,
+    not_empty,
 )
 
 
@@ -60,8 +61,8 @@ def _trial_line(p) -> str:
     "navrl sweep smoke --out runs/smoke",
     "navrl sweep smoke --out runs/smoke-quick --episodes 20 --cases 50 --jobs 1"))
 @click.argument("sweep_file", metavar="SWEEP")
-@click.option("--out", "out_dir", type=click.Path(), help="Sweep folder (default: "
-              "runs/<sweep name>); run again over it to skip the finished trials.")
+@click.option("--out", "out_dir", type=click.Path(), callback=not_empty, help="Sweep folder "
+              "(default: runs/<sweep name>); run again over it to skip the finished trials.")
 @click.option("--jobs", type=click.IntRange(1, 4096), help="Trials at a time on this machine "
               "(default: its cores; 1 runs them in this process); with --ray local, the "
               "CPUs of the Ray runtime.")

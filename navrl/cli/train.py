@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from navrl.cli import CONTEXT, WEIGHTS_NAMES, WORLD_NAMES, cli, example
 from navrl.cli.common import (
     StopFlag,
     console,
+    not_empty,
     profile_option,
     resolve_world,
     resumed_world,
@@ -132,14 +134,14 @@ class _TrainDisplay:
 @click.option("--steps", type=int, help="Training budget in env steps (one world stepped once is "
               "one step), instead of episodes.")
 @click.option("--seed", type=int, help="Run seed (default: the world's train.seed).")
-@click.option("--out", "out_dir", type=click.Path(), help="Run folder (default: runs/<world>, "
-              "numbered -2, -3 ... when it exists).")
+@click.option("--out", "out_dir", type=click.Path(), callback=not_empty,
+              help="Run folder (default: runs/<world>, numbered -2, -3 ... when it exists).")
 @profile_option("Preset applied over the world file (default: none, the file as written).")
 @click.option("--worlds", type=int, help="Worlds stepped at once, all feeding one network.")
 @click.option("--resume", is_flag=True, help="Continue the run in --out from its checkpoint.")
 @click.option("--force", is_flag=True, help="Overwrite an existing run folder.")
 @click.option("--init", "init_weights", metavar="WEIGHTS",
-              shell_complete=WEIGHTS_NAMES,
+              shell_complete=WEIGHTS_NAMES, callback=not_empty,
               help="Start from these weights (a file or a bundled name).")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override any config field, e.g. --set agent.hidden=64 (repeatable).")
@@ -173,6 +175,7 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
     from navrl.run.rundir import removed_if_left_empty
     from navrl.run.train import next_free_dir
 
+    _refuse_contradictions(episodes, steps, resume, force, init_weights)
     tune_malloc()
     options = {"episodes": episodes, "steps": steps, "seed": seed, "worlds": worlds,
                "checkpoint_every": checkpoint_every}
@@ -185,10 +188,24 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
         if world_file is None:
             raise click.UsageError("missing argument WORLD")
         world = resolve_world(world_file, sets, profile=profile, **options)
-        existed = out_dir is not None and Path(out_dir).exists()
+        existed = out_dir is not None and os.path.lexists(out_dir)
         out = Path(out_dir) if out_dir else next_free_dir(Path("runs") / Path(world_file).stem)
     with removed_if_left_empty(out, existed=resume or existed):
         _start(world, out, resume, force, init_weights, quiet, background, sim_processes)
+
+
+def _refuse_contradictions(episodes: int | None, steps: int | None, resume: bool,
+                           force: bool, init_weights: str | None) -> None:
+    """Options that cannot hold together, refused before anything is read or created."""
+    if episodes is not None and steps is not None:
+        raise click.UsageError("give --episodes or --steps, not both (the budget is one of "
+                               "them)")
+    if resume and force:
+        raise click.UsageError("--resume continues the run in --out and --force replaces it: "
+                               "give one of them")
+    if resume and init_weights is not None:
+        raise click.UsageError("--resume continues from the run's checkpoint, not from --init "
+                               "weights: give one of them")
 
 
 def _sim_processes(asked: int | None, worlds: int) -> int:

@@ -9,7 +9,7 @@ from typing import Any
 import click
 
 from navrl.cli import CONTEXT, WORLD_NAMES, cli, example, fail
-from navrl.errors import NavrlError
+from navrl.errors import NavrlError, one_line
 from navrl.world import bundled
 from navrl.world.loader import load_world
 
@@ -18,7 +18,7 @@ def format_summary(s: dict[str, Any]) -> str:
     w, h = s["arena_m"]
     st, dyn = s["static_obstacles"], s["dynamic_obstacles"]
     lines = [
-        f"{s['file']}: ok",
+        f"{one_line(s['file'])}: ok",  # a name's newlines or escapes, quoted
         f"  arena {w:g} x {h:g} m, {s['walls']} walls ({s['boundary_walls']} boundary)",
         f"  static obstacles: {st['cylinders'] + st['boxes']} "
         f"({st['cylinders']} cylinders, {st['boxes']} boxes)",

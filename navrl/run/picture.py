@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from navrl.atomic import atomic_write_bytes
+from navrl.atomic import write_output
 from navrl.errors import NavrlError
 from navrl.run.plot import matplotlib_figure
 from navrl.run.render import shown, walk
@@ -280,9 +280,9 @@ def save(ep: Episode, path: str | Path, fps: float = 10.0) -> int:
     """Write ``ep`` to ``path``: ``.gif`` an animation of its shown steps, else (``.png``) its
     last step. Returns the number of frames written."""
     if str(path).lower().endswith(".gif"):
-        atomic_write_bytes(path, gif_bytes(ep, fps))
+        write_output(path, gif_bytes(ep, fps))
         return len(ep.shown) or 1
-    atomic_write_bytes(path, png_bytes(ep))
+    write_output(path, png_bytes(ep))
     return 1
 
 

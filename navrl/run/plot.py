@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from navrl.atomic import atomic_write_bytes
+from navrl.atomic import write_output
 from navrl.errors import NavrlError
 from navrl.run.catalog import matching_preset
 from navrl.run.chart import trend
@@ -131,6 +131,7 @@ def read_run(folder: str | Path) -> Run:
 def rolling_rate(hits: np.ndarray, window: int) -> np.ndarray:
     """(E,) bool -> (E,) the share of hits over the last ``window`` episodes (fewer at the
     start)."""
+    window = min(window, max(hits.size, 1))  # a longer window is the whole run (and fits int64)
     c = np.concatenate([[0.0], np.cumsum(hits, dtype=float)])
     i = np.arange(1, hits.size + 1)
     lo = np.maximum(0, i - window)
@@ -239,7 +240,7 @@ def save(runs: list[Run], path: str | Path, window: int = 50, dpi: int = 100,
         fig.savefig(buf, format=suffix, dpi=dpi)
     except ValueError as exc:  # an unknown format
         raise NavrlError(f"{path}: {exc}") from None
-    atomic_write_bytes(path, buf.getvalue())
+    write_output(path, buf.getvalue())
 
 
 __all__ = ["Run", "read_run", "run_label", "rolling_rate", "figure", "reward_figure", "save",
