@@ -11,6 +11,7 @@ files, and an unknown name is one error line with the closest names.
 from __future__ import annotations
 
 import difflib
+import errno
 import os
 from pathlib import Path
 
@@ -67,8 +68,12 @@ def _resolve(arg: str | os.PathLike[str], suffix: str, folder: Path, names: list
     """(the path ``arg`` names, None) or (arg as given, the error message)."""
     text = os.fspath(arg)
     path = Path(text)
-    if path.exists():
+    try:
+        os.stat(path)
         return path, None
+    except OSError as e:
+        if e.errno == errno.ENAMETOOLONG:
+            return path, None  # its loader says so
     name = _bare_name(text, suffix)
     if name is None:
         return path, None  # a path: its loader says what is wrong with it

@@ -88,6 +88,28 @@ class _StrictLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
+class _LongInteger(int):
+    """A decimal integer past Python's conversion limit (4,300 digits), kept as 10^(digits-1)
+    with its sign: every field refuses it by size, naming its key, and it prints as its digit
+    count (converting the text itself is refused, and quadratic in its length)."""
+
+    def __repr__(self) -> str:
+        return show(int(self))  # "an integer of N digits"
+
+    __str__ = __repr__
+
+
+def _construct_int(loader: yaml.SafeLoader, node: Any) -> int:
+    try:
+        return yaml.SafeLoader.construct_yaml_int(loader, node)
+    except ValueError:  # past the conversion limit: YAML's other int forms never are
+        text = str(node.value).replace("_", "")
+        digits = sum(c.isdigit() for c in text)
+        return _LongInteger((-1 if text.startswith("-") else 1) * 10 ** (digits - 1))
+
+
+_StrictLoader.add_constructor("tag:yaml.org,2002:int", _construct_int)
+
 # YAML 1.1 reads 1e-3 as a string; accept the exponent form people actually write.
 _StrictLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
