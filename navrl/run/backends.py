@@ -10,6 +10,7 @@ and only when asked for.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -18,7 +19,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-from navrl.errors import NavrlError
+from navrl.errors import HostError, NavrlError, one_line
 from navrl.run.trial import TrialOutcome, TrialSpec, run_trial
 
 POLL_S = 0.2  # how often the driver looks at should_stop while it waits
@@ -135,6 +136,21 @@ def _probe(address: str) -> None:
                          "--head`, or use --ray local") from None
 
 
+def _start_local_ray(ray, jobs: int | None, options: dict) -> None:
+    """A Ray runtime on this machine, or HostError (one line, exit code 1) saying why it did
+    not start and what runs the trials without it. Ray fails in many ways (timeouts of its
+    own processes on a loaded machine, no space in /tmp, ports taken), with many types."""
+    try:
+        ray.init(num_cpus=jobs or os.cpu_count() or 1, include_dashboard=False, **options)
+    except Exception as e:  # noqa: BLE001 - whatever Ray raises, the same way out
+        with contextlib.suppress(Exception):
+            ray.shutdown()  # what did start of it
+        cause = one_line(" ".join(str(e).split()), 200) or "no reason given"
+        raise HostError(f"--ray local: the Ray runtime did not start ({type(e).__name__}: "
+                        f"{cause}); run the trials in local processes instead: drop --ray "
+                        "(--jobs N sets how many)") from None
+
+
 def _ray_trial(spec: TrialSpec) -> TrialOutcome:
     return run_trial(spec)
 
@@ -156,8 +172,7 @@ def _on_ray(specs: list[TrialSpec], address: str, jobs: int | None,
         options = {"runtime_env": env, "logging_level": logging.WARNING}
         try:
             if address == "local":
-                ray.init(num_cpus=jobs or os.cpu_count() or 1, include_dashboard=False,
-                         **options)
+                _start_local_ray(ray, jobs, options)
             else:
                 _probe(address)
                 ray.init(address=address, **options)

@@ -33,7 +33,7 @@ import yaml
 
 from navrl.agent import weights as wfile
 from navrl.atomic import append_at, atomic_save_npz, atomic_write_text, create_exclusive
-from navrl.errors import RunDirError, WeightsError
+from navrl.errors import RunDirError, WeightsError, one_line
 from navrl.world.loader import parse_world, world_to_dict
 from navrl.world.schema import World
 
@@ -54,7 +54,12 @@ def next_free_dir(base: Path) -> Path:
     """``base`` if it does not exist, else ``base-2``, ``base-3``, ...: created here (one
     atomic mkdir each), so two runs started together never pick the same folder."""
     base = Path(base)
-    base.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        base.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:  # a file named like the folder, a read-only working folder ...
+        why = "exists and is not a folder" if isinstance(e, FileExistsError) else e.strerror
+        raise RunDirError(f"{base.parent}: cannot create the folder for runs ({why}); give "
+                          "--out a folder that can be written") from e
     i = 1
     while True:
         path = base if i == 1 else Path(f"{base}-{i}")
@@ -247,6 +252,11 @@ class RunDir:
         """The resolved world of the run being resumed (config.yaml), with ``source`` (default:
         the one it was trained from)."""
         ck, cfg = self.file("checkpoint.npz"), self.file("config.yaml")
+        for q in (ck, cfg):  # there, but not a file: say that, not "nothing to resume"
+            if os.path.lexists(q) and not q.is_file():
+                what = "a folder" if q.is_dir() else "not a regular file"
+                raise RunDirError(f"{q}: is {what}, not a file of a navrl run; the run folder "
+                                  "was changed: move it away, or start a new run")
         if not ck.is_file() or not cfg.is_file():
             raise RunDirError(f"{self.path}: nothing to resume (no checkpoint.npz and "
                               "config.yaml); start a new run without --resume")
@@ -329,8 +339,12 @@ class RunDir:
             meta = json.loads(data.pop("meta").tobytes().decode())
         except (ValueError, KeyError, UnicodeDecodeError) as e:
             raise WeightsError(str(path), f"unreadable checkpoint metadata ({e})") from None
-        if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
-            got = meta.get("format") if isinstance(meta, dict) else None
+        got = meta.get("format") if isinstance(meta, dict) else None
+        if not isinstance(got, int) or isinstance(got, bool):
+            raise WeightsError(str(path), f"checkpoint format {one_line(repr(got), 40)} is not "
+                                          f"an integer format number (this navrl reads format "
+                                          f"{CHECKPOINT_FORMAT})")
+        if got != CHECKPOINT_FORMAT:
             raise WeightsError(str(path), f"checkpoint format {got} is not supported (this "
                                           f"navrl reads {CHECKPOINT_FORMAT})")
         return data, meta
