@@ -114,7 +114,8 @@ def main(argv: list[str] | None = None) -> None:
     try:
         with warnings.catch_warnings(record=True) as caught:
             code = cli.main(args=argv, prog_name="navrl", standalone_mode=False)
-            sys.stdout.flush()  # here, where a full stdout is reported, not at exit
+            if sys.stdout is not None:  # here, where a full stdout is reported, not at exit
+                sys.stdout.flush()
     except NavrlError as exc:
         fail(str(exc))
         sys.exit(exc.exit_code)
@@ -138,7 +139,7 @@ def main(argv: list[str] | None = None) -> None:
             sys.exit(1 if exc.errno in HOST_ERRNOS else 2)
         if not _output_failed(exc):
             raise
-        with contextlib.suppress(OSError):  # what is still buffered cannot be written either
+        with contextlib.suppress(OSError, AttributeError):  # what is buffered cannot be either
             sys.stdout.flush()
         if exc.errno == errno.EPIPE:
             sys.exit(1)

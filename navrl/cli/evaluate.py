@@ -123,7 +123,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
         check_writable(csv_path)
     check_worlds_fit(world, min(worlds, episodes), "--worlds")
     summaries = []
-    with ExitStack() as files:  # the CSV streams to a temporary file, renamed at the end
+    with ExitStack() as files:  # the CSV streams out (a file: to a temporary one, renamed)
         stream = CsvStream(files.enter_context(open_output(csv_path))) if csv_path else None
         for name, policy in zip(names, chosen):
             display, callback = _eval_progress(name)
