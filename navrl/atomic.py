@@ -199,8 +199,12 @@ def open_output(path: str | os.PathLike) -> Iterator[IO[bytes]]:
     except OSError as e:
         if isinstance(e, OutputError):
             raise
-        raise OutputError(str(path), e, True, kept="what was written before stays written") \
-            from e
+        kept = "what was written before stays written"
+        if e.errno == errno.EPIPE:  # not as EPIPE, which click takes for a closed stdout
+            closed = OutputError(str(path), OSError(None, "its reader closed it"), True, kept)
+            closed.exit_code = 1
+            raise closed from e
+        raise OutputError(str(path), e, True, kept=kept) from e
 
 
 def write_output(path: str | os.PathLike, data: bytes) -> None:

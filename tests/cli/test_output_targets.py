@@ -11,6 +11,8 @@ import socket
 import subprocess
 import sys
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -119,18 +121,54 @@ def test_csv_to_stdout_with_json_is_refused(tmp_path, capsys, monkeypatch):
     assert not os.path.lexists(tmp_path / "-")
 
 
+@contextmanager
+def fifo_reader(fifo: Path, limit: int | None = None) -> Iterator[list[bytes]]:
+    """A reader of ``fifo``, open before the command starts (so there is one when it opens
+    the FIFO), reading to the end, or ``limit`` bytes and then closing it. A writer of the
+    test's own holds the FIFO open meanwhile (else the reader would see its end at once);
+    what was read is in the list once the block ends."""
+    fd = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)
+    held = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
+    os.set_blocking(fd, True)
+    got: list[bytes] = []
+
+    def read():
+        with os.fdopen(fd, "rb") as fh:
+            got.append(fh.read() if limit is None else fh.read(limit))
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    try:
+        yield got
+    finally:
+        os.close(held)
+        reader.join(60)
+
+
 def test_a_fifo_is_streamed_to_and_stays_a_fifo(tmp_path, capsys):
     expected = reference(tmp_path, capsys, EVAL, "--csv", "e.csv")
     fifo = tmp_path / "pipe"
     os.mkfifo(fifo)
-    got = []
-    reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()), daemon=True)
-    reader.start()
-    code, _, err = run_navrl(EVAL + ["--csv", str(fifo)], capsys)
-    reader.join(60)
+    with fifo_reader(fifo) as got:
+        code, _, err = run_navrl(EVAL + ["--csv", str(fifo)], capsys)
     assert code == 0, err
     assert got == [expected]
     assert fifo.is_fifo()
+
+
+def test_a_fifo_whose_reader_leaves_is_one_line(tmp_path, capsys):
+    """The reader takes 10 bytes and closes: more than a pipe holds (64 KiB) is still to be
+    written, so the write fails, and says so (not taken for a closed stdout, which ends
+    quietly)."""
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    with fifo_reader(fifo, limit=10) as got:
+        code, _, err = run_navrl(["eval", TINY, "--policy", "goal", "--episodes", "600",
+                                  "--csv", str(fifo)], capsys)
+    assert code == 1
+    assert err.splitlines() == [f"error: {fifo}: cannot write (its reader closed it); what was "
+                                "written before stays written"]
+    assert got == [b"case,polic"]
 
 
 def test_a_fifo_nobody_reads_is_refused_at_once(tmp_path, capsys):
