@@ -188,7 +188,7 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
         if world_file is None:
             raise click.UsageError("missing argument WORLD")
         world = resolve_world(world_file, sets, profile=profile, **options)
-        existed = out_dir is not None and os.path.lexists(out_dir)
+        existed = out_dir is not None and os.path.exists(out_dir)  # False past NAME_MAX
         out = Path(out_dir) if out_dir else next_free_dir(Path("runs") / Path(world_file).stem)
     with removed_if_left_empty(out, existed=resume or existed):
         _start(world, out, resume, force, init_weights, quiet, background, sim_processes)

@@ -109,7 +109,7 @@ def small_disk(tmp_path):
 
 def fill(disk: Path, leave: int) -> None:
     """Take all the free space of ``disk`` but ``leave`` bytes."""
-    with open(disk / "filler", "ab") as fh:
+    with open(disk / "filler", "ab", buffering=0) as fh:  # unbuffered: nothing left to flush
         while True:
             st = os.statvfs(disk)
             free = st.f_bavail * st.f_frsize - leave
@@ -117,7 +117,6 @@ def fill(disk: Path, leave: int) -> None:
                 return
             try:
                 fh.write(b"\0" * min(free, 1 << 20))
-                fh.flush()
             except OSError as e:
                 assert e.errno == errno.ENOSPC
                 return
