@@ -36,7 +36,7 @@ from pathlib import Path
 from speed_common import ROOT, WORLD, spread
 
 ANCHOR_WORLD = ROOT / "worlds" / "anchor.yaml"
-IRSIM_SCRIPT = ROOT.parent / "shared" / "anchors" / "irsim_bench.py"
+IRSIM_SCRIPT = Path(__file__).with_name("irsim_anchor.py")
 
 
 def one(path: str, worlds: int, obstacles: int, steps: int, repeats: int, tune: bool,
@@ -90,8 +90,9 @@ def irsim(steps: int, repeats: int) -> dict | None:
     """ir-sim's anchor scenario (7 moving obstacles, 7-beam lidar, 10 x 10 m), if installed."""
     if importlib.util.find_spec("irsim") is None or not IRSIM_SCRIPT.is_file():
         return None
-    out = subprocess.run([sys.executable, str(IRSIM_SCRIPT), "7", "dash", str(steps),
-                          str(repeats)], check=True, capture_output=True, text=True).stdout
+    out = subprocess.run([sys.executable, str(IRSIM_SCRIPT), "--steps", str(steps),
+                          "--repeats", str(repeats)], check=True, capture_output=True,
+                         text=True).stdout
     line = [ln for ln in out.splitlines() if ln.startswith("{")][-1]
     return json.loads(line)
 

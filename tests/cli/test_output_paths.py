@@ -11,7 +11,8 @@ import pytest
 from support import WORLDS, run_navrl
 
 from navrl.run import evaluate as evaluate_module
-from navrl.run import render as render_module
+from navrl.run import picture as picture_module  # imported before render.walk is patched:
+from navrl.run import render as render_module  # its own walk must not be the patched one
 
 TINY = str(WORLDS / "tiny.yaml")
 
@@ -80,7 +81,7 @@ def test_render_out_that_cannot_be_written_is_refused_before_the_episode(tmp_pat
         target.mkdir(exist_ok=True)
     monkeypatch.setattr(render_module, "walk", no_work)
     monkeypatch.setattr(render_module, "replay", no_work)
-    monkeypatch.setattr("navrl.run.picture.walk", no_work)
+    monkeypatch.setattr(picture_module, "walk", no_work)
     code, _, err = run_navrl(["render", TINY, "--policy", "goal", "--out", str(target)],
                              capsys)
     one_line(code, err, target)
