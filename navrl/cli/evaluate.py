@@ -8,7 +8,7 @@ from contextlib import ExitStack
 
 import click
 
-from navrl.cli import CONTEXT, WEIGHTS_NAMES, WORLD_NAMES, cli, example
+from navrl.cli.app import CONTEXT, WEIGHTS_NAMES, WORLD_NAMES, cli, example
 from navrl.cli.common import (
     INDEX,
     console,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from navrl.cli import CONTEXT, cli, example
+from navrl.cli.app import CONTEXT, cli, example
 from navrl.cli.common import MAX_INDEX, not_empty
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from navrl.cli import CONTEXT, cli, example
+from navrl.cli.app import CONTEXT, cli, example
 from navrl.cli.common import (
     StopFlag,
     not_empty,

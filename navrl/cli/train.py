@@ -9,7 +9,7 @@ from pathlib import Path
 
 import click
 
-from navrl.cli import CONTEXT, WEIGHTS_NAMES, WORLD_NAMES, cli, example
+from navrl.cli.app import CONTEXT, WEIGHTS_NAMES, WORLD_NAMES, cli, example
 from navrl.cli.common import (
     StopFlag,
     console,

@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from navrl.cli import CONTEXT, WORLD_NAMES, cli, example, fail
+from navrl.cli.app import CONTEXT, WORLD_NAMES, cli, example, fail
 from navrl.errors import NavrlError, one_line
 from navrl.world import bundled
 from navrl.world.loader import load_world
