@@ -20,7 +20,8 @@ BEGIN, END = "<!-- layers: written by tools/layers.py -->", "<!-- /layers -->"
 
 #: Bottom to top; a module may import its own layer and the layers below it, never above.
 LAYERS: tuple[tuple[str, str], ...] = (
-    ("base", "errors, spaces, atomic writes, allocator tuning: what every layer may use"),
+    ("base", "errors, spaces, atomic writes, allocator tuning, child processes' lifeline: what "
+              "every layer may use"),
     ("kernels", "NumPy kernels: geometry, folds, counter-based randomness"),
     ("world", "the world file: schema, loader, checks, presets, static layout, tours"),
     ("engine", "the simulator: motion, sensing, the paper's state, classes and reward"),
@@ -28,7 +29,8 @@ LAYERS: tuple[tuple[str, str], ...] = (
     ("run", "training, evaluation, rendering and the files they write"),
     ("top", "the command line and the gymnasium adapter"),
 )
-_BASE = {"navrl", "navrl.errors", "navrl.spaces", "navrl.atomic", "navrl.memory"}
+_BASE = {"navrl", "navrl.errors", "navrl.spaces", "navrl.atomic", "navrl.memory",
+         "navrl.lifeline"}
 _TOP = {"navrl.cli", "navrl.gym"}
 
 

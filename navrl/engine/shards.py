@@ -37,6 +37,7 @@ import numpy as np
 
 from navrl.engine.env import Episodes, StepResult, VecEnv, check_actions
 from navrl.engine.reward import TERMS
+from navrl.lifeline import Ticket, hold, ticket
 from navrl.world.schema import World
 
 
@@ -154,8 +155,11 @@ def _wait(conn, spin_s: float) -> None:
             return
 
 
-def _serve(conn, env: VecEnv, box: _Exchange, table: FirstStates, spin_s: float) -> None:
-    """A worker's loop: one request, one reply (``("ok", value)`` or ``("error", text)``)."""
+def _serve(conn, env: VecEnv, box: _Exchange, table: FirstStates, spin_s: float,
+           lifeline: Ticket) -> None:
+    """A worker's loop: one request, one reply (``("ok", value)`` or ``("error", text)``);
+    it dies with the run (navrl.lifeline), even one killed outright."""
+    hold(lifeline)
     for sig in (signal.SIGINT, signal.SIGTERM):  # Ctrl-C reaches the whole process group;
         signal.signal(sig, signal.SIG_IGN)  # the run alone decides what it means
     handlers = {"step": _step, "draw": _draw, "restart": _restart, "reset": _reset,
@@ -222,7 +226,8 @@ class _Worker:
     def __init__(self, ctx, env: VecEnv, box: _Exchange, table: FirstStates, spin_s: float):
         self.box, self.spin_s = box, spin_s
         self.conn, theirs = ctx.Pipe()
-        self.proc = ctx.Process(target=_serve, args=(theirs, env, box, table, spin_s),
+        self.proc = ctx.Process(target=_serve, args=(theirs, env, box, table, spin_s,
+                                                     ticket()),
                                 daemon=True,
                                 name="navrl-shard")
         self.proc.start()

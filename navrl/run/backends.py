@@ -4,8 +4,9 @@ Every backend runs ``navrl.run.trial.run_trial`` on the same ``TrialSpec`` data 
 each ``TrialOutcome`` as it arrives, in whatever order trials finish. Outcomes travel back
 as data (rows and the run folder's bytes), so a Ray worker on another machine needs no
 shared filesystem. Once ``should_stop`` says yes, no trial starts; running ones stop at
-their next step and come back "interrupted" (never recorded). Ray is imported only here,
-and only when asked for.
+their next step and come back "interrupted" (never recorded). Local workers die with the
+driver, even one killed outright (``navrl.lifeline``). Ray is imported only here, and only
+when asked for.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from navrl.errors import NavrlError
+from navrl.lifeline import Ticket, hold, ticket
 from navrl.run.trial import TrialOutcome, TrialSpec, run_trial
 
 POLL_S = 0.2  # how often the driver looks at should_stop while it waits
@@ -69,8 +71,9 @@ class _Every:
         return self.calls % self.n == 0 and self.event.is_set()
 
 
-def _worker_start(stop) -> None:
+def _worker_start(stop, lifeline: Ticket) -> None:
     global _STOP
+    hold(lifeline)
     _STOP = stop
     # Ctrl-C reaches the whole process group: the driver alone decides, through the event
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -94,7 +97,7 @@ def _in_processes(specs: list[TrialSpec], jobs: int, should_stop) -> Iterator[Tr
     for var, value in _BLAS.items():  # the workers inherit them before NumPy loads
         os.environ.setdefault(var, value)
     pool = ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_worker_start,
-                               initargs=(stop,))
+                               initargs=(stop, ticket()))
     try:
         running = {pool.submit(_worker_trial, spec): spec for spec in specs}
         while running:

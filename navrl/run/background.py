@@ -8,7 +8,8 @@ results that have arrived, ``wait()`` all of them, always in submission order, s
 does with them is what it would have done with the same calls made in line. The worker is a
 spawned interpreter (no threads or locks of the run's), started with SIGINT and SIGTERM
 ignored: Ctrl-C reaches the whole process group, and the run alone decides what it means. It
-exits when the run closes it, kills it, or is gone. ``InLine`` has the same interface and runs
+exits when the run closes it or kills it, and dies with the run, even one killed outright
+(``navrl.lifeline``). ``InLine`` has the same interface and runs
 each job as it is submitted.
 """
 
@@ -18,6 +19,8 @@ import queue
 import signal
 import traceback
 from collections.abc import Callable
+
+from navrl.lifeline import Ticket, hold, ticket
 
 POLL_S = 0.2  # how often a waiting run looks at its stop flag and at the worker
 SIGNALS = (signal.SIGINT, signal.SIGTERM)  # what the worker leaves to the run
@@ -31,17 +34,10 @@ class BackgroundStopped(Exception):
     """``wait``'s ``should_stop`` said yes: the pending results are abandoned."""
 
 
-def _serve(jobs, results) -> None:
-    import multiprocessing
-
-    parent = multiprocessing.parent_process()
+def _serve(jobs, results, lifeline: Ticket) -> None:
+    hold(lifeline)
     while True:
-        try:
-            job = jobs.get(timeout=1.0)
-        except queue.Empty:
-            if parent is not None and not parent.is_alive():
-                return
-            continue
+        job = jobs.get()
         if job is None:
             return
         fn, args = job
@@ -65,8 +61,8 @@ class Background:
 
         ctx = multiprocessing.get_context("spawn")
         self.jobs, self.results = ctx.Queue(), ctx.Queue()
-        self.proc = ctx.Process(target=_serve, args=(self.jobs, self.results), daemon=True,
-                                name="navrl-background")
+        self.proc = ctx.Process(target=_serve, args=(self.jobs, self.results, ticket()),
+                                daemon=True, name="navrl-background")
         # a child started with SIGINT and SIGTERM ignored keeps them ignored (Python installs
         # its own handler only over the default), so a signal to the process group, even in
         # the child's start-up, is the run's alone to act on: it stops, then kills the worker
