@@ -136,7 +136,7 @@ def test_failed_checkpoint_write_keeps_the_previous_files_and_says_so(tmp_path, 
     assert str(info.value) == (f"{out / 'checkpoint.npz'}: cannot write (No space left on "
                                "device); the previous file is unchanged")
     _, meta, extra = load_checkpoint_meta(out / "checkpoint.npz")
-    assert len(meta["episodes"]) == 2  # the first checkpoint, after episode 2, intact
+    assert logged(meta) == 2  # the first checkpoint, after episode 2, intact
     assert not [p for p in os.listdir(out) if p.endswith(".tmp")]
     # and the run resumes from it to the end
     res = Trainer(tiny(), out, resume=True).run()
@@ -147,6 +147,11 @@ def load_checkpoint_meta(path: Path):
     with np.load(path, allow_pickle=False) as z:
         data = {k: z[k] for k in z.files}
     return data, json.loads(data.pop("meta").tobytes().decode()), None
+
+
+def logged(meta: dict) -> int:
+    """How many episodes a checkpoint's metadata says are logged."""
+    return sum(last - first + 1 for first, last in meta["episode_ranges"])
 
 
 @pytest.mark.parametrize("target", ["config.yaml", "episodes.csv", "summary.json",
@@ -347,7 +352,7 @@ def test_divergence_names_the_episode_keeps_the_last_good_checkpoint(tmp_path, c
     assert 3 <= episode <= 30
     assert not (out / "weights.npz").exists()
     data, meta, _ = load_checkpoint_meta(out / "checkpoint.npz")
-    assert 2 <= len(meta["episodes"]) < episode
+    assert 2 <= logged(meta) < episode
     for k, v in data.items():
         if v.dtype.kind == "f":
             assert np.isfinite(v).all(), k
@@ -378,7 +383,7 @@ def test_nan_that_the_learner_has_not_seen_yet_is_never_checkpointed(tmp_path, m
         trainer.run()
     assert str(info.value).startswith("training diverged in episode ")
     data, meta, _ = load_checkpoint_meta(out / "checkpoint.npz")
-    assert len(meta["episodes"]) == 2
+    assert logged(meta) == 2
     assert np.isfinite(data["learner.params.b1"]).all()
 
 

@@ -34,10 +34,12 @@ import yaml
 from navrl.agent import weights as wfile
 from navrl.atomic import append_at, atomic_save_npz, atomic_write_text, create_exclusive
 from navrl.errors import RunDirError, WeightsError
+from navrl.run.ranges import Ranges
 from navrl.world.loader import parse_world, world_to_dict
 from navrl.world.schema import World
 
-CHECKPOINT_FORMAT = 3  # 3: episodes.csv is appended; the checkpoint holds its valid length
+CHECKPOINT_FORMAT = 4  # 4: the episodes logged as runs of numbers (3: every number listed)
+READ_FORMATS = (3, 4)  # 3: episodes.csv is appended; the checkpoint holds its valid length
 # the files a run writes, which --force clears before a new run starts
 RUN_FILES = ("checkpoint.npz", "weights.npz", "best.npz", "episodes.csv", "validation.csv",
              "summary.json", "timing.json")
@@ -275,27 +277,32 @@ class RunDir:
         atomic_write_text(self.file("episodes.csv"), text)
         return len(text.encode())
 
-    def read_rows(self, valid_bytes: int, episodes: list[int]) -> list[dict]:
-        """The rows of ``episodes`` (in that order) from episodes.csv's first ``valid_bytes``
-        bytes, typed as the trainer made them: what the CSV writes reads back to the same
-        value. Anything past ``valid_bytes`` came after the checkpoint and is ignored."""
+    def read_rows(self, valid_bytes: int, episodes: Ranges) -> list[dict]:
+        """The rows in episodes.csv's first ``valid_bytes`` bytes, in file order (the order
+        they were logged in), typed as the trainer made them: what the CSV writes reads back
+        to the same value. They must be exactly ``episodes``, the checkpoint's. Anything past
+        ``valid_bytes`` came after the checkpoint and is ignored."""
         path = self.file("episodes.csv")
+        changed = "the run folder was changed: start a new run without --resume"
         try:
             with open(path, "rb") as fh:
                 data = fh.read(valid_bytes)
-            reader = csv.DictReader(io.StringIO(data.decode()))
-            rows = {}
-            for r in reader:
+            rows, seen = [], Ranges()
+            for r in csv.DictReader(io.StringIO(data.decode())):
                 row = {k: (int(v) if k in _INT_FIELDS else v if k in _TEXT_FIELDS
                            else float(v)) for k, v in r.items()}
-                rows[row["episode"]] = row
-            return [rows[e] for e in episodes]
-        except KeyError as e:
-            raise RunDirError(f"{path}: episode {e} of the checkpoint is missing; the run "
-                              "folder was changed: start a new run without --resume") from None
-        except (OSError, ValueError, TypeError, UnicodeDecodeError) as e:
-            raise RunDirError(f"{path}: unreadable ({' '.join(str(e).split())}); the run "
-                              "folder was changed: start a new run without --resume") from None
+                if row["episode"] not in episodes or not seen.add(row["episode"]):
+                    raise RunDirError(f"{path}: episode {row['episode']} is not the "
+                                      f"checkpoint's, or is there twice; {changed}")
+                rows.append(row)
+        except (OSError, ValueError, TypeError, KeyError, UnicodeDecodeError) as e:
+            raise RunDirError(f"{path}: unreadable ({' '.join(str(e).split())}); "
+                              f"{changed}") from None
+        if seen != episodes:
+            missing = next(e for e in episodes if e not in seen)
+            raise RunDirError(f"{path}: episode {missing} of the checkpoint is missing; "
+                              f"{changed}")
+        return rows
 
     def append_validation(self, rows: list[dict], fields: list[str]) -> None:
         """Add rows to validation.csv (small: rewritten whole)."""
@@ -329,10 +336,10 @@ class RunDir:
             meta = json.loads(data.pop("meta").tobytes().decode())
         except (ValueError, KeyError, UnicodeDecodeError) as e:
             raise WeightsError(str(path), f"unreadable checkpoint metadata ({e})") from None
-        if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
+        if not isinstance(meta, dict) or meta.get("format") not in READ_FORMATS:
             got = meta.get("format") if isinstance(meta, dict) else None
             raise WeightsError(str(path), f"checkpoint format {got} is not supported (this "
-                                          f"navrl reads {CHECKPOINT_FORMAT})")
+                                          f"navrl reads {', '.join(map(str, READ_FORMATS))})")
         return data, meta
 
     # ------------------------------------------------------------------ results

@@ -34,6 +34,7 @@ from navrl.errors import RunDirError, TrainingDiverged, WeightsError
 from navrl.kernels import rng as crng
 from navrl.run.chart import trend
 from navrl.run.evaluate import VALIDATION_FIELDS, validation_rows, validation_score
+from navrl.run.ranges import Ranges
 from navrl.run.rundir import CHECKPOINT_FORMAT, RunDir, next_free_dir, world_diff
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, nearest_forward_action
 from navrl.world.loader import world_to_dict
@@ -166,6 +167,7 @@ class Trainer:
         self.learner = make_learner(world, self.env.obs_size, t.seed)
         self.explore_rng = crng.child_generator(t.seed, crng.EXPLORE_STREAM)
         self.rows: list[dict] = []
+        self.logged = Ranges()  # the episode numbers in rows, for the checkpoint
         self.batched_steps = 0  # env.step calls; env steps = batched_steps x B
         self.csv_bytes = 0  # valid length of episodes.csv
         self.loss_sum = np.zeros(t.worlds)
@@ -328,6 +330,7 @@ class Trainer:
                 "explore": round(float(self.explore_at_start[r]), 6),
             }
             self.rows.append(row)
+            self.logged.add(row["episode"])
             new.append(row)
             self.loss_sum[r] = 0.0
             self.updates[r] = 0
@@ -388,8 +391,9 @@ class Trainer:
             "batched_steps": self.batched_steps,
             "explore_rng": self.explore_rng.bit_generator.state,
             "next_episode": self.env.next_episode, "csv_bytes": self.csv_bytes,
-            # the rows themselves are in episodes.csv: their order is enough
-            "episodes": [r["episode"] for r in self.rows],
+            # the rows themselves are in episodes.csv, in order: which episodes they are is
+            # enough, as runs of numbers (at most one more than the worlds)
+            "episode_ranges": self.logged.runs(),
             "validation": self.validation, "best": list(self.best),
             "validation_csv": self.dir.read_validation(),
         }
@@ -428,12 +432,14 @@ class Trainer:
             self.best = tuple(meta["best"])
             # the file it was trained from, whatever --resume was given (weights say it)
             self.world = replace(self.world, source=str(meta["world_source"]))
-            episodes = list(meta["episodes"])
+            episodes = Ranges(meta["episode_ranges"]) if meta["format"] > 3 else \
+                Ranges((int(e), int(e)) for e in meta["episodes"])
             validation_csv = str(meta["validation_csv"])
         except (KeyError, ValueError, TypeError) as e:
             raise WeightsError(str(path), f"checkpoint does not fit this run ({e})") from None
         self.elapsed_before = self.dir.read_elapsed()
         self.rows = self.dir.read_rows(self.csv_bytes, episodes)
+        self.logged = episodes
         self.dir.restore_validation(validation_csv)
         self._set_lr()
 

@@ -89,7 +89,7 @@ def test_worlds_stepped_in_two_processes_write_the_same_files_and_resume_in_one(
 def test_resume_reads_the_rows_back_from_the_csv_and_ignores_rows_past_the_checkpoint(
         tmp_path):
     # a stop between the CSV write and the checkpoint write leaves the CSV a row ahead: the
-    # checkpoint's episode list decides, and the run still ends byte for byte as an
+    # checkpoint's valid length decides, and the run still ends byte for byte as an
     # uninterrupted one
     world = small(**{"train.worlds": 3})
     Trainer(world, tmp_path / "whole").run()
