@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 
 import click
@@ -41,6 +42,8 @@ def _duration(s: float) -> str:
 
 SPARK = "▁▂▃▄▅▆▇█"
 AUTO_SHARDED_WORLDS = 2048  # --sim-processes defaults to 2 from this many worlds on
+PLAIN_MARKS = 40  # a plain progress line every 1/40 of the budget ...
+PLAIN_EVERY_S = 30.0  # ... and at least every 30 s (a 10 M-episode run's 1/40 takes hours)
 
 
 def _spark(values: list[float]) -> str:
@@ -77,13 +80,17 @@ def _progress_line(p) -> str:
 
 class _TrainDisplay:
     """The progress of a run: a live line on a terminal (redrawn at most 8 times a second),
-    else one line per 1/40 of the budget and one per validation."""
+    else plain lines for a log: one per 1/PLAIN_MARKS of the budget, one per validation,
+    and one whenever ``every_s`` seconds have passed since the last (so a long run's log
+    shows it is alive), each a whole line."""
 
-    def __init__(self, quiet: bool):
+    def __init__(self, quiet: bool, every_s: float = PLAIN_EVERY_S, clock=time.monotonic):
         self.quiet = quiet
         self.live = None
         self.next_mark = 0.0
         self.validations = 0
+        self.every_s, self.clock = every_s, clock
+        self.last_line_at = clock()
         if not quiet and sys.stderr.isatty():
             from rich.live import Live
             from rich.text import Text
@@ -98,12 +105,15 @@ class _TrainDisplay:
             from rich.text import Text
 
             self.live.update(Text(_progress_line(p)))
-        elif p.fraction >= self.next_mark or len(p.validation) > self.validations \
-                or p.fraction >= 1.0:
+            return
+        now = self.clock()
+        if p.fraction >= self.next_mark or len(p.validation) > self.validations \
+                or p.fraction >= 1.0 or now - self.last_line_at >= self.every_s:
             click.echo(_progress_line(p), err=True)
             while self.next_mark <= p.fraction:
-                self.next_mark += 1 / 40
+                self.next_mark += 1 / PLAIN_MARKS
             self.validations = len(p.validation)
+            self.last_line_at = now
 
     def __enter__(self):
         if self.live is not None:
@@ -153,12 +163,17 @@ class _TrainDisplay:
               "shared memory (the same files for any N; default: 2 from "
               f"{AUTO_SHARDED_WORLDS:,} worlds when this process may use two or more cores, "
               "else 1).")
+@click.option("--progress-every", "progress_every", type=click.FloatRange(0, min_open=True),
+              default=PLAIN_EVERY_S, show_default=True, metavar="SECONDS",
+              help="When stderr is not a terminal: seconds between plain progress lines "
+              f"(there is also one every 1/{PLAIN_MARKS} of the budget and one per "
+              "validation).")
 @click.option("--quiet", "-q", is_flag=True, help="No progress display, no chart.")
 def train(world_file: str, episodes: int | None, steps: int | None, seed: int | None,
           out_dir: str | None, profile: str | None, worlds: int | None, resume: bool,
           force: bool, init_weights: str | None, sets: tuple[str, ...],
           checkpoint_every: int | None, background: bool | None, sim_processes: int | None,
-          quiet: bool) -> None:
+          progress_every: float, quiet: bool) -> None:
     """Train the Q-network on WORLD and write a run folder.
 
     --resume continues the run in --out with the settings it was started with (WORLD and
@@ -188,7 +203,8 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
         existed = out_dir is not None and Path(out_dir).exists()
         out = Path(out_dir) if out_dir else next_free_dir(Path("runs") / Path(world_file).stem)
     with removed_if_left_empty(out, existed=resume or existed):
-        _start(world, out, resume, force, init_weights, quiet, background, sim_processes)
+        _start(world, out, resume, force, init_weights, quiet, background, sim_processes,
+               progress_every)
 
 
 def _sim_processes(asked: int | None, worlds: int) -> int:
@@ -210,7 +226,8 @@ def _sim_processes(asked: int | None, worlds: int) -> int:
 
 
 def _start(world: World, out: Path, resume: bool, force: bool, init_weights: str | None,
-           quiet: bool, background: bool | None, sim_processes: int | None) -> None:
+           quiet: bool, background: bool | None, sim_processes: int | None,
+           progress_every: float = PLAIN_EVERY_S) -> None:
     """Check what a run needs, then train (the navigator by its own trainer) and report."""
     from navrl.engine.footprint import check_worlds_fit
     from navrl.run.train import Trainer
@@ -219,7 +236,7 @@ def _start(world: World, out: Path, resume: bool, force: bool, init_weights: str
         check_worlds_fit(world, world.train.worlds, "--worlds")
     stop = StopFlag()
     stop.install()
-    display = _TrainDisplay(quiet)
+    display = _TrainDisplay(quiet, progress_every)
     if world.train.profile == "navigator":
         if sim_processes is not None and sim_processes > 1:
             raise click.UsageError("the navigator's trainer steps its world groups in one "
