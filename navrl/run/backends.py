@@ -98,8 +98,25 @@ def _in_processes(specs: list[TrialSpec], jobs: int, should_stop) -> Iterator[Tr
         os.environ.setdefault(var, value)
     pool = ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_worker_start,
                                initargs=(stop, ticket()))
+    # a window of trials in flight, topped up as they finish: waiting on every trial of a
+    # large sweep at once would cost each wait a look at all of them (quadratic in trials)
+    window = 2 * jobs
+    queued = iter(specs)
+    running: dict = {}
+
+    def top_up() -> None:
+        while len(running) < window and not stop.is_set():
+            spec = next(queued, None)
+            if spec is None:
+                return
+            try:
+                running[pool.submit(_worker_trial, spec)] = spec
+            except BrokenProcessPool:  # a worker died: the rest stay for the next run
+                stop.set()
+                return
+
     try:
-        running = {pool.submit(_worker_trial, spec): spec for spec in specs}
+        top_up()
         while running:
             finished, _ = wait(running, timeout=POLL_S, return_when=FIRST_COMPLETED)
             if should_stop() and not stop.is_set():
@@ -111,6 +128,7 @@ def _in_processes(specs: list[TrialSpec], jobs: int, should_stop) -> Iterator[Tr
                 except BrokenProcessPool:
                     yield TrialOutcome(spec.key, "interrupted", "a worker process died "
                                        "(killed, or out of memory)")
+            top_up()
     finally:
         stop.set()  # running trials return at their next step
         pool.shutdown(wait=True, cancel_futures=True)

@@ -7,9 +7,13 @@ train`` writes) and ``trial.json`` (its rows, training summary, status and timin
 
 A trial is identified by a hash of its resolved settings (the training world after preset,
 overrides, budget and seed, and the evaluation protocol); its folder name ends with that
-hash. A trial folder appears whole or not at all (written beside, then renamed), and the
-tables are rewritten atomically after every trial, so an interrupted sweep leaves only
-finished trials, and the next run over the same ``DIR`` skips them.
+hash. A trial folder appears whole or not at all (written beside, then renamed), so an
+interrupted sweep leaves only finished trials, and the next run over the same ``DIR`` skips
+them. The tables are rewritten whole (atomically) from every finished trial: when the sweep
+starts and ends, and in between once 1/TABLES_MARKS of the sweep's trials have finished
+since the last time or TABLES_EVERY_S seconds have passed, so that the bookkeeping of n
+trials costs O(n) table rows, not one rewrite per trial (O(n^2)); a sweep killed outright
+may leave tables behind its trials, which the next run over ``DIR`` rewrites.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ import json
 import os
 import re
 import shutil
+import time
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +53,8 @@ CSV_FIELDS = ["trial", "kind", "variant", "seed", "world", "mission", "status", 
               "train_episodes", "env_steps", "train_slope", "train_s", "eval_s"]
 #: Wall-time columns: the only ones that differ between two runs of the same trial.
 TIMING_FIELDS = ("train_s", "eval_s")
+TABLES_MARKS = 20  # the tables are rewritten every 1/20 of the sweep's trials ...
+TABLES_EVERY_S = 30.0  # ... or after a trial once 30 s have passed since the last time
 
 
 @dataclass
@@ -100,7 +108,8 @@ def _labels(names: tuple[str, ...]) -> list[str]:
     """Eval worlds' labels in the rows: the file stem, or the name as written when two
     stems agree."""
     stems = [Path(n).stem for n in names]
-    return [s if stems.count(s) == 1 else n for s, n in zip(stems, names)]
+    count = Counter(stems)
+    return [s if count[s] == 1 else n for s, n in zip(stems, names)]
 
 
 def plan(sweep: Sweep) -> list[TrialSpec]:
@@ -195,6 +204,7 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, *, jobs: int | None = None,
         todo = [s for s in specs if s.key not in records]
         by_key = {s.key: s for s in todo}
         write_tables(out, sweep, specs, records)
+        due = TablesDue(len(specs))
         ran = 0
         for outcome in run_trials(todo, jobs=jobs, ray=ray, should_stop=should_stop):
             if outcome.status == "interrupted":
@@ -202,7 +212,7 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, *, jobs: int | None = None,
             spec = by_key[outcome.key]
             records[spec.key] = write_trial(out, spec, outcome)
             ran += 1
-            write_tables(out, sweep, specs, records)
+            due.after_trial(lambda: write_tables(out, sweep, specs, records))
             if progress is not None:
                 progress(Progress(len(records), len(specs), spec, records[spec.key]))
         rows, summary = write_tables(out, sweep, specs, records)
@@ -216,6 +226,32 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, *, jobs: int | None = None,
     unfinished = len(specs) - len(records)
     return SweepResult(out, len(specs), ran, skipped, failed, unfinished,
                        unfinished > 0 and should_stop(), rows, summary)
+
+
+class TablesDue:
+    """When the tables are rewritten after a trial: once 1/TABLES_MARKS of the ``total``
+    trials have finished since the last time, or TABLES_EVERY_S seconds have passed (and
+    ten times what the last rewrite took, so rewriting never takes more than a tenth of the
+    sweep's time). By count that is at most TABLES_MARKS rewrites of O(n) rows each: O(n)
+    work for n trials."""
+
+    def __init__(self, total: int, clock: Callable[[], float] = time.monotonic):
+        self.step = max(1, -(-total // TABLES_MARKS))  # ceil(total / TABLES_MARKS)
+        self.clock = clock
+        self.since, self.at, self.cost = 0, clock(), 0.0
+
+    def after_trial(self, write: Callable[[], object]) -> bool:
+        """Count a finished trial, and ``write()`` the tables if they are due; whether it
+        did."""
+        self.since += 1
+        waited = self.clock() - self.at
+        if self.since < self.step and waited < max(TABLES_EVERY_S, 10 * self.cost):
+            return False
+        started = self.clock()
+        write()
+        self.since, self.at = 0, self.clock()
+        self.cost = self.at - started
+        return True
 
 
 # --------------------------------------------------------------------------- the files

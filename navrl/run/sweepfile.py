@@ -159,11 +159,13 @@ class Sweep:
         """The same sweep with only ``seeds`` of its training seeds: the same trials as the
         whole sweep's (a trial's key holds its own seed, not the list), so a later run of
         the whole sweep over the same folder skips them. WorldError for a seed not listed."""
+        listed = set(self.spec.seeds)
         for s in seeds:
-            if s not in self.spec.seeds:
+            if s not in listed:
                 raise WorldError(self.file, "seeds", f"--seed {s} is not one of its seeds "
                                                      f"({', '.join(map(str, self.spec.seeds))})")
-        kept = tuple(s for s in self.spec.seeds if s in seeds)
+        asked = set(seeds)
+        kept = tuple(s for s in self.spec.seeds if s in asked)
         return dataclasses.replace(self, spec=dataclasses.replace(self.spec, seeds=kept))
 
     def _own(self, v: Variant, named: dict[str, Variant]) -> tuple[str | None, tuple[str, ...]]:

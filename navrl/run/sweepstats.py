@@ -29,12 +29,12 @@ def mean_sd(values: list[float]) -> tuple[float | None, float | None]:
     return statistics.fmean(values), statistics.stdev(values) if len(values) > 1 else None
 
 
-def _order(specs: list[TrialSpec]) -> list[tuple[str, str]]:
-    seen: list[tuple[str, str]] = []
+def by_variant(specs: list[TrialSpec]) -> dict[tuple[str, str], list[TrialSpec]]:
+    """The trials of each (variant, policy), in the order the pairs first appear: one pass."""
+    out: dict[tuple[str, str], list[TrialSpec]] = {}
     for s in specs:
-        if (s.variant, s.policy) not in seen:
-            seen.append((s.variant, s.policy))
-    return seen
+        out.setdefault((s.variant, s.policy), []).append(s)
+    return out
 
 
 def _group(variant: str, policy: str, label: str, mission: str, trials: list[TrialSpec],
@@ -96,10 +96,11 @@ def _training(trials: list[TrialSpec], records: dict[str, dict]) -> dict:
 
 def summarize_sweep(sweep: Sweep, specs: list[TrialSpec], records: dict[str, dict]
                     ) -> tuple[list[dict], dict]:
-    """(summary.csv's rows, summary.json's document) from the finished trials' records."""
+    """(summary.csv's rows, summary.json's document) from the finished trials' records;
+    each trial's record is read a bounded number of times (once per eval world and mission
+    of its group, and for the counts), so the work is linear in the trials."""
     groups, training = [], {}
-    for variant, policy in _order(specs):
-        trials = [s for s in specs if s.variant == variant and s.policy == policy]
+    for (variant, policy), trials in by_variant(specs).items():
         for e in trials[0].evals:
             for mission in e.missions:
                 groups.append(_group(variant, policy, e.label, mission, trials, records))
