@@ -4,7 +4,7 @@ which episodes are in episodes.csv.
 A run with B worlds has at most B episodes under way, and every episode before them has been
 logged, so the episodes logged are at most B + 1 runs, however many episodes the run has
 had: the record's size is bounded by the worlds, not by the run's length. Adding a number
-near the end (the usual case: episodes end roughly in order) costs a look at the last runs.
+costs a binary search over the runs.
 """
 
 from __future__ import annotations
