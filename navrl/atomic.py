@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -16,7 +17,7 @@ from typing import IO
 
 import numpy as np
 
-from navrl.errors import OutputError
+from navrl.errors import FileChanged, OutputError
 
 
 @contextmanager
@@ -109,9 +110,16 @@ def atomic_save_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> N
     _atomic_write(path, lambda fh: np.savez(fh, allow_pickle=False, **arrays))
 
 
-def append_at(path: str | os.PathLike, offset: int, data: bytes) -> int:
-    """Write ``data`` at byte ``offset`` of ``path`` (created if missing), cutting whatever
-    followed, and fsync; returns the new length.
+def append_at(path: str | os.PathLike, offset: int, data: bytes,
+              same_as: os.stat_result | None = None) -> os.stat_result:
+    """Write ``data`` at byte ``offset`` of ``path`` (created if ``offset`` is 0), cutting
+    whatever followed, and fsync; returns the file's stat after the write (``st_size`` is the
+    new length).
+
+    FileChanged, with nothing written, when the file is not the one the caller wrote last:
+    missing, shorter than ``offset``, or another file than ``same_as`` (the stat this
+    returned last time): it was deleted, truncated or replaced meanwhile, and writing at
+    ``offset`` would pad a new file with NUL bytes.
 
     Not atomic on its own: a crash mid-write can leave a torn tail. Callers record the
     returned length in an atomically written file (a checkpoint) and cut back to it when they
@@ -119,29 +127,32 @@ def append_at(path: str | os.PathLike, offset: int, data: bytes) -> int:
     """
     path = Path(path)
     try:
-        with open(path, "r+b" if path.exists() else "w+b") as fh:
+        fd = os.open(path, os.O_RDWR | (os.O_CREAT if offset == 0 else 0), 0o644)
+    except FileNotFoundError:
+        raise FileChanged(str(path)) from None
+    except OSError as e:
+        raise OutputError(str(path), e, path.exists()) from e
+    try:
+        with os.fdopen(fd, "r+b") as fh:
+            now = os.fstat(fh.fileno())
+            if now.st_size < offset or (same_as is not None and (now.st_dev, now.st_ino) !=
+                                        (same_as.st_dev, same_as.st_ino)):
+                raise FileChanged(str(path))
             fh.truncate(offset)
             fh.seek(offset)
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+            return os.fstat(fh.fileno())
     except OSError as e:
-        raise OutputError(str(path), e, path.exists()) from e
-    return offset + len(data)
+        raise OutputError(str(path), e, True) from e
 
 
-def create_exclusive(path: str | os.PathLike, data: bytes) -> bool:
-    """Create ``path`` holding ``data`` only if it does not exist (one atomic ``O_EXCL``
-    open): True when this call created it, False when it was there already."""
-    try:
-        fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-    except FileExistsError:
-        return False
-    except OSError as e:
-        raise OutputError(str(path), e, False) from e
-    try:
-        os.write(fd, data)
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-    return True
+def temporary_of(name: str) -> str | None:
+    """The file a temporary file named ``name`` was being written for (``atomic_open``'s
+    ``.<file>.<8 random characters>.tmp``), or None when ``name`` is not one."""
+    match = _TEMPORARY.fullmatch(name)
+    return match.group(1) if match else None
+
+
+_TEMPORARY = re.compile(r"\.(.+)\.[a-z0-9_]{8}\.tmp")  # tempfile.mkstemp's random part

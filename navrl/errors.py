@@ -61,5 +61,14 @@ class OutputError(NavrlError, OSError):
         return f"{one_line(self.file)}: cannot write ({self.reason}); {kept}"
 
 
+class FileChanged(NavrlError):
+    """A file navrl appends to was deleted, truncated or replaced by someone else meanwhile."""
+
+    def __init__(self, file: str):
+        self.file = str(file)
+        super().__init__(f"{one_line(self.file)}: deleted, truncated or replaced while navrl "
+                         "was writing it")
+
+
 class TrainingDiverged(NavrlError):
     """NaN or infinity appeared in the network or its targets."""

@@ -25,6 +25,17 @@ def resolve_world(path: str, sets: tuple[str, ...] = (), profile: str | None = N
         apply_preset(world, profile, extra)
 
 
+def weights_file(arg: str):
+    """The weights file ``arg`` names (a path, else a bundled name), once what a killed run
+    left in the folder it lies in is cleared (a --force run's previous weights put back)."""
+    from pathlib import Path
+
+    from navrl.run.rundir import tidy_folder
+
+    tidy_folder(Path(arg).parent)
+    return bundled.weights_path(arg)
+
+
 def resumed_world(out, world_file: str | None, sets: tuple[str, ...], profile: str | None,
                   options: dict[str, Any]) -> World:
     """The world of the run in ``out`` (its config.yaml), with whatever WORLD, --profile,

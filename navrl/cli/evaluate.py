@@ -14,9 +14,9 @@ from navrl.cli.common import (
     console,
     policy_world,
     profile_option,
+    weights_file,
 )
 from navrl.errors import NavrlError
-from navrl.world import bundled
 
 
 def _eval_progress(policy: str):
@@ -107,7 +107,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
         raise NavrlError(f"--weights: only the learned policy uses weights, and --policy "
                          f"{', '.join(policies)} does not include it (drop --weights, or add "
                          f"--policy learned)")
-    weights = str(bundled.weights_path(weights)) if weights else None
+    weights = str(weights_file(weights)) if weights else None
     names = list(policies) or (["learned"] if weights else list(BASELINES))
     world = policy_world(world_file, sets, profile, weights, names)
     check_mission(world, mission)

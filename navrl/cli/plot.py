@@ -26,6 +26,10 @@ def plot(runs: tuple[str, ...], out_path: str, window: int, reward_only: bool) -
     from navrl.run import plot as plots
 
     plots.matplotlib_figure()  # a missing extra says so before anything is read
+    from navrl.run.rundir import tidy_folder
+
+    for r in runs:
+        tidy_folder(r)  # what a killed run left (a --force run's previous files put back)
     read = [plots.read_run(r) for r in runs]
     plots.save(read, out_path, window, reward_only=reward_only)
     click.echo(f"wrote {out_path} ({len(read)} run{'s' if len(read) != 1 else ''})", err=True)

@@ -15,9 +15,9 @@ from navrl.cli.common import (
     console,
     policy_world,
     profile_option,
+    weights_file,
 )
 from navrl.errors import NavrlError
-from navrl.world import bundled
 
 
 def _styled(frame):
@@ -105,7 +105,7 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
     elif weights is not None and policy != "learned":
         raise NavrlError(f"--weights: only the learned policy uses weights, not --policy "
                          f"{policy} (drop --weights, or use --policy learned)")
-    weights = str(bundled.weights_path(weights)) if weights else None
+    weights = str(weights_file(weights)) if weights else None
     world = policy_world(world_file, sets, profile, weights, [policy])
     check_mission(world, mission)
     chosen = make_policy(policy, world, weights)

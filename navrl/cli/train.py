@@ -15,8 +15,8 @@ from navrl.cli.common import (
     profile_option,
     resolve_world,
     resumed_world,
+    weights_file,
 )
-from navrl.world import bundled
 from navrl.world.schema import World
 
 
@@ -170,7 +170,8 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
     paper's protocol: 400 episodes, mission A then B.
     """
     from navrl.memory import tune_malloc
-    from navrl.run.rundir import removed_if_left_empty
+    from navrl.run.folderlock import claim_folder
+    from navrl.run.rundir import removed_if_left_empty, tidy_folder
     from navrl.run.train import next_free_dir
 
     tune_malloc()
@@ -180,14 +181,18 @@ def train(world_file: str, episodes: int | None, steps: int | None, seed: int | 
         if out_dir is None and world_file is None:
             raise click.UsageError("--resume needs --out RUN (or WORLD, for runs/<world>)")
         out = Path(out_dir) if out_dir else Path("runs") / Path(world_file).stem
+        tidy_folder(out)  # a killed --force run's previous run goes back before it is read
         world = resumed_world(out, world_file, sets, profile, options)
+        created = False
     else:
         if world_file is None:
             raise click.UsageError("missing argument WORLD")
         world = resolve_world(world_file, sets, profile=profile, **options)
-        existed = out_dir is not None and Path(out_dir).exists()
+        # made here by one mkdir, or there already: only a folder this process made is
+        # removed again when the run is refused (never a folder another run is using)
         out = Path(out_dir) if out_dir else next_free_dir(Path("runs") / Path(world_file).stem)
-    with removed_if_left_empty(out, existed=resume or existed):
+        created = claim_folder(out) if out_dir else True
+    with removed_if_left_empty(out, created):
         _start(world, out, resume, force, init_weights, quiet, background, sim_processes)
 
 
@@ -233,7 +238,7 @@ def _start(world: World, out: Path, resume: bool, force: bool, init_weights: str
                          background)
         return
     trainer = Trainer(world, out, resume=resume, force=force,
-                      init_weights=bundled.weights_path(init_weights) if init_weights else None,
+                      init_weights=weights_file(init_weights) if init_weights else None,
                       callback=display, should_stop=stop,
                       sim_processes=_sim_processes(sim_processes, world.train.worlds))
     with display:

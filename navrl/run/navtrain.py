@@ -87,6 +87,14 @@ class NavTrainer:
         self.dir = RunDir(out_dir)
         self.out = self.dir.path
         self.dir.prepare(force)
+        try:
+            self._setup(world, callback, should_stop, background)
+        except BaseException:  # a refused start: the previous run back, the lock let go
+            self.dir.abandon()
+            self.dir.unlock()
+            raise
+
+    def _setup(self, world: World, callback, should_stop, background: bool) -> None:
         self.world, self.nav, self.agent = world, world.navigator, world.agent
         self.callback, self.should_stop = callback, should_stop
         self.seed = world.train.seed

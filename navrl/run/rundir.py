@@ -11,10 +11,13 @@ appending the rows finished since the last checkpoint; the checkpoint records ho
 of it are valid, and ``--resume`` cuts anything after that (rows written past a checkpoint
 by a run that was then killed).
 
-One run writes a folder at a time: ``lock`` holds the writer's pid while it runs; a second
-writer is refused, naming that pid, and a lock left by a process that is gone is taken over.
-``--force`` moves the previous run's files aside (``.replaced/``) and deletes them only once
-the new run has saved its first checkpoint; a new run that fails before that puts them back.
+One run writes a folder at a time: it holds ``lock`` (run/folderlock.py: an flock the kernel
+releases when the holder dies; the file names its pid); a second writer is refused, naming that
+pid. ``--force`` moves the previous run's files aside (into ``.replacing/``, renamed
+``.replaced/`` once all are there) and drops them (renamed ``.discarded/``, then deleted) only
+once the new run has saved its first checkpoint; a new run that fails before that puts them
+back. Whoever takes the lock next clears what a killed run left, and says so: the temporary
+files of its atomic writes, and a --force's previous run (put back, or its removal finished).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import io
 import json
 import os
 import shutil
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -32,8 +36,9 @@ import numpy as np
 import yaml
 
 from navrl.agent import weights as wfile
-from navrl.atomic import append_at, atomic_save_npz, atomic_write_text, create_exclusive
-from navrl.errors import RunDirError, WeightsError
+from navrl.atomic import append_at, atomic_open, atomic_save_npz, atomic_write_text, temporary_of
+from navrl.errors import NavrlError, RunDirError, WeightsError, one_line
+from navrl.run.folderlock import LOCK, FolderGone, FolderLock, LockBusy, remove_if_unused
 from navrl.world.loader import parse_world, world_to_dict
 from navrl.world.schema import World
 
@@ -46,8 +51,12 @@ _INT_FIELDS = {"episode", "seed", "world", "steps", "waypoints_reached", "waypoi
 _TEXT_FIELDS = {"mission", "outcome"}
 
 
-LOCK = "lock"
-REPLACED = ".replaced"
+REPLACED = ".replaced"  # the previous run's files, while a --force run has no checkpoint
+MOVING = ".replacing"  # ... while they are being moved there
+DISCARDED = ".discarded"  # ... while they are being deleted
+# what --force moves aside, and whose temporary files a killed run may leave
+REPLACEABLE = RUN_FILES + ("config.yaml", "progress.csv")
+_ASIDE = (LOCK, REPLACED, MOVING, DISCARDED)
 
 
 def next_free_dir(base: Path) -> Path:
@@ -68,33 +77,40 @@ def next_free_dir(base: Path) -> Path:
 
 
 @contextlib.contextmanager
-def removed_if_left_empty(path: Path, existed: bool):
-    """Run the body; if it fails and ``path``, a folder this run created (``existed`` False),
-    holds nothing but its lock, remove it (a refused start leaves no empty run behind)."""
+def removed_if_left_empty(path: Path, created: bool):
+    """Run the body; if it fails and ``path`` is a folder this process made (``created``, by
+    its own mkdir) that holds nothing but a lock file no process holds, remove it (a refused
+    start leaves no empty run behind, and never touches another run's folder)."""
     try:
         yield
     except BaseException:
-        path = Path(path)
-        if not existed and path.is_dir():
-            left = list(path.iterdir())
-            if all(p.name == LOCK and p.is_file() for p in left):
-                for p in left:
-                    p.unlink(missing_ok=True)
-                with contextlib.suppress(OSError):
-                    path.rmdir()
+        if created:
+            remove_if_unused(Path(path))
         raise
 
 
-def _alive(pid: int) -> bool:
+def notice(message: str) -> None:
+    """Tell the user, on one stderr line, what navrl did on its own in a run folder."""
+    sys.stderr.write(f"note: {one_line(message, 1000)}\n")
+    sys.stderr.flush()
+
+
+def tidy_folder(folder: Path) -> None:
+    """Clear what a killed run left in ``folder`` before a command reads from it (the folder of
+    --weights, --init, plot's RUN): only when it holds such debris and no run holds it (a run
+    at work keeps its own .replaced/)."""
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # someone else's process: alive
-        return True
+        names = os.listdir(folder)
     except OSError:
-        return False
-    return True
+        return
+    if not any(n in _ASIDE[1:] or temporary_of(n) in REPLACEABLE for n in names):
+        return
+    run = RunDir(folder)
+    if run.try_lock():
+        try:
+            run.tidy()
+        finally:
+            run.unlock()
 
 
 def world_diff(a: World, b: World) -> list[str]:
@@ -124,37 +140,95 @@ class RunDir:
 
     def __init__(self, path: Path):
         self.path = Path(path)
-        self.locked = False
+        self._lock = FolderLock(self.path)
         self.replacing = False  # the previous run's files wait in .replaced/
+        self._episodes: os.stat_result | None = None  # episodes.csv as this process wrote it
 
     def file(self, name: str) -> Path:
         return self.path / name
 
     # ------------------------------------------------------------------ the lock
+    @property
+    def locked(self) -> bool:
+        return self._lock.held
+
     def lock(self) -> None:
-        """Hold the folder for this process; RunDirError when another live one holds it."""
-        path = self.file(LOCK)
+        """Hold the folder for this process (RunDirError when another live one holds it),
+        then clear what a killed run left in it."""
         for _ in range(3):
-            if create_exclusive(path, f"{os.getpid()}\n".encode()):
-                self.locked = True
-                return
             try:
-                pid = int(path.read_text().split()[0])
-            except (OSError, ValueError, IndexError):
-                pid = None  # being written, or garbage: judge it by its age below
-            if pid == os.getpid():
-                self.locked = True  # this process already holds it
-                return
-            if pid is not None and _alive(pid):
-                raise RunDirError(f"{self.path}: in use by another navrl run (pid {pid}); "
-                                  "wait for it to finish, or use another --out")
-            path.unlink(missing_ok=True)  # left by a process that is gone: take it over
-        raise RunDirError(f"{self.path}: cannot take the run folder's lock ({path})")
+                self._lock.acquire()
+                break
+            except FolderGone:  # removed by a refused run that had made it: make it again
+                try:
+                    self.path.mkdir(parents=True, exist_ok=True)
+                except OSError as e:
+                    raise RunDirError(f"{self.path}: cannot create the run folder "
+                                      f"({e.strerror})") from e
+            except LockBusy as e:
+                who = f" (pid {e.pid})" if e.pid else ""
+                raise RunDirError(f"{self.path}: in use by another navrl run{who}; wait for it "
+                                  "to finish, or use another --out") from None
+        else:
+            raise RunDirError(f"{self.path}: cannot take the run folder's lock (the folder "
+                              "keeps disappearing)")
+        try:
+            self.tidy()
+        except BaseException:
+            self.unlock()
+            raise
+
+    def try_lock(self) -> bool:
+        """Hold the folder if no process does (without making it); False otherwise."""
+        try:
+            self._lock.acquire()
+        except (LockBusy, FolderGone, NavrlError, OSError):
+            return False
+        return True
 
     def unlock(self) -> None:
-        if self.locked:
-            self.file(LOCK).unlink(missing_ok=True)
-            self.locked = False
+        self._lock.release()
+
+    # ------------------------------------------------------------------ a killed run's debris
+    def tidy(self) -> None:
+        """Clear what a killed run left (this process holds the lock: no writer is at work),
+        saying what was done: temporary files of atomic writes; a --force's previous run,
+        put back when the new run never saved a checkpoint, else its removal finished."""
+        temporary = sorted(n for n in os.listdir(self.path)
+                           if temporary_of(n) in REPLACEABLE and self.file(n).is_file())
+        for name in temporary:
+            self.file(name).unlink(missing_ok=True)
+        if temporary:
+            shown = ", ".join(temporary[:3]) + (" ..." if len(temporary) > 3 else "")
+            notice(f"{self.path}: removed {len(temporary)} temporary file"
+                   f"{'s' if len(temporary) > 1 else ''} left by a run that was killed "
+                   f"({shown})")
+        gone = self.file(DISCARDED)
+        if gone.is_dir():  # the new run had its checkpoint: the previous run was on its way out
+            shutil.rmtree(gone, ignore_errors=True)
+            notice(f"{self.path}: removed {gone}, the files of a run replaced by --force, "
+                   "whose removal a killed run had begun")
+        try:
+            self._put_back_replaced()
+        except OSError as e:
+            raise RunDirError(f"{self.path}: cannot put back the previous run a killed "
+                              f"--force run left in {REPLACED}/ ({e.strerror}); move its files "
+                              "back by hand") from None
+
+    def _put_back_replaced(self) -> None:
+        moving, aside = self.file(MOVING), self.file(REPLACED)
+        if moving.is_dir():  # killed while moving them: the new run had written nothing yet
+            self._restore_from(moving)
+            notice(f"{self.path}: put back the previous run's files from {MOVING}/ (a --force "
+                   "run was killed while moving them aside)")
+        if aside.is_dir():  # killed before its first checkpoint: its files go, the old come back
+            dropped = [n for n in REPLACEABLE if self.file(n).is_file()]
+            for name in dropped:
+                self.file(name).unlink()
+            self._restore_from(aside)
+            notice(f"{self.path}: put back the previous run from {REPLACED}/ (a --force run "
+                   "ended before its first checkpoint"
+                   + (f"; removed its {', '.join(dropped)})" if dropped else ")"))
 
     # ------------------------------------------------------------------ opening
     def prepare(self, force: bool) -> None:
@@ -168,7 +242,7 @@ class RunDir:
         except OSError as e:
             raise RunDirError(f"{p}: cannot create the run folder ({e.strerror})") from e
         self.lock()
-        present = [q for q in p.iterdir() if q.name not in (LOCK, REPLACED)]
+        present = [q for q in p.iterdir() if q.name not in _ASIDE]
         if present and not force:
             self.unlock()
             raise RunDirError(f"{p}: run folder exists; use --resume to continue it, "
@@ -180,7 +254,7 @@ class RunDir:
     def _check_replaceable(self) -> None:
         """--force replaces a run's own files only: a folder (or a link, a pipe ...) where one
         of them belongs is not a run's, and the new run would delete it."""
-        for name in RUN_FILES + ("config.yaml",):
+        for name in REPLACEABLE:
             q = self.file(name)
             if q.is_symlink() or (q.exists() and not q.is_file()):
                 what = "a folder" if q.is_dir() and not q.is_symlink() else "not a regular file"
@@ -189,21 +263,23 @@ class RunDir:
                                   "only a run's own files: move it away, or use another --out")
 
     def _move_aside(self) -> None:
-        aside = self.file(REPLACED)
+        """Into .replacing/, renamed .replaced/ once every file is there (so that a killed
+        move is told from a killed new run: see ``tidy``)."""
+        moving, aside = self.file(MOVING), self.file(REPLACED)
         try:
-            if aside.exists():  # left by a forced run that died before its first checkpoint
-                self._restore_from(aside)
-            aside.mkdir()
-            for name in RUN_FILES + ("config.yaml",):
+            moving.mkdir()
+            for name in REPLACEABLE:
                 if self.file(name).exists():
-                    os.replace(self.file(name), aside / name)
+                    os.replace(self.file(name), moving / name)
+            os.replace(moving, aside)
         except OSError as e:
             kept = "the previous run is unchanged"
             try:  # put back what was moved: the previous run stays as it was
-                if aside.is_dir():
-                    self._restore_from(aside)
-            except OSError:  # what is left waits in .replaced/, where a later --force finds it
-                kept = f"the previous run's files are in {aside}"
+                for staged in (aside, moving):
+                    if staged.is_dir():
+                        self._restore_from(staged)
+            except OSError:  # what is left waits there, where the next run puts it back
+                kept = f"the previous run's files are in {moving}"
             self.unlock()
             raise RunDirError(f"{self.path}: cannot move the previous run aside "
                               f"({e.strerror}); {kept}") from e
@@ -215,9 +291,15 @@ class RunDir:
         aside.rmdir()
 
     def commit(self) -> None:
-        """The new run stands on its own (it has a checkpoint): drop the previous one's files."""
+        """The new run stands on its own (it has a checkpoint): drop the previous one's files
+        (renamed first, so that a kill mid-way is not taken for a run to put back)."""
         if self.replacing:
-            shutil.rmtree(self.file(REPLACED), ignore_errors=True)
+            gone = self.file(DISCARDED)
+            try:
+                os.replace(self.file(REPLACED), gone)
+            except OSError:
+                gone = self.file(REPLACED)
+            shutil.rmtree(gone, ignore_errors=True)
             self.replacing = False
 
     @contextlib.contextmanager
@@ -236,11 +318,11 @@ class RunDir:
         """The new run failed before its first checkpoint: put the previous run back."""
         if self.replacing:
             try:
-                for name in RUN_FILES + ("config.yaml",):
+                for name in REPLACEABLE:
                     self.file(name).unlink(missing_ok=True)
                 self._restore_from(self.file(REPLACED))
             except OSError:
-                pass  # the previous files stay in .replaced/, where a later --force finds them
+                pass  # the previous files stay in .replaced/, where the next run puts them back
             self.replacing = False
 
     def stored_world(self, source: str | None = None) -> World:
@@ -265,15 +347,29 @@ class RunDir:
     # ------------------------------------------------------------------ episodes.csv
     def append_rows(self, rows: list[dict], fields: list[str], valid_bytes: int) -> int:
         """Append ``rows`` to episodes.csv (with the header when it is new) after its first
-        ``valid_bytes`` bytes; returns the new valid length."""
+        ``valid_bytes`` bytes; returns the new valid length. FileChanged (nothing written) when
+        the file was deleted, truncated or replaced since this process last wrote it."""
         text = csv_lines(rows, fields, header=valid_bytes == 0).encode()
-        return append_at(self.file("episodes.csv"), valid_bytes, text)
+        written = append_at(self.file("episodes.csv"), valid_bytes, text, self._episodes)
+        self._episodes = written
+        return written.st_size
 
     def rewrite_rows(self, rows: list[dict], fields: list[str]) -> int:
         """Replace episodes.csv with ``rows`` in the given order; returns its length."""
-        text = csv_lines(rows, fields, header=True)
-        atomic_write_text(self.file("episodes.csv"), text)
-        return len(text.encode())
+        data = csv_lines(rows, fields, header=True).encode()
+        with atomic_open(self.file("episodes.csv")) as fh:
+            fh.write(data)
+            written = os.fstat(fh.fileno())  # the file that the rename puts at the path
+        self._episodes = written
+        return len(data)
+
+    def watch_episodes(self) -> None:
+        """Take episodes.csv as it is now for the file later appends must find (a resumed
+        run's, read from it)."""
+        try:
+            self._episodes = os.stat(self.file("episodes.csv"))
+        except OSError:
+            self._episodes = None
 
     def read_rows(self, valid_bytes: int, episodes: list[int]) -> list[dict]:
         """The rows of ``episodes`` (in that order) from episodes.csv's first ``valid_bytes``

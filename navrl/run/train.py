@@ -30,11 +30,11 @@ from navrl.agent.settings import check_init_weights
 from navrl.engine.env import Episodes
 from navrl.engine.reward import TERMS
 from navrl.engine.shards import make_env
-from navrl.errors import RunDirError, TrainingDiverged, WeightsError
+from navrl.errors import FileChanged, RunDirError, TrainingDiverged, WeightsError
 from navrl.kernels import rng as crng
 from navrl.run.chart import trend
 from navrl.run.evaluate import VALIDATION_FIELDS, validation_rows, validation_score
-from navrl.run.rundir import CHECKPOINT_FORMAT, RunDir, next_free_dir, world_diff
+from navrl.run.rundir import CHECKPOINT_FORMAT, RunDir, next_free_dir, notice, world_diff
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, nearest_forward_action
 from navrl.world.loader import world_to_dict
 from navrl.world.schema import World
@@ -381,7 +381,12 @@ class Trainer:
         # slipped in since then replace the last good checkpoint
         check_finite(self.learner.params, "training", "at a checkpoint")
         # the CSV first: a checkpoint never points past the rows on disk
-        self.csv_bytes = self.dir.append_rows(pending, CSV_FIELDS, self.csv_bytes)
+        try:
+            self.csv_bytes = self.dir.append_rows(pending, CSV_FIELDS, self.csv_bytes)
+        except FileChanged as e:  # every row is in memory: the file is written again whole
+            self.csv_bytes = self.dir.rewrite_rows(self.rows, CSV_FIELDS)
+            notice(f"{e.file}: was deleted, truncated or replaced during the run; wrote it "
+                   f"again whole ({len(self.rows)} rows)")
         meta = {
             "format": CHECKPOINT_FORMAT, "navrl_version": __version__,
             "world_hash": world_hash(self.world), "world_source": self.world.source,
@@ -434,6 +439,7 @@ class Trainer:
             raise WeightsError(str(path), f"checkpoint does not fit this run ({e})") from None
         self.elapsed_before = self.dir.read_elapsed()
         self.rows = self.dir.read_rows(self.csv_bytes, episodes)
+        self.dir.watch_episodes()
         self.dir.restore_validation(validation_csv)
         self._set_lr()
 

@@ -29,26 +29,21 @@ def tiny(**over):
     return make_world(over, base=TINY)
 
 
-def other_process_pid():
-    """The pid of a live process that is not this one."""
-    proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
-    return proc
-
-
 def test_a_second_writer_is_refused_naming_the_holder(tmp_path):
     out = tmp_path / "run"
     out.mkdir()
-    holder = other_process_pid()
+    first = RunDir(out)
+    first.lock()  # as a run in another process would: a second opening of the lock is refused
     try:
-        (out / LOCK).write_text(f"{holder.pid}\n")
+        assert (out / LOCK).read_text() == f"{os.getpid()}\n"
         with pytest.raises(RunDirError) as info:
             Trainer(tiny(), out, force=True)
-        assert f"pid {holder.pid}" in str(info.value)
-        with pytest.raises(RunDirError, match=f"pid {holder.pid}"):
+        assert f"pid {os.getpid()}" in str(info.value)
+        with pytest.raises(RunDirError, match=f"pid {os.getpid()}"):
             Trainer(tiny(), out, resume=True)
     finally:
-        holder.kill()
-        holder.wait()
+        first.unlock()
+    assert not (out / LOCK).exists()
 
 
 def test_a_lock_left_by_a_dead_process_is_taken_over_and_released_at_the_end(tmp_path):

@@ -11,7 +11,7 @@ from support import WORLDS, run_navrl
 
 from navrl.cli import common
 from navrl.errors import OutputError
-from navrl.run import rundir
+from navrl.run import folderlock
 
 TINY = str(WORLDS / "tiny.yaml")
 
@@ -41,7 +41,7 @@ def finished(trained, tmp_path, monkeypatch):
 
 def snapshot(folder):
     return {p.name: (p.read_bytes() if p.is_file() else "dir") for p in folder.iterdir()
-            if p.name != ".lock"}
+            if p.name != "lock"}
 
 
 def one_line(code, err, *fragments):
@@ -86,10 +86,10 @@ def test_force_where_a_run_file_is_a_folder_is_refused_and_keeps_it(finished, ca
 def test_force_into_a_read_only_folder_is_one_line_and_keeps_the_run(finished, capsys,
                                                                       monkeypatch):
     """The lock cannot be created (as in a read-only folder, which root would write anyway)."""
-    def denied(path, data):
-        raise OutputError(str(path), PermissionError(13, "Permission denied"), False)
+    def denied(self):
+        raise OutputError(str(self.path), PermissionError(13, "Permission denied"), False)
 
-    monkeypatch.setattr(rundir, "create_exclusive", denied)
+    monkeypatch.setattr(folderlock.FolderLock, "_open", denied)
     before = snapshot(finished)
     code, _, err = run_navrl(["train", TINY, "--episodes", "2", "--out", str(finished),
                               "--force", "-q"], capsys)
@@ -102,7 +102,7 @@ def test_force_when_moving_aside_fails_midway_puts_everything_back(finished, cap
     real, moved = os.replace, []
 
     def flaky(src, dst):
-        if ".replaced" in str(dst):
+        if ".replacing" in str(dst):
             moved.append(src)
             if len(moved) == 3:
                 raise PermissionError(13, "Permission denied")
@@ -114,7 +114,7 @@ def test_force_when_moving_aside_fails_midway_puts_everything_back(finished, cap
                               "--force", "-q"], capsys)
     one_line(code, err, "cannot move the previous run aside", "unchanged")
     assert snapshot(finished) == before
-    assert not (finished / ".replaced").exists()
+    assert not (finished / ".replaced").exists() and not (finished / ".replacing").exists()
 
 
 def test_read_only_folder_really_refused_when_not_root(finished, capsys):
