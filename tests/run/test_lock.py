@@ -73,6 +73,33 @@ def test_a_folder_locked_by_a_live_process_is_refused_until_that_process_dies(tm
     assert (out / "weights.npz").is_file() and not (out / LOCK).exists()
 
 
+# takes a run folder's lock, forks a child that lives on, and dies by SIGKILL
+FORKS = ("import os, signal, sys, time\n"
+         "from navrl.run.rundir import RunDir\n"
+         "RunDir(sys.argv[1]).lock()\n"
+         "child = os.fork()\n"
+         "if child == 0:\n"
+         "    time.sleep(600)\n"
+         "    os._exit(0)\n"
+         "print(child, flush=True)\n"
+         "os.kill(os.getpid(), signal.SIGKILL)\n")
+
+
+def test_a_forked_child_that_outlives_its_run_does_not_keep_the_lock(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    proc = subprocess.Popen([sys.executable, "-c", FORKS, str(out)], env=ENV,
+                            stdout=subprocess.PIPE, text=True)
+    child = int(proc.stdout.readline())
+    assert proc.wait(timeout=60) == -signal.SIGKILL
+    try:
+        os.kill(child, 0)  # alive, holding a copy of every descriptor it was forked with
+        Trainer(tiny(), out).run()
+        assert (out / "weights.npz").is_file()
+    finally:
+        os.kill(child, signal.SIGKILL)
+
+
 @pytest.mark.parametrize("says", ["pid 1", "a live pid", "garbage", "empty"])
 def test_a_lock_file_that_no_process_holds_never_blocks_a_run(tmp_path, capsys, says):
     """`echo 1 > R/lock`, or a pid reused by an unrelated live process after a restart."""
