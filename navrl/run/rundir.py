@@ -56,7 +56,8 @@ MOVING = ".replacing"  # ... while they are being moved there
 DISCARDED = ".discarded"  # ... while they are being deleted
 # what --force moves aside, and whose temporary files a killed run may leave
 REPLACEABLE = RUN_FILES + ("config.yaml", "progress.csv")
-_ASIDE = (LOCK, REPLACED, MOVING, DISCARDED)
+_DEBRIS = (REPLACED, MOVING, DISCARDED)  # what a --force run killed mid-way leaves
+_ASIDE = (LOCK, *_DEBRIS)  # not a run's files
 
 
 def next_free_dir(base: Path) -> Path:
@@ -103,7 +104,7 @@ def tidy_folder(folder: Path) -> None:
         names = os.listdir(folder)
     except OSError:
         return
-    if not any(n in _ASIDE[1:] or temporary_of(n) in REPLACEABLE for n in names):
+    if not any(n in _DEBRIS or temporary_of(n) in REPLACEABLE for n in names):
         return
     run = RunDir(folder)
     if run.try_lock():
