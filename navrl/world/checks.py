@@ -9,6 +9,7 @@ gets the same one-line message.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
 from dataclasses import dataclass
@@ -19,7 +20,7 @@ from navrl.errors import WorldError
 from navrl.kernels import geometry
 from navrl.world.layout import StaticLayout, static_layout
 from navrl.world.quote import fmt, show
-from navrl.world.schema import Obstacle, Point, World
+from navrl.world.schema import UNREAD, Obstacle, Point, World
 from navrl.world.tour import check_graph_work
 
 # Slack in "inside the arena" and "a whole number of levels": far below any length a world file
@@ -81,6 +82,7 @@ def check_world(world: World, file: str) -> None:
     check_missions(world, file, arena, layout)
     check_schedule(world, file)
     check_replay_window(world, file)
+    check_unread_agent_keys(world, file)
 
 
 def check_thresholds(world: World, file: str) -> None:
@@ -354,3 +356,24 @@ def check_replay_window(world: World, file: str) -> None:
         raise WorldError(file, "navigator.replay_steps",
                          f"must be > agent.n_step = {n} (got {steps}): the replay grid holds "
                          f"each n-step window and the state it bootstraps from")
+
+
+def check_unread_agent_keys(world: World, file: str) -> None:
+    """An ``agent`` key that the chosen learner does not read (its field's ``unread_by``)
+    keeps its default, and one it always acts as a value of says that value: any other value
+    would be ignored without a word."""
+    learner = world.train.profile
+    for fl in dataclasses.fields(world.agent):
+        unread = fl.metadata.get("unread_by", {})
+        if learner not in unread:
+            continue
+        value, acts_as = getattr(world.agent, fl.name), unread[learner]
+        if acts_as == UNREAD and value != fl.default:
+            raise WorldError(file, f"agent.{fl.name}",
+                             f"the {learner} learner (train.profile) does not read it; leave "
+                             f"it at {show(fl.default)} or train another profile "
+                             f"(got {show(value)})")
+        if acts_as != UNREAD and value != acts_as:
+            raise WorldError(file, f"agent.{fl.name}",
+                             f"the {learner} learner (train.profile) always uses "
+                             f"{show(acts_as)} (--profile {learner} sets it; got {show(value)})")

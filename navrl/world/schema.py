@@ -186,52 +186,70 @@ class ScheduleEntry:
     from_episode: int = f(1, "First episode (1-based) that runs this mission.", ge=1)
 
 
+# ``unread_by``: the learners (train.profile) that do not read a key, each with the value it
+# acts as (UNREAD: none, the key means nothing to it). world/checks.py refuses any other
+# value there, so that no setting is silently ignored.
+UNREAD = "unread"
+_PAPER = {"paper": UNREAD}
+_NAVIGATOR = {"navigator": UNREAD}
+_PAPER_AND_NAVIGATOR = {"paper": UNREAD, "navigator": UNREAD}
+
+
 @dataclass(frozen=True)
 class Agent:
     hidden: int = f(32, "Hidden units of the three-layer network.", ge=1, le=4096)
     activation: str = f("tanh", "Hidden activation.", choices=("tanh", "relu", "sigmoid"))
-    dtype: str = f("float64", "Network float type.", choices=("float32", "float64"))
-    alpha: float = f(0.5, "Eq. 4 learning rate alpha.", gt=0, le=1)
+    dtype: str = f("float64", "Network float type.", choices=("float32", "float64"),
+                   unread_by={"navigator": "float32"})
+    alpha: float = f(0.5, "Eq. 4 learning rate alpha.", gt=0, le=1, unread_by=_NAVIGATOR)
     gamma: float = f(0.9, "Discount factor gamma.", ge=0, lt=1)
     lr: float = f(0.01, "SGD step size eta.", gt=0, le=10)
-    optimizer: str = f("sgd", "Optimiser.", choices=("sgd", "momentum", "adam"))
-    momentum: float = f(0.9, "Momentum coefficient (optimizer: momentum).", ge=0, lt=1)
+    optimizer: str = f("sgd", "Optimiser.", choices=("sgd", "momentum", "adam"),
+                       unread_by={"navigator": "adam"})
+    momentum: float = f(0.9, "Momentum coefficient (optimizer: momentum).", ge=0, lt=1,
+                        unread_by=_NAVIGATOR)
     grad_clip: float | None = f(None, "Clip the gradient's global norm to this value.", gt=0)
     loss: str = f("squared", "Loss on the taken action's output.", choices=("squared", "huber"))
-    exploration: str = f("boltzmann", "Exploration rule.", choices=("boltzmann", "epsilon"))
+    exploration: str = f("boltzmann", "Exploration rule.", choices=("boltzmann", "epsilon"),
+                         unread_by={"navigator": "epsilon"})
     explore_start: float = f(1.0, "Temperature (boltzmann) or epsilon at episode 1.", ge=0)
     explore_decay: float = f(0.99, "Multiplied into the exploration value each episode.",
-                             gt=0, le=1)
+                             gt=0, le=1, unread_by=_NAVIGATOR)
     explore_min: float = f(0.05, "Floor of the exploration value.", ge=0)
     hybrid: bool = f(True, "Safe State: head straight for the waypoint (the paper's rule); "
                            "false lets the network act everywhere.")
     learn_safe_state: bool = f(False, "Also learn from Safe-State steps, each labelled with the "
                                       "network action whose turn is nearest the move made; "
-                                      "false: only the network's own choices train (SPEC).")
+                                      "false: only the network's own choices train (SPEC).",
+                              unread_by=_NAVIGATOR)
     # dqn profile
     replay_size: int = f(50000, "dqn: replay buffer capacity [transitions].", ge=1,
-                         le=10_000_000)
-    batch_size: int = f(64, "dqn: minibatch size.", ge=1, le=65536)
-    learning_starts: int = f(1000, "dqn: transitions stored before learning starts.", ge=0)
-    train_every: int = f(1, "dqn: environment steps between updates.", ge=1)
-    target_update: int = f(500, "dqn: updates between target-network copies.", ge=1)
-    double_q: bool = f(True, "dqn: double Q-learning target.")
+                         le=10_000_000, unread_by=_PAPER_AND_NAVIGATOR)
+    batch_size: int = f(64, "dqn: minibatch size.", ge=1, le=65536, unread_by=_PAPER)
+    learning_starts: int = f(1000, "dqn: transitions stored before learning starts.", ge=0,
+                             unread_by=_PAPER)
+    train_every: int = f(1, "dqn: environment steps between updates.", ge=1,
+                         unread_by=_PAPER_AND_NAVIGATOR)
+    target_update: int = f(500, "dqn: updates between target-network copies.", ge=1,
+                           unread_by=_PAPER_AND_NAVIGATOR)
+    double_q: bool = f(True, "dqn: double Q-learning target.", unread_by=_PAPER_AND_NAVIGATOR)
     updates_per_step: int = f(1, "dqn: minibatch updates made every train_every env steps; the "
                                  "replay ratio is batch_size x updates_per_step / (train_every "
                                  "x the transitions stored per step).", ge=1, le=1024,
-                              omit_default=True)
+                              omit_default=True, unread_by=_PAPER)
     n_step: int = f(1, "dqn: n-step returns: the target bootstraps after n steps of the same "
                        "world, summing their discounted rewards.", ge=1, le=64,
-                    omit_default=True)
+                    omit_default=True, unread_by=_PAPER)
     explore_decay_steps: int | None = f(
         None, "Exploration by env steps: from explore_start down to explore_min linearly over "
               "this many env steps (all worlds counted); null = per episode (explore_decay).",
         ge=1, le=10**12, omit_default=True)
     lr_decay_steps: int | None = f(
         None, "Step size by env steps: from lr down to lr_min linearly over this many env "
-              "steps; null = constant lr.", ge=1, le=10**12, omit_default=True)
+              "steps; null = constant lr.", ge=1, le=10**12, omit_default=True,
+        unread_by=_NAVIGATOR)
     lr_min: float = f(0.0, "The step size at the end of lr_decay_steps.", ge=0, le=10,
-                      omit_default=True)
+                      omit_default=True, unread_by=_NAVIGATOR)
 
 
 @dataclass(frozen=True)
