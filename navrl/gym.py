@@ -20,7 +20,8 @@ the zone of the current observation is SS, so the agent's choice only matters in
 everywhere and GOAL is never available.
 
 Seeding. ``reset(seed=s)`` selects run seed s and starts its episode 0; a plain ``reset()``
-starts the next episode index; ``reset(options={"episode": i})`` starts (replays) episode i.
+starts the next episode index; ``reset(options={"episode": i})`` starts (replays) episode i
+(an integer from 0 to 2**63 - 1; anything else is a ValueError).
 Episode i of seed s is a pure function of (s, i) (``navrl.kernels.rng``), so evaluation case i of
 ``navrl eval --seed s`` is ``reset(seed=s, options={"episode": i})``. The first reset without
 a seed draws a run seed from gymnasium's ``np_random``.
@@ -106,6 +107,22 @@ def _check_options(options: dict | None, allowed: tuple[str, ...]) -> dict:
     return options
 
 
+#: The largest episode index: the simulator counts episodes in int64 (as ``navrl eval``'s case
+#: ids).
+MAX_EPISODE = 2**63 - 1
+
+
+def _episode_index(value: Any, what: str) -> int:
+    """``value`` as an episode index (an integer 0..MAX_EPISODE, NumPy's included); anything
+    else (a float, a bool, None, a string, a larger integer) is one ValueError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{what} = {value!r}: an episode index is an integer, not "
+                         f"{type(value).__name__}")
+    if not 0 <= int(value) <= MAX_EPISODE:
+        raise ValueError(f"{what} = {value!r}: episode indices run from 0 to 2**63 - 1")
+    return int(value)
+
+
 def _episode_stats(ep: Episodes, j: int) -> dict[str, float]:
     return {"total_reward": float(ep.total_reward[j]), "steps": int(ep.steps[j]),
             "waypoints_reached": int(ep.waypoints_reached[j]),
@@ -158,9 +175,9 @@ class NavrlEnv(gymnasium.Env):
             if self.vec is None or run_seed != self.vec.seed:
                 self.vec = VecEnv(self.world, 1, run_seed, self.mission, autoreset=False)
             self._next_episode = 0
-        episode = int(options.get("episode", self._next_episode))
-        if episode < 0:
-            raise ValueError(f"options['episode'] = {episode}: episode indices start at 0")
+        episode = _episode_index(options.get("episode", self._next_episode),
+                                 "options['episode']" if "episode" in options
+                                 else "the next episode")
         self._next_episode = episode + 1
         obs = self.vec.reset(np.array([episode]))
         self._needs_reset = False
@@ -274,11 +291,15 @@ class NavrlVectorEnv(VectorEnv):
                 self.vec = VecEnv(self.world, self.num_envs, run_seed, self.mission)
         else:
             first = self.vec.next_episode
-        episodes = np.asarray(options.get("episodes", first + np.arange(self.num_envs)),
-                              np.int64)
-        if episodes.shape != (self.num_envs,) or (episodes < 0).any():
-            raise ValueError(f"options['episodes'] must be {self.num_envs} indices >= 0, "
-                             f"got {episodes.tolist()}")
+        if "episodes" in options:
+            given = options["episodes"]
+            if np.ndim(given) != 1 or len(given) != self.num_envs:
+                raise ValueError(f"options['episodes'] must be {self.num_envs} indices, got "
+                                 f"{given!r}")
+            episodes = np.array([_episode_index(e, f"options['episodes'][{i}]")
+                                 for i, e in enumerate(given)], np.int64)
+        else:
+            episodes = first + np.arange(self.num_envs, dtype=np.int64)
         obs = self.vec.reset(episodes)
         return obs.astype(np.float32), self._state_info()
 
@@ -286,8 +307,10 @@ class NavrlVectorEnv(VectorEnv):
         if self.vec is None:
             raise ResetNeeded("call reset() before step()")
         actions = np.asarray(actions)
-        if actions.shape != (self.num_envs,) or not self.action_space.contains(
-                actions.astype(self.action_space.dtype)):
+        # the space's own check, on the actions as given: as the single env refuses 1.0, a
+        # float or a string is refused here too, never truncated to an integer
+        if (actions.shape != (self.num_envs,) or not np.issubdtype(actions.dtype, np.integer)
+                or not self.action_space.contains(actions)):
             raise ValueError(f"actions must be {self.num_envs} integers in 0..{NUM_ACTIONS - 1}, "
                              f"got {actions!r}")
         env = self.vec

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 import subprocess
 import sys
 import warnings
@@ -304,3 +305,57 @@ def test_vector_reset_options_and_plain_reset_continue_the_count():
     frames = NavrlVectorEnv(make_world(), 2, render_mode="ansi")
     frames.reset(seed=0)
     assert len(frames.render()) == 2
+
+
+# --------------------------------------------------------------------------- hostile callers
+@pytest.mark.parametrize("noise", [0.0, 0.05], ids=["exact", "noisy"])
+def test_a_single_env_pickles_mid_episode_and_the_copy_steps_on_alike(noise):
+    # the copy is the same episode in the same state: both give the same transitions after it
+    env = NavrlEnv(make_world({"sensors.noise_std": noise}))
+    env.reset(seed=SEED, options={"episode": 2})
+    actions = actions_for(3, 40)
+    env.step(int(actions[0]))
+    copy = pickle.loads(pickle.dumps(env))
+    assert np.array_equal(copy.vec.last_scan.ray_range, env.vec.last_scan.ray_range)
+    for a in actions[1:]:
+        mine, theirs = env.step(int(a)), copy.step(int(a))
+        assert np.array_equal(mine[0], theirs[0])
+        assert mine[1:4] == theirs[1:4]
+        if mine[2] or mine[3]:
+            break
+
+
+@pytest.mark.parametrize("actions", [[1.7, 2.2, 5.9, 0.1], [1.0, 2.0, 5.0, 0.0],
+                                     ["1", "2", "5", "0"], [0, 1, 2, 6], [0, 1, 2, -1]],
+                         ids=["floats", "whole-floats", "strings", "too-large", "negative"])
+def test_vector_env_refuses_what_the_single_env_refuses(actions):
+    single = NavrlEnv(make_world())
+    single.reset(seed=SEED)
+    assert any(not single.action_space.contains(a) for a in actions)
+    venv = NavrlVectorEnv(make_world(), 4)
+    venv.reset(seed=SEED)
+    before = venv.vec.steps.copy()
+    with pytest.raises(ValueError, match="4 integers"):
+        venv.step(actions)
+    assert np.array_equal(venv.vec.steps, before)  # nothing ran
+    venv.step(np.array([1, 2, 5, 0], np.int32))  # integers of any width still run
+    assert np.array_equal(venv.vec.steps, before + 1)
+
+
+@pytest.mark.parametrize("episode", [2**63, 10**30, None, 1.7, 3.0, True, "3", -1],
+                         ids=["2**63", "10**30", "None", "1.7", "3.0", "True", "str", "-1"])
+def test_reset_episode_must_be_an_int64_index(episode):
+    env = NavrlEnv(make_world())
+    with pytest.raises(ValueError, match="episode"):
+        env.reset(seed=SEED, options={"episode": episode})
+    venv = NavrlVectorEnv(make_world(), 2)
+    with pytest.raises(ValueError, match="episode"):
+        venv.reset(seed=SEED, options={"episodes": [0, episode]})
+
+
+def test_reset_takes_the_largest_int64_episode_and_numpy_integers():
+    env = NavrlEnv(make_world())
+    _, info = env.reset(seed=SEED, options={"episode": 2**63 - 1})
+    assert info["episode_index"] == 2**63 - 1
+    _, info = env.reset(seed=SEED, options={"episode": np.uint8(5)})
+    assert info["episode_index"] == 5

@@ -8,6 +8,7 @@ skip shapes that cannot be within range or nearest (see ``_contact``).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -21,6 +22,15 @@ _PI = math.pi
 _TWO_PI = 2 * math.pi
 _cos, _sin, _sqrt, _copysign = math.cos, math.sin, math.sqrt, math.copysign
 _arctan2, _hypot = np.arctan2, np.hypot  # NumPy's: math's differ in the last bit at times
+
+
+def _ray_ranges(wall_hit: list, obst_hit: list, k: int, rng_: float) -> list:
+    """The first ``k`` rays' ranges: min(wall, obstacle, sensor range)."""
+    out = []
+    for w, o in zip(wall_hit[:k], obst_hit[:k]):
+        v = w if w <= o else o
+        out.append(v if v <= rng_ else rng_)
+    return out
 
 
 class OneSensing:
@@ -205,13 +215,8 @@ class OneSensing:
         v = wall_hit[k] if wall_hit[k] <= obst_hit[k] else obst_hit[k]
         visible = (v if v <= rng_ else rng_) >= (t_dist if t_dist <= rng_ else rng_)
 
-        def ray_ranges() -> list:
-            out = []
-            for w, o in zip(wall_hit[:k], obst_hit[:k]):
-                v = w if w <= o else o
-                out.append(v if v <= rng_ else rng_)
-            return out
-
+        # a partial of a module function, not a closure: an env holding it still pickles
+        ray_ranges = functools.partial(_ray_ranges, wall_hit, obst_hit, k, rng_)
         sector, wall = [], []
         if self.noise_std > 0:
             ctr = np.uint64(self.steps) * np.uint64(k) + np.arange(k, dtype=np.uint64)
