@@ -17,6 +17,7 @@ from navrl.agent import mlp
 from navrl.agent.guide import Guide
 from navrl.agent.navsense import GOAL_OUTPUT, NAV_ACTIONS, NavSensor, obs_size
 from navrl.agent.policies import Policy, PotentialFieldPolicy
+from navrl.agent.settings import navigator_of
 from navrl.agent.shield import Shield
 from navrl.agent.weights import load_weights, save_weights
 from navrl.errors import WeightsError
@@ -96,10 +97,10 @@ class NavPolicy(Policy):
     def load(cls, path, meta: dict | None = None, params=None) -> NavPolicy:
         if meta is None or params is None:
             params, meta = load_weights(path)
-        try:
-            cfg = navigator_settings(meta)
-        except (TypeError, ValueError, KeyError) as e:
-            raise WeightsError(str(path), f"unreadable navigator settings ({e})") from None
+        if not isinstance(meta.get("navigator"), dict):
+            raise WeightsError(str(path), "metadata navigator: missing; a navigator's weights "
+                                          "carry the settings it acts with")
+        cfg = navigator_settings(meta, str(path))
         d = obs_size(robot_world(meta), cfg)
         if meta["layer_sizes"][0] != d or meta["layer_sizes"][2] != len(NAV_ACTIONS):
             raise WeightsError(str(path), f"layer sizes {meta['layer_sizes']} do not fit the "
@@ -108,11 +109,10 @@ class NavPolicy(Policy):
         return cls(params, meta["activation"], cfg, bool(meta.get("hybrid", True)))
 
 
-def navigator_settings(meta: dict) -> Navigator:
-    """The Navigator section a weights file was trained with."""
-    data = dict(meta["navigator"])
-    data["rear_deg"] = tuple(float(a) for a in data["rear_deg"])
-    return Navigator(**data)
+def navigator_settings(meta: dict, file: str = "<weights>") -> Navigator:
+    """The Navigator section a weights file was trained with (validated as a world file's;
+    WeightsError naming the field else)."""
+    return navigator_of(meta, file)
 
 
 def robot_world(meta: dict) -> World:

@@ -16,7 +16,7 @@ import json
 from typing import Any
 
 from navrl.errors import WeightsError, WorldError
-from navrl.world.loader import apply_overrides, world_to_dict
+from navrl.world.loader import apply_overrides, convert_setting, world_to_dict
 from navrl.world.schema import Navigator, World
 
 #: Dotted keys (a section means every key in it) that a network depends on.
@@ -61,6 +61,28 @@ def settings_of(meta: dict) -> dict[str, Any]:
     if isinstance(meta.get("config"), dict):
         return {k: v for k, v in _leaves(meta["config"]).items() if _carried(k)}
     return {}
+
+
+def check_carried(meta: dict, file: str) -> None:
+    """The settings a weights file carries, checked as a world file's fields are (type, bounds,
+    choices): each carried key of its ``config``, and its ``navigator`` section whole; else
+    WeightsError naming the field (``metadata config.sensors.range``)."""
+    for key, value in sorted(settings_of(meta).items()):
+        try:
+            convert_setting(key, value, file)
+        except WorldError as e:
+            raise WeightsError(file, f"metadata config.{e.key}: {e.message}") from None
+    if "navigator" in meta:
+        navigator_of(meta, file)
+
+
+def navigator_of(meta: dict, file: str) -> Navigator:
+    """The Navigator section a weights file was trained with, validated as a world file's
+    ``navigator`` section (keys it predates take their defaults); WeightsError else."""
+    try:
+        return convert_setting("navigator", meta["navigator"], file)
+    except WorldError as e:
+        raise WeightsError(file, f"metadata {e.key}: {e.message}") from None
 
 
 def _set_by(key: str, explicit: list[str]) -> str | None:

@@ -130,10 +130,12 @@ def _parse_yaml(text: str, file: str, key: str = "") -> Any:
         raise WorldError(file, key, f"refused YAML: {problem}") from None
 
 
-def read_yaml_file(file: str, kind: str = "world", needs: str = "missions") -> Any:
-    """The data of a YAML file read within the limits: UTF-8, not empty (a ``kind`` needs at
-    least ``needs``), the strict reader's rules; WorldError naming the file else."""
-    raw = read_limited(file, kind)
+def read_yaml_file(file: str, kind: str = "world", needs: str = "missions",
+                   limit: int = MAX_FILE_BYTES) -> Any:
+    """The data of a YAML file read within the limits (at most ``limit`` bytes): UTF-8, not
+    empty (a ``kind`` needs at least ``needs``), the strict reader's rules; WorldError naming
+    the file else."""
+    raw = read_limited(file, kind, limit)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -150,12 +152,13 @@ def load_world(path: str | os.PathLike[str]) -> World:
     return parse_world(read_yaml_file(file), file)
 
 
-def read_limited(file: str, kind: str = "world") -> bytes:
-    """The bytes of a regular file of at most MAX_FILE_BYTES, read at most limit + 1 bytes.
+def open_limited(file: str, kind: str = "world", limit: int | None = MAX_FILE_BYTES
+                 ) -> typing.BinaryIO:
+    """``file`` open for reading (binary, unbuffered), once it is known to be a regular file of
+    at most ``limit`` bytes (None: any size); WorldError naming the file else.
 
     Streams and special files (/dev/zero, a pipe, a FIFO, a socket) are refused before any
-    read: their size says nothing, and a FIFO's open would block. A regular file that grows
-    past its ``st_size`` is still read only up to the limit + 1 byte, and refused.
+    read: their size says nothing, and a FIFO's open would block.
     """
     try:
         # O_NONBLOCK: opening a FIFO with no writer must not hang; fstat of the open file
@@ -168,25 +171,33 @@ def read_limited(file: str, kind: str = "world") -> bytes:
                else f"is {_special_kind(st.st_mode)}, not a regular file; {kind} files must "
                     f"be regular files" if not stat.S_ISREG(st.st_mode)
                else f"file is {st.st_size} bytes; {kind} files are limited to "
-                    f"{MAX_FILE_BYTES} bytes" if st.st_size > MAX_FILE_BYTES
+                    f"{limit} bytes" if limit is not None and st.st_size > limit
                else "")
     if problem:
         os.close(fd)
         raise WorldError(file, "", problem)
-    with os.fdopen(fd, "rb", buffering=0) as fh:
+    os.set_blocking(fd, True)
+    return os.fdopen(fd, "rb", buffering=0)
+
+
+def read_limited(file: str, kind: str = "world", limit: int = MAX_FILE_BYTES) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes, read at most limit + 1 bytes
+    (``open_limited``). A regular file that grows past its ``st_size`` is still read only up
+    to the limit + 1 byte, and refused.
+    """
+    with open_limited(file, kind, limit) as fh:
         try:
-            os.set_blocking(fd, True)
             raw = b""
-            while len(raw) <= MAX_FILE_BYTES:  # a file growing while read stops at limit + 1
-                chunk = fh.read(MAX_FILE_BYTES + 1 - len(raw))
+            while len(raw) <= limit:  # a file growing while read stops at limit + 1
+                chunk = fh.read(limit + 1 - len(raw))
                 if not chunk:
                     break
                 raw += chunk
         except OSError as exc:
             raise WorldError(file, "", f"cannot read: {exc.strerror or exc}") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise WorldError(file, "", f"file is over {MAX_FILE_BYTES} bytes; {kind} files are "
-                                   f"limited to {MAX_FILE_BYTES} bytes")
+    if len(raw) > limit:
+        raise WorldError(file, "", f"file is over {limit} bytes; {kind} files are "
+                                   f"limited to {limit} bytes")
     return raw
 
 
@@ -242,6 +253,31 @@ def apply_overrides(world: World, assignments: list[str]) -> World:
         _set_path(data, key, _parse_yaml(text, OVERRIDE_FILE, key))
     new = _to_world(data, OVERRIDE_FILE)
     return dataclasses.replace(new, source=world.source)
+
+
+def convert_setting(key: str, value: Any, file: str) -> Any:
+    """One setting at dotted ``key`` (``sensors.range``), validated and converted as the field
+    of a world file is (type, bounds, choices), without the cross-field checks: a setting
+    written elsewhere (a weights file's) gets the world file's rules. WorldError naming
+    ``key`` else (an unknown key gets a did-you-mean)."""
+    cls: Any = World
+    parts = key.split(".")
+    for i, name in enumerate(parts):
+        hints, every = _schema_of(cls)
+        fields = {n: fl for n, fl in every.items() if not fl.metadata.get("internal")}
+        where = ".".join(parts[:i + 1])
+        if name not in fields:
+            close = difflib.get_close_matches(name, list(fields), n=1)
+            hint = f"did you mean {close[0]!r}?" if close else "allowed: " + ", ".join(fields)
+            raise WorldError(file, where, f"unknown key ({hint})")
+        tp = hints[name]
+        if i == len(parts) - 1:
+            return _convert(value, tp, fields[name].metadata, where, file)
+        inner = [a for a in typing.get_args(tp) if a is not type(None)] or [tp]
+        if not dataclasses.is_dataclass(inner[0]):
+            raise WorldError(file, where, f"is a setting, not a section (got {key!r})")
+        cls = inner[0]
+    raise WorldError(file, key, "empty key")
 
 
 _PART = re.compile(r"([^.\[\]]+)((?:\[\d+\])*)")

@@ -339,3 +339,116 @@ def test_learner_checkpoint_through_a_file_resumes_bit_identically(tmp_path):
         resumed.observe(*batch)
     for k in mlp.PARAM_KEYS:
         np.testing.assert_array_equal(resumed.params[k], straight.params[k])
+
+
+# --------------------------------------------------------------------------- size bounds
+def _npy(array: np.ndarray, pad: int = 0) -> bytes:
+    """``array`` as .npy bytes, with ``pad`` zero bytes after its data (np.load ignores
+    them: only the CRC and the size say they are there)."""
+    buf = io.BytesIO()
+    np.save(buf, array)
+    return buf.getvalue() + bytes(pad)
+
+
+def _zip(path, members: dict[str, bytes], deflated: tuple[str, ...] = ()) -> None:
+    with zipfile.ZipFile(path, "w") as z:
+        for name, data in members.items():
+            z.writestr(name + ".npy", data, zipfile.ZIP_DEFLATED if name in deflated
+                       else zipfile.ZIP_STORED)
+
+
+def _opened_members(monkeypatch) -> list[str]:
+    """The zip members anything opens from now on (each read of a member starts there)."""
+    opened: list[str] = []
+    real = zipfile.ZipFile.open
+
+    def watched(self, name, *args, **kwargs):
+        opened.append(getattr(name, "filename", name))
+        return real(self, name, *args, **kwargs)
+
+    monkeypatch.setattr(zipfile.ZipFile, "open", watched)
+    return opened
+
+
+def test_a_zip_bomb_is_refused_by_its_declared_size_before_it_is_unpacked(tmp_path, monkeypatch):
+    # W1 holds its 16 x 32 floats and then 64 MiB of zeros: deflated, the file is ~70 KB; the
+    # metadata declares 16 x 32 x 8 = 4,096 bytes for it, so the zip directory's size alone
+    # (about 64 MiB) refuses it, and the member is never opened
+    good = tmp_path / "good.npz"
+    save_weights(good, _params(), META)
+    arrays = _arrays_of(good)
+    members = {k: _npy(v) for k, v in arrays.items()}
+    members["W1"] = _npy(arrays["W1"], pad=64 * 2**20)
+    path = tmp_path / "bomb.npz"
+    _zip(path, members, deflated=("W1",))
+    assert path.stat().st_size < 2**20
+    opened = _opened_members(monkeypatch)
+    with pytest.raises(WeightsError) as exc_info:
+        load_weights(path)
+    _assert_one_line_error(path, exc_info, "'W1' unpacks to", "4096 bytes its metadata declares")
+    assert "W1.npy" not in opened
+
+
+def test_deflated_members_within_their_declared_sizes_still_load(tmp_path):
+    # a file re-saved with np.savez_compressed: every member compressed, none larger than
+    # the metadata says
+    good = tmp_path / "good.npz"
+    save_weights(good, _params(), META)
+    arrays = _arrays_of(good)
+    path = tmp_path / "compressed.npz"
+    np.savez_compressed(path, **arrays)
+    params, meta = load_weights(path)
+    for k in mlp.PARAM_KEYS:
+        np.testing.assert_array_equal(params[k], arrays[k])
+    assert meta["layer_sizes"] == [16, 32, 6]
+
+
+def test_a_network_larger_than_any_navrl_builds_is_refused_unread(tmp_path, monkeypatch):
+    # agent.hidden is at most 4,096: a file declaring a million hidden units is refused by its
+    # metadata before any array is opened
+    good = tmp_path / "good.npz"
+    meta = save_weights(good, _params(), META)
+    arrays = _arrays_of(good)
+    arrays["metadata"] = _meta_array({**meta, "layer_sizes": [16, 10**6, 6]})
+    path = tmp_path / "w.npz"
+    _write_npz(path, arrays)
+    opened = _opened_members(monkeypatch)
+    with pytest.raises(WeightsError) as exc_info:
+        load_weights(path)
+    _assert_one_line_error(path, exc_info, "at most 4096 hidden")
+    assert opened == ["metadata.npy"]
+
+
+def test_an_npy_header_declaring_more_than_its_member_holds_is_refused_unallocated(tmp_path):
+    # the header says 10**12 floats (8 TB) in a member of a few hundred bytes: refused from
+    # the header, before numpy would allocate the array
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(header, {"descr": "<f8", "fortran_order": False,
+                                                  "shape": (10**12,)})
+    path = tmp_path / "checkpoint.npz"
+    _zip(path, {"trainer.obs": header.getvalue() + bytes(64)})
+    with pytest.raises(WeightsError) as exc_info:
+        read_npz(path)
+    _assert_one_line_error(path, exc_info, "trainer.obs", "header declares")
+
+
+def test_a_checkpoint_member_unpacking_past_its_stored_size_is_refused(tmp_path, monkeypatch):
+    # navrl writes checkpoints uncompressed: a member's data can take no more than its bytes
+    # in the file, so a deflated member (a bomb) is refused by the zip directory alone
+    path = tmp_path / "checkpoint.npz"
+    _zip(path, {"a": _npy(np.arange(3.0)), "b": _npy(np.zeros(2**20))}, deflated=("b",))
+    opened = _opened_members(monkeypatch)
+    with pytest.raises(WeightsError) as exc_info:
+        read_npz(path)
+    _assert_one_line_error(path, exc_info, "'b' unpacks to", "stored size")
+    assert "b.npy" not in opened
+
+
+def test_a_fortran_order_array_reads_back_as_saved(tmp_path):
+    path = tmp_path / "checkpoint.npz"
+    array = np.asfortranarray(np.arange(12.0).reshape(3, 4))
+    atomic_save_npz(path, {"f": array, "s": np.array("text"), "e": np.zeros((0, 5))})
+    back = read_npz(path)
+    np.testing.assert_array_equal(back["f"], array)
+    assert back["f"].flags.f_contiguous and back["f"].flags.writeable
+    assert back["s"] == np.array("text") and back["e"].shape == (0, 5)

@@ -6,6 +6,8 @@ one line naming the file and the field, exit 2, nothing written."""
 from __future__ import annotations
 
 import copy
+import json
+import re
 
 import numpy as np
 import pytest
@@ -16,6 +18,7 @@ from navrl.errors import WeightsError
 
 TINY = str(WORLDS / "tiny.yaml")
 PARAMS, META = load_weights(WEIGHTS / "a-paper.npz")
+NAV_PARAMS, NAV_META = load_weights(WEIGHTS / "navigator.npz")
 BASE_META = {k: v for k, v in META.items()
              if k not in ("format_version", "layer_sizes", "dtype", "navrl_version")}
 
@@ -46,11 +49,42 @@ def one_line(code, out, err, *fragments) -> None:
         assert fragment in err, err
 
 
+def write_raw(tmp_path, text: str, params=None, name: str = "w.npz") -> str:
+    """A weights file whose metadata is ``text`` as written (save_weights would refuse NaN or
+    nesting JSON cannot encode)."""
+    path = tmp_path / name
+    arrays = dict(params or PARAMS)
+    arrays["metadata"] = np.frombuffer(text.encode(), np.uint8)
+    np.savez(path, **arrays)
+    return str(path)
+
+
+def full_meta(**changes) -> dict:
+    return {**META, **changes}
+
+
 BAD = {
     "7-outputs": (lambda tmp: write(tmp, grown(7)), "7 outputs"),
     "activation": (lambda tmp: write(tmp, activation="swish"), "activation 'swish'"),
+    "activation-null": (lambda tmp: write(tmp, activation=None), "activation None"),
     "config-list": (lambda tmp: write(tmp, config=[1, 2]), "config is a list"),
     "config-robot": (lambda tmp: write(tmp, config__robot=5), "config.robot is a int"),
+    # the carried settings obey the world file's schema: types, bounds, known keys
+    "sensors-range-text": (lambda tmp: write(tmp, config__sensors__range="far"),
+                           "config.sensors.range: must be a number (got 'far')"),
+    "sensors-range-negative": (lambda tmp: write(tmp, config__sensors__range=-1.0),
+                               "config.sensors.range: must be > 0"),
+    "sensors-unknown-key": (lambda tmp: write(tmp, config__sensors__rnage=2.0),
+                            "config.sensors.rnage: unknown key (did you mean 'range'?)"),
+    "encoding-choice": (lambda tmp: write(tmp, config__perception__target_regions="all"),
+                        "config.perception.target_regions: must be one of"),
+    "hybrid-text": (lambda tmp: write(tmp, hybrid="no"), "hybrid 'no'"),
+    "deep-json": (lambda tmp: write_raw(tmp, json.dumps(full_meta())[:-1] + ', "x": '
+                                        + "[" * 5000 + "]" * 5000 + "}"),
+                  "nested deeper than 32"),
+    "nan-range": (lambda tmp: write_raw(tmp, json.dumps(full_meta(config={
+        **META["config"], "sensors": {**META["config"]["sensors"], "range": float("nan")}}))),
+        "config.sensors.range: must be a finite number (got nan)"),
 }
 
 
@@ -58,7 +92,7 @@ BAD = {
 def test_load_weights_refuses_metadata_the_network_cannot_be_run_by(tmp_path, name):
     make, fragment = BAD[name]
     path = make(tmp_path)
-    with pytest.raises(WeightsError, match=fragment.replace("(", r"\(")):
+    with pytest.raises(WeightsError, match=re.escape(fragment)):
         load_weights(path)
 
 
@@ -99,3 +133,42 @@ def test_init_weights_of_the_same_network_still_start_a_run(tmp_path, capsys):
     code, _, err = run_navrl(["train", "b", "--init", "a-paper", "--episodes", "1", "-q",
                               "--out", str(tmp_path / "run")], capsys)
     assert code == 0, err
+
+
+def navigator_file(tmp_path, drop: str | None = None, **navigator) -> str:
+    meta = {**NAV_META, "navigator": {**NAV_META["navigator"], **navigator}}
+    meta.pop(drop, None)
+    return write_raw(tmp_path, json.dumps(meta), NAV_PARAMS, "nav.npz")
+
+
+@pytest.mark.parametrize("make, fragment", [
+    (lambda tmp: navigator_file(tmp, drop="activation"), "no activation"),
+    (lambda tmp: navigator_file(tmp, margin="0.1"), "navigator.margin: must be a number"),
+    (lambda tmp: navigator_file(tmp, prefer="0.1"), "navigator.prefer: must be a number"),
+    (lambda tmp: navigator_file(tmp, blind_deg="20"), "navigator.blind_deg: must be a number"),
+    (lambda tmp: navigator_file(tmp, margin=float("nan")),
+     "navigator.margin: must be a finite number (got nan)"),
+    (lambda tmp: navigator_file(tmp, margin=11.0), "navigator.margin: must be <= 10"),
+    (lambda tmp: navigator_file(tmp, rear_deg="all"), "navigator.rear_deg: must be a list"),
+    (lambda tmp: navigator_file(tmp, margni=0.1), "navigator.margni: unknown key"),
+], ids=["no-activation", "margin-text", "prefer-text", "blind-text", "margin-nan",
+        "margin-over", "rear-text", "typo"])
+def test_a_navigator_file_carries_settings_a_world_file_could_hold(tmp_path, capsys, make,
+                                                                   fragment):
+    # the shield acts with these: a NaN margin would pass every comparison and collide
+    path = make(tmp_path)
+    with pytest.raises(WeightsError, match=re.escape(fragment)):
+        load_weights(path)
+    one_line(*run_navrl(["eval", "a", "--weights", path, "--episodes", "1"], capsys), path,
+             fragment)
+
+
+def test_the_shipped_navigator_still_loads_with_its_settings():
+    from navrl.agent.navpolicy import NavPolicy
+    from navrl.world.schema import Navigator
+
+    policy = NavPolicy.load(WEIGHTS / "navigator.npz")
+    for name, value in NAV_META["navigator"].items():  # every key the file holds, as written
+        got = getattr(policy.cfg, name)
+        assert (list(got) if isinstance(got, tuple) else got) == value
+    assert isinstance(policy.cfg, Navigator)
