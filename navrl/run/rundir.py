@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import errno
 import io
 import json
 import os
@@ -33,8 +34,16 @@ import yaml
 
 from navrl.agent import weights as wfile
 from navrl.atomic import append_at, atomic_save_npz, atomic_write_text, create_exclusive
-from navrl.errors import RunDirError, WeightsError
-from navrl.world.loader import parse_world, world_to_dict
+from navrl.errors import RunDirError, WeightsError, WorldError
+from navrl.world.loader import (
+    MAX_FILE_BYTES,
+    MAX_INT,
+    open_limited,
+    parse_world,
+    read_limited,
+    read_yaml_file,
+    world_to_dict,
+)
 from navrl.world.schema import World
 
 CHECKPOINT_FORMAT = 3  # 3: episodes.csv is appended; the checkpoint holds its valid length
@@ -48,6 +57,28 @@ _TEXT_FIELDS = {"mission", "outcome"}
 
 LOCK = "lock"
 REPLACED = ".replaced"
+#: config.yaml, summary.json, timing.json: navrl writes config.yaml as block YAML, at most 3.4
+#: times the world file it resolves (measured), so eight times a world file's limit holds any.
+RUN_FILE_BYTES = 8 * MAX_FILE_BYTES
+RUN_FILE = "run folder"  # how the bounded reader names what it refused: "run folder files"
+
+
+def read_run_file(path: Path, limit: int | None = RUN_FILE_BYTES) -> bytes:
+    """The bytes of a run-folder file through the bounded reader world files use: a regular
+    file (a FIFO, a device or a folder is refused without blocking) of at most ``limit``
+    bytes (None: any size); RunDirError naming the file else (FileNotFoundError when it is
+    not there, for callers to whom a missing file is normal)."""
+    if not os.path.lexists(path):
+        raise FileNotFoundError(errno.ENOENT, os.strerror(errno.ENOENT), str(path))
+    try:
+        if limit is None:
+            with open_limited(str(path), RUN_FILE, None) as fh:
+                return fh.read()
+        return read_limited(str(path), RUN_FILE, limit)
+    except WorldError as e:
+        raise RunDirError(str(e)) from None
+    except OSError as e:
+        raise RunDirError(f"{path}: cannot read ({e.strerror or e})") from None
 
 
 def next_free_dir(base: Path) -> Path:
@@ -251,10 +282,10 @@ class RunDir:
             raise RunDirError(f"{self.path}: nothing to resume (no checkpoint.npz and "
                               "config.yaml); start a new run without --resume")
         try:
-            data = yaml.safe_load(cfg.read_text())
-        except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
-            raise RunDirError(f"{cfg}: unreadable ({' '.join(str(e).split())[:200]}); the run "
-                              "folder was changed: start a new run") from None
+            data = read_yaml_file(str(cfg), "run config", "missions", RUN_FILE_BYTES)
+        except WorldError as e:
+            raise RunDirError(f"{cfg}: unreadable ({e.message[:200]}); the run folder was "
+                              "changed: start a new run") from None
         stored = parse_world(data, str(cfg))
         return replace(stored, source=source or stored.source)
 
@@ -281,7 +312,12 @@ class RunDir:
         value. Anything past ``valid_bytes`` came after the checkpoint and is ignored."""
         path = self.file("episodes.csv")
         try:
-            with open(path, "rb") as fh:
+            with open_limited(str(path), RUN_FILE, None) as fh:
+                size = os.fstat(fh.fileno()).st_size
+                if valid_bytes > size:
+                    raise RunDirError(f"{path}: {size} bytes, but the checkpoint counts "
+                                      f"{valid_bytes} valid; the run folder was changed: start "
+                                      "a new run without --resume")
                 data = fh.read(valid_bytes)
             reader = csv.DictReader(io.StringIO(data.decode()))
             rows = {}
@@ -293,6 +329,9 @@ class RunDir:
         except KeyError as e:
             raise RunDirError(f"{path}: episode {e} of the checkpoint is missing; the run "
                               "folder was changed: start a new run without --resume") from None
+        except WorldError as e:
+            raise RunDirError(f"{e}; the run folder was changed: start a new run without "
+                              "--resume") from None
         except (OSError, ValueError, TypeError, UnicodeDecodeError) as e:
             raise RunDirError(f"{path}: unreadable ({' '.join(str(e).split())}); the run "
                               "folder was changed: start a new run without --resume") from None
@@ -300,12 +339,17 @@ class RunDir:
     def append_validation(self, rows: list[dict], fields: list[str]) -> None:
         """Add rows to validation.csv (small: rewritten whole)."""
         path = self.file("validation.csv")
-        old = path.read_text() if path.exists() else csv_lines([], fields, header=True)
+        old = self.read_validation() or csv_lines([], fields, header=True)
         atomic_write_text(path, old + csv_lines(rows, fields, header=False))
 
     def read_validation(self) -> str:
-        path = self.file("validation.csv")
-        return path.read_text() if path.exists() else ""
+        try:
+            return read_run_file(self.file("validation.csv"), None).decode()
+        except FileNotFoundError:
+            return ""
+        except UnicodeDecodeError as e:
+            raise RunDirError(f"{self.file('validation.csv')}: not UTF-8 text ({e.reason})"
+                              ) from None
 
     def restore_validation(self, text: str) -> None:
         """Put validation.csv back as a checkpoint knew it (rows past it came after)."""
@@ -333,6 +377,7 @@ class RunDir:
             got = meta.get("format") if isinstance(meta, dict) else None
             raise WeightsError(str(path), f"checkpoint format {got} is not supported (this "
                                           f"navrl reads {CHECKPOINT_FORMAT})")
+        check_checkpoint_meta(str(path), meta)
         return data, meta
 
     # ------------------------------------------------------------------ results
@@ -345,10 +390,77 @@ class RunDir:
         """The wall time a resumed run had already spent (0 when timing.json is unreadable:
         it is informative only)."""
         try:
-            value = float(json.loads(self.file("timing.json").read_text())["elapsed_s"])
-        except (OSError, ValueError, KeyError, TypeError):
-            return 0.0
+            value = float(json.loads(read_run_file(self.file("timing.json")))["elapsed_s"])
+        except (OSError, RunDirError, ValueError, KeyError, TypeError, RecursionError):
+            return 0.0  # a FIFO or a device there is refused unread, not waited on
         return value if np.isfinite(value) and value >= 0 else 0.0
 
     def write_summary(self, summary: dict) -> None:
         atomic_write_text(self.file("summary.json"), json.dumps(summary, indent=2) + "\n")
+
+
+# --------------------------------------------------------------------------- checkpoint checks
+def _count(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= MAX_INT
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+
+
+#: The checkpoint metadata the trainer reads back, each with what it must be: a hand-edited
+#: value is refused by name before it reaches the run (not as Python's OverflowError).
+CHECKPOINT_FIELDS = {
+    "batched_steps": (_count, "an integer from 0 to 2^63 - 1"),
+    "next_episode": (_count, "an integer from 0 to 2^63 - 1"),
+    "csv_bytes": (_count, "an integer from 0 to 2^63 - 1 (episodes.csv's valid length)"),
+    "world_source": (lambda v: isinstance(v, str), "a string (the world file's path)"),
+    "validation_csv": (lambda v: isinstance(v, str), "a string (validation.csv's text)"),
+    "explore_rng": (lambda v: isinstance(v, dict), "a mapping (the generator's state)"),
+    "validation": (lambda v: isinstance(v, list) and all(
+        isinstance(p, list) and len(p) == 2 and _count(p[0]) and _number(p[1]) for p in v),
+        "a list of [env steps, success rate] pairs"),
+    "best": (lambda v: isinstance(v, list) and len(v) == 2 and all(map(_number, v)),
+             "a list of two numbers [success rate, -collision rate]"),
+}
+
+
+def check_checkpoint_meta(file: str, meta: dict) -> None:
+    """Each of CHECKPOINT_FIELDS present and of its kind; WeightsError naming the field."""
+    for name, (ok, what) in CHECKPOINT_FIELDS.items():
+        if name not in meta:
+            raise WeightsError(file, f"checkpoint metadata has no {name!r}; the run folder was "
+                                     "changed: start a new run without --resume")
+        if not ok(meta[name]):
+            shown = json.dumps(meta[name])
+            shown = shown if len(shown) <= 60 else shown[:57] + "..."
+            raise WeightsError(file, f"checkpoint metadata {name} = {shown}: must be {what}")
+
+
+def check_state_arrays(file: str, arrays: dict[str, np.ndarray],
+                       template: dict[str, np.ndarray]) -> None:
+    """A checkpoint's arrays against the state this run would save (``template``, from the
+    run just built): the same names, dtypes and shapes. Where the template has no rows yet
+    (a replay buffer, shape (0, ...)) any number of rows fits; an optimiser's moment, saved
+    only once it exists, has the shape of the parameter it is named after."""
+    for name, want in template.items():
+        if name not in arrays:
+            raise WeightsError(file, f"checkpoint lacks array {name!r}; the run folder was "
+                                     "changed: start a new run without --resume")
+    for name, got in arrays.items():
+        want = template.get(name)
+        if want is None:
+            param = f"learner.params.{name.rpartition('.')[2]}"
+            if not name.startswith("learner.opt.") or param not in template:
+                raise WeightsError(file, f"checkpoint holds array {name!r}, which this run "
+                                         "does not save")
+            want = template[param]
+        same_kind = got.dtype == want.dtype or (got.dtype.kind == want.dtype.kind == "U")
+        rows_free = want.ndim > 0 and want.shape[0] == 0
+        same_shape = (got.shape[1:] == want.shape[1:] and got.ndim == want.ndim if rows_free
+                      else got.shape == want.shape)
+        if not (same_kind and same_shape):
+            shape = ("(any, " + ", ".join(map(str, want.shape[1:])) + ")" if rows_free
+                     else str(want.shape))
+            raise WeightsError(file, f"checkpoint array {name!r} is {got.dtype} {got.shape}; "
+                                     f"this run saves {want.dtype} {shape}")

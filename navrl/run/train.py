@@ -34,7 +34,13 @@ from navrl.errors import RunDirError, TrainingDiverged, WeightsError
 from navrl.kernels import rng as crng
 from navrl.run.chart import trend
 from navrl.run.evaluate import VALIDATION_FIELDS, validation_rows, validation_score
-from navrl.run.rundir import CHECKPOINT_FORMAT, RunDir, next_free_dir, world_diff
+from navrl.run.rundir import (
+    CHECKPOINT_FORMAT,
+    RunDir,
+    check_state_arrays,
+    next_free_dir,
+    world_diff,
+)
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, nearest_forward_action
 from navrl.world.loader import world_to_dict
 from navrl.world.schema import World
@@ -393,6 +399,12 @@ class Trainer:
             "validation": self.validation, "best": list(self.best),
             "validation_csv": self.dir.read_validation(),
         }
+        self.dir.save_checkpoint(self._state_arrays(), meta)
+        self.dir.commit()  # a forced run's previous files go once this one can be resumed
+        self.dir.write_timing(self.elapsed_before + elapsed, self.env_steps)
+
+    def _state_arrays(self) -> dict[str, np.ndarray]:
+        """Everything a checkpoint holds as arrays: the env's, the learner's, the trainer's."""
         arrays = {f"env.{k}": v for k, v in self.env.state_dict().items()}
         for k, v in self.learner.state_dict().items():
             arrays[f"learner.{k}"] = np.asarray(v)
@@ -400,9 +412,7 @@ class Trainer:
         arrays["trainer.updates"] = self.updates
         arrays["trainer.explore_at_start"] = self.explore_at_start
         arrays["trainer.obs"] = self.obs
-        self.dir.save_checkpoint(arrays, meta)
-        self.dir.commit()  # a forced run's previous files go once this one can be resumed
-        self.dir.write_timing(self.elapsed_before + elapsed, self.env_steps)
+        return arrays
 
     def _load_checkpoint(self) -> None:
         data, meta = self.dir.load_checkpoint()
@@ -411,6 +421,14 @@ class Trainer:
             raise RunDirError(f"{path}: this checkpoint belongs to another run (its world or "
                               f"settings differ from {self.dir.file('config.yaml')}); start a "
                               "new run without --resume")
+        # the run just built saves arrays of these names, dtypes and shapes: a checkpoint
+        # whose arrays were reshaped by hand is refused by name, not midway through a step
+        check_state_arrays(str(path), data, self._state_arrays())
+        for name, n in (("env.zone", 3), ("env.mission", len(self.world.missions))):
+            bad = data[name][(data[name] < 0) | (data[name] >= n)]  # they index tables
+            if bad.size:
+                raise WeightsError(str(path), f"checkpoint array {name!r} holds {bad[0]}; "
+                                              f"must be 0 to {n - 1}")
         try:
             self.env.load_state_dict({k[4:]: v for k, v in data.items()
                                       if k.startswith("env.")})

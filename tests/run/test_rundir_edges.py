@@ -3,14 +3,19 @@ folder, a folder where weights.npz belongs. One line naming the file, exit 2, no
 
 from __future__ import annotations
 
+import json
 import os
+import resource
 import shutil
+import subprocess
+import sys
 
+import numpy as np
 import pytest
 from support import WORLDS, run_navrl
 
 from navrl.cli import common
-from navrl.errors import OutputError
+from navrl.errors import OutputError, RunDirError
 from navrl.run import rundir
 
 TINY = str(WORLDS / "tiny.yaml")
@@ -145,3 +150,118 @@ def test_a_refused_start_leaves_no_empty_run_folder(tmp_path, capsys, monkeypatc
     code, _, _ = run_navrl(["train", "tiny", "--episodes", "1", "--set", "agent.hidden=8",
                             "--init", "a-paper", "--out", str(tmp_path / "kept"), "-q"], capsys)
     assert code == 2 and (tmp_path / "kept").is_dir()
+
+
+# --------------------------------------------------------------------------- not regular files
+def navrl_process(argv, cwd, timeout=90) -> subprocess.CompletedProcess:
+    """navrl in its own process, with 1 GiB of address space (a read of /dev/zero ends in
+    MemoryError there, not in the machine's swap) and a timeout (a blocked open ends too)."""
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (2**30, 2**30))
+
+    return subprocess.run([sys.executable, "-m", "navrl.cli", *argv], cwd=cwd, text=True,
+                          capture_output=True, timeout=timeout, preexec_fn=limit)
+
+
+def test_resume_with_a_fifo_for_timing_json_does_not_wait_on_it(finished):
+    # opening a FIFO for reading blocks until a writer comes; the bounded reader opens it
+    # without blocking and refuses it, and timing.json is informative only: the run goes on
+    (finished / "timing.json").unlink()
+    os.mkfifo(finished / "timing.json")
+    try:
+        done = navrl_process(["train", "--out", str(finished), "--resume", "-q"], finished)
+    except subprocess.TimeoutExpired:
+        pytest.fail("--resume blocked on the FIFO at timing.json")
+    assert done.returncode == 0, done.stderr
+    assert (finished / "timing.json").is_file()  # written anew, as a regular file
+
+
+def test_resume_refuses_a_fifo_for_episodes_csv_without_waiting_on_it(finished):
+    (finished / "episodes.csv").unlink()
+    os.mkfifo(finished / "episodes.csv")
+    try:
+        done = navrl_process(["train", "--out", str(finished), "--resume", "-q"], finished)
+    except subprocess.TimeoutExpired:
+        pytest.fail("--resume blocked on the FIFO at episodes.csv")
+    one_line(done.returncode, done.stderr, "episodes.csv", "pipe or FIFO, not a regular file")
+
+
+def test_read_run_file_refuses_devices_and_caps_the_size(tmp_path):
+    link = tmp_path / "config.yaml"
+    link.symlink_to("/dev/zero")
+    with pytest.raises(RunDirError, match="character device, not a regular file"):
+        rundir.read_run_file(link)
+    big = tmp_path / "summary.json"
+    with open(big, "wb") as fh:  # sparse: nothing to read, only its size
+        fh.truncate(rundir.RUN_FILE_BYTES + 1)
+    with pytest.raises(RunDirError, match=f"limited to {rundir.RUN_FILE_BYTES} bytes"):
+        rundir.read_run_file(big)
+    with pytest.raises(FileNotFoundError):
+        rundir.read_run_file(tmp_path / "timing.json")
+
+
+def test_the_largest_config_yaml_a_world_file_resolves_to_fits_the_run_file_limit():
+    # the world-file limit of text, spent on the shortest waypoints ("[1,1],"), dumps at
+    # about 3.4 times the size as block YAML: a run's own config.yaml must read back
+    import yaml
+
+    from navrl.world.loader import MAX_FILE_BYTES, parse_world, world_to_dict
+
+    head = "arena: {width: 100, height: 100}\nmissions: {"
+    per = 9999  # waypoints a mission may list
+    text, i = head, 0
+    while len(text) + 6 * per + 20 < MAX_FILE_BYTES:
+        text += f"M{i}: [" + "[1,1]," * per + "], "
+        i += 1
+    text += "Z: [[1, 1]]}\n"
+    world = parse_world(yaml.safe_load(text), "w.yaml")
+    dumped = yaml.safe_dump(world_to_dict(world), sort_keys=False)
+    assert len(text) <= MAX_FILE_BYTES < len(dumped) < rundir.RUN_FILE_BYTES
+
+
+# --------------------------------------------------------------------------- hand-edited checkpoints
+def edit_checkpoint(folder, meta=None, arrays=None) -> None:
+    """Rewrite folder's checkpoint.npz with ``meta`` keys set and ``arrays`` replaced."""
+    path = folder / "checkpoint.npz"
+    with np.load(path) as z:
+        data = {k: z[k] for k in z.files}
+    info = json.loads(data["meta"].tobytes())
+    info.update(meta or {})
+    data.update(arrays(data) if arrays else {})
+    data["meta"] = np.frombuffer(json.dumps(info).encode(), np.uint8)
+    np.savez(path, **data)
+
+
+@pytest.mark.parametrize("meta, arrays, fragment", [
+    ({"csv_bytes": 1e300}, None, "csv_bytes = 1e+300"),
+    ({"next_episode": 10**30}, None, "next_episode = 1000000000000000000000000000000"),
+    ({"next_episode": -1}, None, "next_episode = -1"),
+    ({"batched_steps": 2.5}, None, "batched_steps = 2.5"),
+    ({"best": "high"}, None, 'best = "high"'),
+    ({"world_source": None}, None, "world_source = null"),
+    ({"csv_bytes": 10**12}, None, "checkpoint counts 1000000000000 valid"),
+    (None, lambda d: {"trainer.obs": d["trainer.obs"].reshape(-1, 1)}, "'trainer.obs'"),
+    (None, lambda d: {"env.obs": d["env.obs"].astype(np.float32)}, "'env.obs' is float32"),
+    (None, lambda d: {"env.sim.center": np.zeros((1, 9, 2))}, "'env.sim.center'"),
+    (None, lambda d: {"learner.params.W1": d["learner.params.W1"][:, :5]},
+     "'learner.params.W1'"),
+    (None, lambda d: {"extra": np.zeros(3)}, "'extra', which this run does not save"),
+    (None, lambda d: {"env.zone": np.full(1, 99)}, "'env.zone' holds 99"),
+    (None, lambda d: {"env.mission": np.full(1, 5)}, "'env.mission' holds 5"),
+], ids=["csv-bytes-huge", "next-episode-huge", "next-episode-negative", "steps-float",
+        "best-text", "source-null", "csv-bytes-past-file", "obs-reshaped", "obs-dtype",
+        "obstacles-grown", "weights-cut", "extra-array", "zone", "mission"])
+def test_resume_refuses_a_hand_edited_checkpoint_naming_the_field(finished, capsys, meta,
+                                                                  arrays, fragment):
+    edit_checkpoint(finished, meta, arrays)
+    before = snapshot(finished)
+    code, _, err = run_navrl(["train", "--out", str(finished), "--resume", "-q"], capsys)
+    one_line(code, err, fragment)
+    assert snapshot(finished) == before
+
+
+def test_an_untouched_checkpoint_rewritten_the_same_way_still_resumes(finished, capsys):
+    # the edit helper itself changes nothing a resume minds
+    edit_checkpoint(finished)
+    code, _, err = run_navrl(["train", "--out", str(finished), "--resume", "-q"], capsys)
+    assert code == 0, err
