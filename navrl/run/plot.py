@@ -15,16 +15,18 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from navrl.atomic import atomic_write_bytes
 from navrl.errors import NavrlError
 from navrl.run.catalog import matching_preset
 from navrl.run.chart import trend
+from navrl.run.rundir import RUN_FILE_BYTES, read_run_file
+from navrl.world.loader import read_yaml_file
 
 INSTALL = "pip install 'navrl[plot]'"
 
@@ -71,27 +73,69 @@ def _floats(rows: list[dict], key: str) -> np.ndarray:
 
 
 def _csv_rows(path: Path) -> list[dict]:
-    with open(path, newline="", encoding="utf-8") as f:
-        return list(csv.DictReader(f))
+    """The rows of a run folder's CSV, read through the bounded reader (a FIFO or a device
+    there is refused, not waited on)."""
+    try:
+        text = read_run_file(path, None).decode("utf-8")
+        return list(csv.DictReader(io.StringIO(text, newline="")))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise NavrlError(f"{path}: cannot read ({exc})") from None
+
+
+def _number_column(path: Path, rows: list[dict], key: str, kind: type = float) -> list:
+    """Column ``key`` as numbers of ``kind``; a row where it is empty, missing or not a
+    number is one NavrlError naming the file, the line and the column."""
+    out = []
+    for line, row in enumerate(rows, start=2):  # line 1 is the header
+        value = row.get(key)
+        try:
+            number = kind(value) if value not in (None, "") else None
+        except ValueError:
+            number = None
+        if number is None or (kind is float and not np.isfinite(number)):
+            what = "is empty" if value in (None, "") else f"is {value!r}"
+            raise NavrlError(f"{path}: line {line}: {key} {what}; expected "
+                             f"{'an integer' if kind is int else 'a finite number'}")
+        out.append(number)
+    return out
+
+
+def _run_data(path: Path, kind: str, parse) -> object | None:
+    """What ``parse`` makes of a run-folder file (None when it is not there): a mapping,
+    else one NavrlError naming the file."""
+    try:
+        data = parse(path)
+    except FileNotFoundError:
+        return None
+    if data is not None and not isinstance(data, dict):
+        raise NavrlError(f"{path}: holds {type(data).__name__}; expected a {kind} mapping")
+    return data
+
+
+def _json(path: Path):
+    try:
+        return json.loads(read_run_file(path))
+    except (ValueError, RecursionError) as exc:
+        raise NavrlError(f"{path}: not JSON ({' '.join(str(exc).split())[:200]})") from None
+
+
+def _yaml(path: Path):
+    if not os.path.lexists(path):
+        raise FileNotFoundError(path)
+    return read_yaml_file(str(path), "run config", "missions", RUN_FILE_BYTES)
 
 
 def run_label(folder: Path) -> str:
     """``folder: seed S, preset P`` from the run's summary.json and config.yaml, as far as they
-    say."""
+    say (a file that is not there says nothing; one that is damaged is a NavrlError)."""
     parts = []
-    try:
-        summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        summary = {}
-    try:
-        config = yaml.safe_load((folder / "config.yaml").read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError):
-        config = None
-    seed = summary.get("seed", (config or {}).get("train", {}).get("seed")
-                       if isinstance(config, dict) else None)
+    summary = _run_data(folder / "summary.json", "JSON", _json) or {}
+    config = _run_data(folder / "config.yaml", "YAML", _yaml)
+    train = (config or {}).get("train")
+    seed = summary.get("seed", train.get("seed") if isinstance(train, dict) else None)
     if seed is not None:
         parts.append(f"seed {seed}")
-    preset = matching_preset(config) if isinstance(config, dict) else None
+    preset = matching_preset(config) if config else None
     if preset or summary.get("profile"):
         parts.append(f"{preset or summary['profile']}")
     return f"{folder.name}: {', '.join(parts)}" if parts else folder.name
@@ -103,27 +147,25 @@ def read_run(folder: str | Path) -> Run:
     episodes = folder / "episodes.csv"
     if not folder.is_dir():
         raise NavrlError(f"{folder}: no such run folder")
-    if not episodes.is_file():
+    if not os.path.lexists(episodes):
         raise NavrlError(f"{folder}: no episodes.csv (not a run folder of navrl train?)")
-    try:
-        rows = _csv_rows(episodes)
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise NavrlError(f"{episodes}: cannot read ({exc})") from None
+    rows = _csv_rows(episodes)
     missing = [k for k in ("episode", "total_reward", "outcome") if rows and k not in rows[0]]
     if missing:
         raise NavrlError(f"{episodes}: no column {', '.join(missing)}")
-    rows.sort(key=lambda r: int(r["episode"]))
-    run = Run(folder, run_label(folder), _floats(rows, "episode"), _floats(rows, "total_reward"),
-              [r["outcome"] for r in rows], [r.get("mission", "") for r in rows],
+    numbers = _number_column(episodes, rows, "episode", int)
+    rewards = _number_column(episodes, rows, "total_reward")
+    order = sorted(range(len(rows)), key=numbers.__getitem__)
+    rows = [rows[i] for i in order]
+    run = Run(folder, run_label(folder), np.array([numbers[i] for i in order], float),
+              np.array([rewards[i] for i in order], float),
+              [r["outcome"] or "" for r in rows], [r.get("mission") or "" for r in rows],
               _floats(rows, "mean_loss"), _floats(rows, "explore"))
     val = folder / "validation.csv"
-    if val.is_file():
-        try:
-            vrows = _csv_rows(val)
-        except (OSError, UnicodeDecodeError, csv.Error) as exc:
-            raise NavrlError(f"{val}: cannot read ({exc})") from None
-        for mission in sorted({r.get("mission", "") for r in vrows}):
-            mine = [r for r in vrows if r.get("mission", "") == mission]
+    if os.path.lexists(val):
+        vrows = _csv_rows(val)
+        for mission in sorted({r.get("mission") or "" for r in vrows}):
+            mine = [r for r in vrows if (r.get("mission") or "") == mission]
             run.validation[mission] = (_floats(mine, "env_steps"), _floats(mine, "success_rate"))
     return run
 

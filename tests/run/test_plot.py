@@ -10,6 +10,7 @@ import os
 import struct
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -219,3 +220,87 @@ def test_matplotlib_is_imported_only_inside_the_picture_modules_functions():
                     found.append((path.relative_to(ROOT).as_posix(), id(node) in inside))
     assert found and {p for p, _ in found} <= {"navrl/run/plot.py", "navrl/run/picture.py"}
     assert all(in_function for _, in_function in found)
+
+
+# --------------------------------------------------------------------------- damaged run folders
+def _damaged(runs, tmp_path, name: str, text: str | bytes | None) -> str:
+    """A copy of the first run with ``name`` replaced by ``text`` (None: a FIFO)."""
+    import shutil
+
+    folder = tmp_path / "damaged"
+    shutil.copytree(runs[0], folder)
+    path = folder / name
+    path.unlink(missing_ok=True)
+    if text is None:
+        os.mkfifo(path)
+    else:
+        path.write_bytes(text.encode() if isinstance(text, str) else text)
+    return str(folder)
+
+
+def _episodes_with(runs, line: int, column: str, value: str) -> str:
+    rows = list(csv.DictReader(io.StringIO((runs[0] / "episodes.csv").read_text())))
+    rows[line - 2][column] = value
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return out.getvalue()
+
+
+@pytest.mark.parametrize("name, make, fragments", [
+    ("episodes.csv", lambda runs: _episodes_with(runs, 5, "episode", "four"),
+     ["line 5: episode is 'four'", "an integer"]),
+    ("episodes.csv", lambda runs: _episodes_with(runs, 3, "total_reward", ""),
+     ["line 3: total_reward is empty"]),
+    ("episodes.csv", lambda runs: _episodes_with(runs, 7, "total_reward", "nan"),
+     ["line 7: total_reward is 'nan'", "a finite number"]),
+    ("episodes.csv", lambda runs: (runs[0] / "episodes.csv").read_text() + "31,1\n",
+     ["line 32: total_reward is empty"]),
+    ("summary.json", lambda runs: "[1, 2]", ["summary.json", "holds list"]),
+    ("summary.json", lambda runs: "[" * 5000 + "]" * 5000, ["summary.json", "not JSON"]),
+    ("config.yaml", lambda runs: "- 1\n- 2\n", ["config.yaml", "holds list"]),
+    ("config.yaml", lambda runs: "a: " + "[" * 5000 + "]" * 5000 + "\n",
+     ["config.yaml", "nested deeper than"]),
+], ids=["episode-text", "reward-empty", "reward-nan", "short-row", "summary-list",
+        "summary-deep", "config-list", "config-deep"])
+def test_a_damaged_run_folder_is_one_line_naming_the_file(runs, tmp_path, capsys, name, make,
+                                                         fragments):
+    folder = _damaged(runs, tmp_path, name, make(runs))
+    code, _, err = run_navrl(["plot", folder, "--out", str(tmp_path / "p.png")], capsys)
+    assert code == 2 and err.startswith("error: ") and len(err.splitlines()) == 1, err
+    for fragment in [name, *fragments]:
+        assert fragment in err, err
+    assert not (tmp_path / "p.png").exists()
+
+
+def _plot_process(folder, out) -> subprocess.CompletedProcess:
+    """navrl plot in its own process: a timeout ends a blocked open, 1 GiB of address space
+    ends a read of /dev/zero (as MemoryError) before it takes the machine's memory."""
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_AS, (2**30, 2**30))
+
+    return subprocess.run([sys.executable, "-m", "navrl.cli", "plot", folder, "--out", out],
+                          capture_output=True, text=True, cwd=ROOT, timeout=120,
+                          preexec_fn=limit)
+
+
+@pytest.mark.parametrize("name, target, fragment", [
+    ("summary.json", None, "pipe or FIFO, not a regular file"),
+    ("config.yaml", "/dev/zero", "character device, not a regular file"),
+    ("episodes.csv", None, "pipe or FIFO, not a regular file"),
+], ids=["summary-fifo", "config-dev-zero", "episodes-fifo"])
+def test_a_run_file_that_is_not_a_regular_file_is_refused_unread(runs, tmp_path, name, target,
+                                                                 fragment):
+    folder = _damaged(runs, tmp_path, name, None if target is None else b"")
+    if target is not None:
+        (Path(folder) / name).unlink()
+        (Path(folder) / name).symlink_to(target)
+    try:
+        done = _plot_process(folder, str(tmp_path / "p.png"))
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"navrl plot blocked on {name}")
+    assert done.returncode == 2 and len(done.stderr.splitlines()) == 1, done.stderr
+    assert name in done.stderr and fragment in done.stderr, done.stderr
