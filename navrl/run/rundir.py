@@ -314,18 +314,19 @@ class RunDir:
         try:
             with open_limited(str(path), RUN_FILE, None) as fh:
                 size = os.fstat(fh.fileno()).st_size
-                if valid_bytes > size:
-                    raise RunDirError(f"{path}: {size} bytes, but the checkpoint counts "
-                                      f"{valid_bytes} valid; the run folder was changed: start "
-                                      "a new run without --resume")
-                data = fh.read(valid_bytes)
+                data = fh.read(min(valid_bytes, size))  # never more than is there
             reader = csv.DictReader(io.StringIO(data.decode()))
             rows = {}
             for r in reader:
                 row = {k: (int(v) if k in _INT_FIELDS else v if k in _TEXT_FIELDS
                            else float(v)) for k, v in r.items()}
                 rows[row["episode"]] = row
-            return [rows[e] for e in episodes]
+            picked = [rows[e] for e in episodes]
+            if valid_bytes > size:  # the next rows would be written past the file's end
+                raise RunDirError(f"{path}: {size} bytes, but the checkpoint counts "
+                                  f"{valid_bytes} valid; the run folder was changed: start a "
+                                  "new run without --resume")
+            return picked
         except KeyError as e:
             raise RunDirError(f"{path}: episode {e} of the checkpoint is missing; the run "
                               "folder was changed: start a new run without --resume") from None
