@@ -28,7 +28,7 @@ from pathlib import Path
 from navrl.atomic import atomic_write_bytes, atomic_write_text
 from navrl.errors import RunDirError, WorldError
 from navrl.run.backends import require_ray, run_trials
-from navrl.run.rundir import RunDir
+from navrl.run.rundir import RunDir, read_run_file
 from navrl.run.sweepfile import Sweep
 from navrl.run.sweepstats import summarize_sweep, summary_csv
 from navrl.run.trial import EvalWorld, TrialOutcome, TrialSpec
@@ -223,7 +223,7 @@ def read_record(out: Path, spec: TrialSpec) -> dict | None:
     """The trial.json of ``spec``'s folder, if it is there and is this trial's."""
     path = out / TRIALS / spec.folder / RECORD
     try:
-        rec = json.loads(path.read_text())
+        rec = json.loads(read_run_file(path))  # a FIFO there is refused, not waited on
     except FileNotFoundError:
         return None
     except (OSError, ValueError) as e:

@@ -469,3 +469,28 @@ def test_reproduce_paper_writes_its_tables_from_the_sweeps_summary(small_sweep, 
     assert (f"| wide | hop | {100 * g['success_rate_mean']:.1f} ± "
             f"{100 * g['success_rate_sd']:.1f}% | {100 * g['collision_rate_mean']:.1f} ± ") in text
     assert f"| goal | hop | {100 * groups['goal']['success_rate_mean']:.1f}% |" in text
+
+
+def test_a_fifo_for_a_trials_record_is_refused_without_waiting_on_it(tmp_path):
+    import os
+    import signal
+
+    from navrl.errors import RunDirError
+    from navrl.run.sweep import RECORD, TRIALS, read_record
+
+    spec = plan(load_sweep(sweep_file(tmp_path, seeds=[0])))[0]
+    folder = tmp_path / "out" / TRIALS / spec.folder
+    folder.mkdir(parents=True)
+    os.mkfifo(folder / RECORD)
+
+    def blocked(signum, frame):
+        raise TimeoutError(f"read_record blocked on the FIFO at {RECORD}")
+
+    previous = signal.signal(signal.SIGALRM, blocked)
+    signal.alarm(30)  # a blocked open() ends here: the handler raises, it is not retried
+    try:
+        with pytest.raises(RunDirError, match="pipe or FIFO, not a regular file"):
+            read_record(tmp_path / "out", spec)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
