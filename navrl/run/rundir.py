@@ -9,7 +9,9 @@ is not a pure function of the command and its seed).
 Whole files are written atomically (temporary file, fsync, rename). episodes.csv grows by
 appending the rows finished since the last checkpoint; the checkpoint records how many bytes
 of it are valid, and ``--resume`` cuts anything after that (rows written past a checkpoint
-by a run that was then killed).
+by a run that was then killed). The run's files are read back through the bounded reader world
+files use (``read_run_file``): a FIFO or a device is refused without blocking, sizes are
+capped, and a checkpoint's metadata and arrays are checked by name before a run uses them.
 
 One run writes a folder at a time: ``lock`` holds the writer's pid while it runs; a second
 writer is refused, naming that pid, and a lock left by a process that is gone is taken over.
