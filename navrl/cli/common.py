@@ -27,18 +27,83 @@ def resolve_world(path: str, sets: tuple[str, ...] = (), profile: str | None = N
 
 def resumed_world(out, world_file: str | None, sets: tuple[str, ...], profile: str | None,
                   options: dict[str, Any]) -> World:
-    """The world of the run in ``out`` (its config.yaml), with whatever WORLD, --profile,
-    --set and options were given applied over it: the trainer refuses any that differ."""
-    from navrl.run.rundir import RunDir
-    from navrl.world.loader import apply_overrides
-    from navrl.world.profiles import apply_preset
+    """The world of the run in ``out``: its config.yaml, which every setting not given comes
+    from. WORLD, when given, must be the file the run was trained from; --profile, --set and
+    the options given are applied over the stored settings in that order, and any that leaves
+    a setting different from the run's is refused by name (one line, exit code 2)."""
+    from navrl.errors import RunDirError
+    from navrl.run.rundir import RunDir, world_diff
+    from navrl.world.loader import apply_overrides, world_to_dict
+    from navrl.world.profiles import PRESETS
 
-    stored = RunDir(out).stored_world()
-    base = load_world(bundled.world_path(world_file)) if world_file else stored
-    extra = list(sets) + [f"train.{k}={v}" for k, v in options.items() if v is not None]
-    if world_file is None and profile is None:
-        return apply_overrides(base, extra) if extra else stored
-    return apply_overrides(base, extra) if profile is None else apply_preset(base, profile, extra)
+    run = RunDir(out)
+    stored = run.stored_world()
+    if world_file is not None:
+        _check_same_world(run, world_file)
+    given = ([(f"--profile {profile}", s) for s in PRESETS[profile][1]] if profile else []) + \
+        [(f"--set {s}", s) for s in sets] + \
+        [(f"--{k.replace('_', '-')} {v}", f"train.{k}={v}") for k, v in options.items()
+         if v is not None]
+    if not given:
+        return stored
+    differ = world_diff(stored, apply_overrides(stored, [s for _, s in given]))
+    if not differ:
+        return stored
+    named: dict[str, list[str]] = {}
+    for key in differ:  # the last override that set a key decides it
+        label = next((lab for lab, s in reversed(given) if _covers(s, key)), given[-1][0])
+        named.setdefault(label, []).append(key)
+    data = world_to_dict(stored)
+    shown = "; ".join(f"{lab} (the run's {', '.join(_setting(data, k) for k in keys[:3])}"
+                      f"{' ...' if len(keys) > 3 else ''})" for lab, keys in named.items())
+    raise RunDirError(f"{out}: {shown} differ{'s' if len(named) == 1 else ''} from the run being "
+                      f"resumed ({run.file('config.yaml')}); leave "
+                      f"{'it' if len(named) == 1 else 'them'} out to continue the run, or "
+                      "start a new run")
+
+
+def _setting(data: dict, key: str) -> str:
+    """``key: value`` of the dotted ``key`` in a world's dict, or the key alone when a name
+    with a dot in it hides the path."""
+    from navrl.world.quote import show
+
+    node: Any = data
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return key
+        node = node[part]
+    return f"{key}: {show(node, 40)}"
+
+
+def _covers(assignment: str, key: str) -> bool:
+    """Whether ``--set``-style ``assignment`` sets the dotted ``key`` (or a part of it)."""
+    target = assignment.partition("=")[0].strip()
+    return target == key or target.startswith((key + ".", key + "[")) or \
+        key.startswith(target + ".")
+
+
+def _check_same_world(run, world_file: str) -> None:
+    """WORLD given with --resume names the world file the run was trained from (the settings
+    come from the run's folder): another file, or one that cannot be told to be the same, is
+    refused."""
+    import os
+    from pathlib import Path
+
+    from navrl.errors import RunDirError
+
+    path = bundled.world_path(world_file)
+    load_world(path)  # a WORLD that does not load says why, as in a new run
+    source = run.trained_from()
+    if source is None:  # an unreadable checkpoint: the trainer names what is wrong with it
+        return
+    try:
+        same = os.path.samefile(path, source)
+    except OSError:
+        same = False
+    if not same:
+        raise RunDirError(f"{run.path}: WORLD {world_file} is not the file the run was trained "
+                          f"from ({source}); resume with `navrl train --out {run.path} "
+                          "--resume` alone, or start a new run")
 
 
 def policy_world(world_file: str, sets: tuple[str, ...], profile: str | None,

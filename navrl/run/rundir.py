@@ -25,6 +25,7 @@ import io
 import json
 import os
 import shutil
+import zipfile
 from dataclasses import replace
 from pathlib import Path
 
@@ -334,6 +335,18 @@ class RunDir:
             raise WeightsError(str(path), f"checkpoint format {got} is not supported (this "
                                           f"navrl reads {CHECKPOINT_FORMAT})")
         return data, meta
+
+    def trained_from(self) -> str | None:
+        """The world file the run was trained from (the checkpoint's ``world_source``), read
+        without its arrays; None when the checkpoint cannot say (``load_checkpoint`` names the
+        fault)."""
+        try:
+            with np.load(self.file("checkpoint.npz"), allow_pickle=False) as npz:
+                meta = json.loads(npz["meta"].tobytes().decode())
+            return str(meta["world_source"])
+        except (OSError, EOFError, ValueError, KeyError, TypeError, UnicodeDecodeError,
+                zipfile.BadZipFile):
+            return None
 
     # ------------------------------------------------------------------ results
     def write_timing(self, elapsed: float, env_steps: int) -> None:
