@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
-from contextlib import ExitStack
+from contextlib import ExitStack, nullcontext
 
 import click
 
@@ -54,14 +54,15 @@ def _eval_table(summaries: list[dict], title: str):
         table.add_column(col, justify="left" if col in ("policy", "failed cases") else "right")
     for s in summaries:
         failed = s["failed_cases"]
-        shown = " ".join(str(c) for c in failed[:4]) + (" ..." if len(failed) > 4 else "")
+        count = s["collision_count"] + s["timeout_count"]
+        shown = " ".join(str(c) for c in failed[:4]) + (" ..." if count > 4 else "")
         table.add_row(s["policy"], _pct_ci(s, "success"), _pct_ci(s, "collision"),
                       f"{100 * s['timeout_rate']:.1f}%", _opt(s["spl"], ".3f"),
                       _opt(s["path_over_optimal"], ".3f"), _opt(s["mean_steps_success"], ".1f"),
                       f"{s['mean_waypoints_reached']:.2f}/{s['mean_waypoints_total']:.0f}",
                       _opt(s["min_clearance"], ".2f") + " m",
                       f"{100 * s['near_miss_rate']:.1f}%", _opt(s["mean_total_reward"], ".2f"),
-                      f"{len(failed)}" + (f": {shown}" if failed else ""))
+                      f"{count}" + (f": {shown}" if failed else ""))
     return table
 
 
@@ -101,7 +102,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     from navrl.agent.policies import BASELINES, make_policy
     from navrl.atomic import atomic_open, check_writable
     from navrl.engine.footprint import check_worlds_fit
-    from navrl.run.evaluate import CsvStream, check_mission, evaluate, summarize_eval
+    from navrl.run.evaluate import CsvStream, check_mission, evaluate_summary
 
     if weights and policies and "learned" not in policies:
         raise NavrlError(f"--weights: only the learned policy uses weights, and --policy "
@@ -120,17 +121,9 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
         stream = CsvStream(files.enter_context(atomic_open(csv_path))) if csv_path else None
         for name, policy in zip(names, chosen):
             display, callback = _eval_progress(name)
-            if display is not None:
-                with display:
-                    res = evaluate(world, policy, episodes, seed, worlds, mission, callback)
-            else:
-                res = evaluate(world, policy, episodes, seed, worlds, mission)
-            res.policy = name
-            summaries.append(summarize_eval(res))
-            if stream is not None:
-                stream.write(res)
-        if stream is not None:
-            stream.flush()
+            with display if display is not None else nullcontext():
+                summaries.append(evaluate_summary(world, policy, name, episodes, seed, worlds,
+                                                  mission, stream, callback))
     if as_json:
         for s in summaries:
             click.echo(json.dumps(s, allow_nan=False))

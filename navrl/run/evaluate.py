@@ -2,6 +2,8 @@
 
 Case i is episode i of the run seed's world stream, so it depends on (seed, i) alone: every
 policy, every rerun and every number of worlds B sees the same obstacle layouts and motions.
+``evaluate`` keeps every record; ``evaluate_summary`` (``navrl eval``) keeps the summary and
+streams the rows to the CSV, in memory that does not grow with the number of cases.
 """
 
 from __future__ import annotations
@@ -9,7 +11,6 @@ from __future__ import annotations
 import csv
 import difflib
 import io
-import math
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, fields
@@ -20,10 +21,9 @@ import numpy as np
 from navrl.engine.env import Episodes, VecEnv
 from navrl.engine.reward import TERMS
 from navrl.errors import WorldError
+from navrl.run.evalsummary import Z95, EvalSummary, spl_terms, wilson
 from navrl.spaces import COLLISION, OUTCOME_NAMES, SUCCESS, TIMEOUT
 from navrl.world.schema import World
-
-Z95 = 1.959963984540054  # the standard normal's 97.5 % quantile
 
 CSV_FIELDS = (["case", "policy", "mission", "outcome", "steps", "waypoints_reached",
                "waypoints_total", "path_length", "optimal_length", "spl", "min_clearance",
@@ -69,38 +69,70 @@ def _concat(chunks: list[Episodes]) -> Episodes:
                        for f in fields(Episodes)})
 
 
+def _take(records: Episodes, part: slice) -> Episodes:
+    """A copy of ``records[part]`` (a view would keep all of ``records`` alive)."""
+    return Episodes(**{f.name: {t: v[part].copy() for t, v in records.terms.items()}
+                       if f.name == "terms" else getattr(records, f.name)[part].copy()
+                       for f in fields(Episodes)})
+
+
 class EvalStopped(Exception):
     """``evaluate``'s ``should_stop`` said yes: the evaluation was abandoned, nothing kept."""
 
 
-def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 64,
-             mission: str | None = None,
-             progress: Callable[[int, int], None] | None = None,
-             should_stop: Callable[[], bool] | None = None) -> EvalResult:
-    """Run cases 0..episodes-1 of ``world`` under ``policy``, ``worlds`` at a time.
+class CaseRun:
+    """Cases 0..episodes-1 of ``world`` under ``policy``, ``worlds`` at a time, handed on in
+    case order as they finish.
 
     ``mission`` None follows the world's ``train.schedule`` (case i runs the mission training
-    episode i + 1 would). ``progress(done, total)`` is called whenever cases finish;
-    ``should_stop()`` before every step, raising EvalStopped once it says yes.
-    Raises RuntimeError if the records are not exactly one per case (a bug, not user input).
+    episode i + 1 would). What is held while running does not grow with ``episodes``: the
+    cases finished ahead of an earlier one still running (at most what B worlds finish while
+    one case runs to its step cap) and up to HANDED cases waiting to be handed on.
     """
-    check_mission(world, mission)
-    n = int(episodes)
-    b = max(1, min(int(worlds), n))
-    t0 = time.perf_counter()
-    env = VecEnv(world, b, seed, mission=mission, episode_limit=n)
-    mission_names = list(env.mission_names)
-    env.reset(np.arange(b))
-    chunks: list[Episodes] = []
-    done = env_steps = 0
-    while env.active.any():
-        if should_stop is not None and should_stop():
-            raise EvalStopped(f"stopped after {done} of {n} cases")
-        result = env.step(policy(env))
-        env_steps += env.num_worlds
-        if result.episodes is not None and len(result.episodes):
-            chunks.append(result.episodes)
+
+    HANDED = 1024  # cases handed on at a time (the last chunk may be shorter)
+
+    def __init__(self, world: World, policy, episodes: int, seed: int = 0, worlds: int = 64,
+                 mission: str | None = None):
+        check_mission(world, mission)
+        self.t0 = time.perf_counter()
+        self.policy, self.n, self.seed = policy, int(episodes), int(seed)
+        self.env = VecEnv(world, max(1, min(int(worlds), self.n)), seed, mission=mission,
+                          episode_limit=self.n)
+        self.mission_names = list(self.env.mission_names)
+        self.env_steps = 0  # world-steps computed (active or not)
+        self.elapsed_s = 0.0
+
+    def run(self, on_cases: Callable[[Episodes], None],
+            progress: Callable[[int, int], None] | None = None,
+            should_stop: Callable[[], bool] | None = None) -> None:
+        """Step until every case has ended, calling ``on_cases(records)`` with each run of
+        consecutive cases; ``progress(done, total)`` whenever cases finish; ``should_stop()``
+        before every step, raising EvalStopped once it says yes. RuntimeError if the cases
+        do not end exactly once each (a bug, not user input)."""
+        env, n = self.env, self.n
+        env.reset(np.arange(env.num_worlds))
+        ahead: Episodes | None = None  # finished, waiting for an earlier case
+        ready: list[Episodes] = []
+        done = handed = waiting = 0  # cases finished; handed on; in ``ready``
+        while env.active.any():
+            if should_stop is not None and should_stop():
+                raise EvalStopped(f"stopped after {done} of {n} cases")
+            result = env.step(self.policy(env))
+            self.env_steps += env.num_worlds
+            if result.episodes is None or not len(result.episodes):
+                continue
             done += len(result.episodes)
+            ahead = _concat([result.episodes] if ahead is None else [ahead, result.episodes])
+            gaps = np.flatnonzero(ahead.episode != handed + waiting + np.arange(len(ahead)))
+            k = int(gaps[0]) if gaps.size else len(ahead)
+            if k:
+                ready.append(_take(ahead, slice(0, k)))
+                ahead = _take(ahead, slice(k, None)) if k < len(ahead) else None
+                waiting += k
+            if waiting >= self.HANDED or (waiting and handed + waiting == n):
+                on_cases(_concat(ready) if len(ready) > 1 else ready[0])
+                ready, handed, waiting = [], handed + waiting, 0
             if progress is not None:
                 progress(done, n)
             # a world out of cases still costs a full step: once a quarter are idle, the rest
@@ -108,11 +140,47 @@ def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 6
             idle = ~env.active
             if idle.sum() * 4 >= env.num_worlds and not idle.all():
                 env = env.subset(np.flatnonzero(env.active))
+        self.elapsed_s = time.perf_counter() - self.t0
+        if handed != n or ahead is not None or ready:
+            raise RuntimeError(f"internal error: evaluation handed on {handed} of {n} cases in "
+                               "order (each case must end exactly once)")
 
+
+def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 64,
+             mission: str | None = None,
+             progress: Callable[[int, int], None] | None = None,
+             should_stop: Callable[[], bool] | None = None) -> EvalResult:
+    """Every case of ``CaseRun(world, policy, episodes, seed, worlds, mission)`` in memory,
+    one record each (``evaluate_summary`` keeps only the summary, for any number)."""
+    run = CaseRun(world, policy, episodes, seed, worlds, mission)
+    chunks: list[Episodes] = []
+    run.run(chunks.append, progress, should_stop)
     records = _concat(chunks) if chunks else None
-    _check_one_per_case(records, n)
-    return EvalResult(getattr(policy, "name", type(policy).__name__), int(seed), mission_names,
-                      records, time.perf_counter() - t0, env_steps)
+    _check_one_per_case(records, run.n)
+    return EvalResult(getattr(policy, "name", type(policy).__name__), run.seed,
+                      run.mission_names, records, run.elapsed_s, run.env_steps)
+
+
+def evaluate_summary(world: World, policy, name: str, episodes: int, seed: int = 0,
+                     worlds: int = 64, mission: str | None = None,
+                     csv: CsvStream | None = None,
+                     progress: Callable[[int, int], None] | None = None) -> dict:
+    """``summarize_eval(evaluate(...))`` for policy ``name`` kept in a stream, each case's CSV
+    row written to ``csv`` as it comes: memory does not grow with ``episodes``."""
+    run = CaseRun(world, policy, episodes, seed, worlds, mission)
+    summary = EvalSummary(name, seed)
+
+    def on_cases(records: Episodes) -> None:
+        summary.add(records)
+        if csv is not None:
+            csv.write_cases(name, run.mission_names, records)
+
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        run.run(on_cases, progress)
+    if csv is not None:
+        csv.flush()
+    _check_outcomes(summary.outcomes, run.n)
+    return summary.result(run.elapsed_s)
 
 
 def _check_one_per_case(records: Episodes | None, n: int) -> None:
@@ -121,79 +189,24 @@ def _check_one_per_case(records: Episodes | None, n: int) -> None:
         got = 0 if records is None else len(records)
         raise RuntimeError(f"internal error: evaluation produced {got} records for {n} cases "
                            "(each case must end exactly once)")
-    counts = np.bincount(records.outcome, minlength=len(OUTCOME_NAMES))
+    _check_outcomes(np.bincount(records.outcome, minlength=len(OUTCOME_NAMES)), n)
+
+
+def _check_outcomes(counts: np.ndarray, n: int) -> None:
     if counts[SUCCESS] + counts[COLLISION] + counts[TIMEOUT] != n:
         raise RuntimeError(f"internal error: outcome counts {counts.tolist()} do not sum to "
                            f"{n} cases")
 
 
 # --------------------------------------------------------------------------- summaries
-def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval for k successes in n trials (95 % by default)."""
-    if n <= 0:
-        return 0.0, 1.0
-    p = k / n
-    denom = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / denom
-    half = z / denom * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def spl_terms(records: Episodes) -> np.ndarray:
-    """(N,) success * optimal / max(path, optimal): SPL is their mean."""
-    success = records.outcome == SUCCESS
-    with np.errstate(divide="ignore", invalid="ignore"):  # 0 / 0: a tour of length 0
-        ratio = records.optimal_length / np.maximum(records.path_length, records.optimal_length)
-    return np.where(success, ratio, 0.0)
-
-
-def _mean(values: np.ndarray) -> float | None:
-    return float(values.mean()) if values.size else None
-
-
-def _finite(value):
-    """``value`` with every float that is not finite (inf, NaN) replaced by None, so that the
-    summary is valid JSON (a waypoint at the start has an optimal length of 0)."""
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_finite(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
 def summarize_eval(result: EvalResult) -> dict:
-    """The metrics of one policy; undefined means (e.g. no success) and values that are not
-    finite (path over an optimal length of 0) are None."""
+    """The metrics of one policy (``EvalSummary``: exact means, the first failed cases);
+    undefined means (e.g. no success) and values that are not finite (path over an optimal
+    length of 0) are None."""
+    summary = EvalSummary(result.policy, result.seed)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        return _finite(_summary(result))
-
-
-def _summary(result: EvalResult) -> dict:
-    r = result.records
-    n = len(r)
-    out: dict = {"policy": result.policy, "episodes": n, "seed": result.seed}
-    for code in (SUCCESS, COLLISION, TIMEOUT):
-        name = OUTCOME_NAMES[code]
-        k = int((r.outcome == code).sum())
-        out[f"{name}_count"] = k
-        out[f"{name}_rate"] = k / n
-        out[f"{name}_ci95"] = list(wilson(k, n))
-    success = r.outcome == SUCCESS
-    out["mean_waypoints_reached"] = float(r.waypoints_reached.mean())
-    out["mean_waypoints_total"] = float(r.waypoints_total.mean())
-    out["mean_steps_success"] = _mean(r.steps[success])
-    out["path_over_optimal"] = _mean(r.path_length[success] / r.optimal_length[success])
-    out["spl"] = float(spl_terms(r).mean())
-    out["min_clearance"] = float(r.min_clearance.min())
-    out["mean_min_clearance"] = float(r.min_clearance.mean())
-    out["near_miss_rate"] = float(r.near_miss_steps.sum() / max(int(r.steps.sum()), 1))
-    out["mean_total_reward"] = float(r.total_reward.mean())
-    out["mean_terms"] = {t: float(v.mean()) for t, v in r.terms.items()}
-    out["failed_cases"] = [int(c) for c in r.episode[~success]]
-    out["elapsed_s"] = result.elapsed_s
-    return out
+        summary.add(result.records)
+    return summary.result(result.elapsed_s)
 
 
 def eval_rows(result: EvalResult) -> list[dict]:
@@ -204,11 +217,15 @@ def eval_rows(result: EvalResult) -> list[dict]:
 def iter_eval_rows(result: EvalResult) -> Iterator[dict]:
     """The rows of ``eval_rows`` one at a time (a CSV of millions of cases never holds them
     all)."""
-    r = result.records
+    return case_rows(result.policy, result.mission_names, result.records)
+
+
+def case_rows(policy: str, mission_names: list[str], r: Episodes) -> Iterator[dict]:
+    """One CSV_FIELDS dict per case of ``r``, in its order."""
     spl = spl_terms(r)
     for i in range(len(r)):
-        row = {"case": int(r.episode[i]), "policy": result.policy,
-               "mission": result.mission_names[int(r.mission[i])],
+        row = {"case": int(r.episode[i]), "policy": policy,
+               "mission": mission_names[int(r.mission[i])],
                "outcome": OUTCOME_NAMES[int(r.outcome[i])], "steps": int(r.steps[i]),
                "waypoints_reached": int(r.waypoints_reached[i]),
                "waypoints_total": int(r.waypoints_total[i]),
@@ -232,10 +249,10 @@ def csv_text(results: list[EvalResult]) -> str:
 
 
 class CsvStream:
-    """The CSV of ``csv_text`` written to a binary file as results come: the header at once,
-    then each result's rows, at most about 1 MiB of text held at a time."""
+    """The CSV of ``csv_text`` written to a binary file as results come: the header, then
+    rows as they are given, at most about FLUSH characters held at a time."""
 
-    FLUSH = 1 << 20
+    FLUSH = 1 << 16  # 64 Ki characters: writes large enough, and a StringIO of 4 bytes each
 
     def __init__(self, fh: IO[bytes]):
         self.fh = fh
@@ -245,15 +262,21 @@ class CsvStream:
         self.writer.writeheader()
 
     def write(self, result: EvalResult) -> None:
-        for row in iter_eval_rows(result):
+        self.write_cases(result.policy, result.mission_names, result.records)
+        self.flush()
+
+    def write_cases(self, policy: str, mission_names: list[str], records: Episodes) -> None:
+        """The rows of ``records``; up to FLUSH characters may wait for the next flush."""
+        for row in case_rows(policy, mission_names, records):
             self.writer.writerow(row)
             self.rows += 1
             if self.buf.tell() >= self.FLUSH:
                 self.flush()
-        self.flush()
 
     def flush(self) -> None:
+        """Hand the rows held to the file (and the file's buffer to the system)."""
         self.fh.write(self.buf.getvalue().encode("utf-8"))
+        self.fh.flush()
         self.buf.seek(0)
         self.buf.truncate()
 
@@ -283,6 +306,7 @@ def validation_score(rows: list[dict]) -> tuple[float, float]:
             -float(np.mean([r["collision_rate"] for r in rows])))
 
 
-__all__ = ["evaluate", "EvalStopped", "check_mission", "EvalResult", "summarize_eval", "wilson",
-           "spl_terms", "eval_rows", "iter_eval_rows", "csv_text", "CsvStream", "CSV_FIELDS",
-           "Z95", "VALIDATION_FIELDS", "validation_rows", "validation_score"]
+__all__ = ["evaluate", "evaluate_summary", "CaseRun", "EvalStopped", "check_mission",
+           "EvalResult", "summarize_eval", "wilson", "spl_terms", "eval_rows", "iter_eval_rows",
+           "case_rows", "csv_text", "CsvStream", "CSV_FIELDS", "Z95", "VALIDATION_FIELDS",
+           "validation_rows", "validation_score"]

@@ -13,7 +13,7 @@ def out_of_memory(*args, **kwargs):
 
 
 @pytest.mark.parametrize("module, name, argv", [
-    (evaluate, "evaluate", ["eval", "tiny", "--policy", "goal", "--episodes", "2"]),
+    (evaluate.CaseRun, "run", ["eval", "tiny", "--policy", "goal", "--episodes", "2"]),
     (render, "replay", ["render", "tiny", "--policy", "goal"]),
     (train.Trainer, "run", ["train", "tiny", "--episodes", "1", "-q", "--out", "{tmp}/r"]),
 ], ids=["eval", "render", "train"])

@@ -62,7 +62,7 @@ def test_eval_csv_that_cannot_be_written_is_refused_before_evaluating(tmp_path, 
                                                                      monkeypatch, read_only,
                                                                      kind):
     target = bad_path(tmp_path, kind)
-    monkeypatch.setattr(evaluate_module, "evaluate", no_work)
+    monkeypatch.setattr(evaluate_module.CaseRun, "run", no_work)
     code, out, err = run_navrl(["eval", TINY, "--policy", "goal", "--episodes", "2", "--csv",
                                 str(target)], capsys)
     one_line(code, err, target)
@@ -87,22 +87,22 @@ def test_render_out_that_cannot_be_written_is_refused_before_the_episode(tmp_pat
 
 
 def test_eval_csv_streams_into_a_temporary_file(tmp_path, capsys, monkeypatch):
-    """While the second policy runs, the first one's rows are already in the temporary file
-    and the CSV itself does not exist yet."""
+    """When the second policy starts, the first one's rows are in the temporary file (flushed
+    at the end of each policy) and the CSV itself does not exist yet."""
     target = tmp_path / "e.csv"
-    real = evaluate_module.evaluate
+    real = evaluate_module.CaseRun.run
     seen = []
 
-    def watching(*args, **kwargs):
+    def watching(self, *args, **kwargs):
         temps = [p for p in tmp_path.iterdir() if p.name.startswith(".e.csv.")]
-        seen.append((target.exists(), len(temps)))
-        return real(*args, **kwargs)
+        seen.append((target.exists(), [len(p.read_text().splitlines()) for p in temps]))
+        return real(self, *args, **kwargs)
 
-    monkeypatch.setattr(evaluate_module, "evaluate", watching)
+    monkeypatch.setattr(evaluate_module.CaseRun, "run", watching)
     code, _, err = run_navrl(["eval", TINY, "--policy", "goal", "--policy", "random",
                               "--episodes", "3", "--csv", str(target)], capsys)
     assert code == 0, err
-    assert seen == [(False, 1), (False, 1)]  # the old code wrote it only after both
+    assert seen == [(False, [0]), (False, [1 + 3])]  # then the header and the goal rows
     rows = list(csv.DictReader(target.read_text().splitlines()))
     assert [r["policy"] for r in rows] == ["goal"] * 3 + ["random"] * 3
     assert sorted(p.name for p in tmp_path.iterdir()) == ["e.csv"]
@@ -155,7 +155,7 @@ def test_render_text_frames_stream_into_a_temporary_file(tmp_path, capsys, monke
     ["render", TINY, "--policy", "potential-field", "--weights", "a-shaped"]],
     ids=["eval", "eval-two", "render"])
 def test_weights_that_no_chosen_policy_uses_are_refused(capsys, monkeypatch, argv):
-    monkeypatch.setattr(evaluate_module, "evaluate", no_work)
+    monkeypatch.setattr(evaluate_module.CaseRun, "run", no_work)
     monkeypatch.setattr(render_module, "replay", no_work)
     code, out, err = run_navrl(argv, capsys)
     assert code == 2 and out == ""
