@@ -99,6 +99,7 @@ def record_bytes() -> float:
 def test_eval_memory_is_flat_in_episodes_and_the_summary_is_the_csvs(tmp_path):
     small, _, _ = traced_eval(tmp_path, 2_000)
     large, summary, rows = traced_eval(tmp_path, 16_000)
+    assert small > 1 << 20  # traced all along: the 256 worlds' state alone is more
     # What a stream holds at once does not depend on the number of cases: the cases finished
     # ahead of an earlier one (each of B = 256 worlds finishes at most step_cap = 5 while one
     # runs), the chunk handed on (HANDED), each as the records, a merged copy and a sorted
