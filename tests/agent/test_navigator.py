@@ -329,16 +329,34 @@ SHIPPED_RUN = ["eval", "a", "--weights", "navigator", "--episodes", "40", "--mis
 
 
 @pytest.mark.slow
-def test_the_shipped_navigator_reproduces_the_figure_readme_quotes(capsys):
+def test_the_shipped_navigator_reproduces_the_figure_readme_quotes(capsys, tmp_path):
+    import csv
     import json
+    import re
 
     from support import ROOT, run_navrl
 
+    from navrl.cli.common import policy_world
+    from navrl.world import bundled
+
     readme = " ".join((ROOT / "README.md").read_text().split())
-    assert f"`navrl {' '.join(SHIPPED_RUN)}` finishes all 40 tours with an SPL of 0.862" \
-        in readme
-    code, out, _ = run_navrl(SHIPPED_RUN + ["--json"], capsys)
+    quoted = re.search(re.escape(f"`navrl {' '.join(SHIPPED_RUN)}`") +
+                       r" finishes all (\d+) tours with an SPL of (\d\.\d+)", readme)
+    assert quoted, "README no longer quotes the run"
+    tours, spl_text = int(quoted[1]), quoted[2]
+    table = tmp_path / "cases.csv"
+    code, out, _ = run_navrl(SHIPPED_RUN + ["--json", "--csv", str(table)], capsys)
     got = json.loads(out.splitlines()[0])
     assert code == 0 and got["policy"] == "learned"
-    assert (got["success_count"], got["failed_cases"]) == (40, [])
-    assert round(got["spl"], 3) == 0.862
+    assert (got["success_count"], got["failed_cases"]) == (tours, [])
+    # SPL from its definition, by hand: every case succeeded, so it is the mean of
+    # optimal / max(path, optimal), the path being the steps times the step length and the
+    # optimum the tour's length on the visibility graph (world/tour.py, not the simulator)
+    world = policy_world("a", (), None, str(bundled.weights_path("navigator")), ["learned"])
+    optimal = tour.tour_length(world, "A")
+    with table.open() as f:
+        steps = [int(r["steps"]) for r in csv.DictReader(f)]
+    assert len(steps) == tours
+    spl = math.fsum(optimal / max(n * world.robot.step_length, optimal) for n in steps) / tours
+    assert got["spl"] == pytest.approx(spl, rel=1e-12)
+    assert round(spl, len(spl_text) - 2) == float(spl_text)  # what README says, to its digits
