@@ -96,17 +96,20 @@ class EvalSummary:
         self.failed_omitted = 0
 
     def add(self, r: Episodes) -> None:
-        if not len(r):
-            return
+        if len(r):
+            # a path over an optimal length of 0 is inf, and sums may overflow: reported as
+            # None, not warned about
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                self._add(r)
+
+    def _add(self, r: Episodes) -> None:
         self.n += len(r)
         self.outcomes += np.bincount(r.outcome, minlength=len(OUTCOME_NAMES))[:len(OUTCOME_NAMES)]
         success = r.outcome == SUCCESS
         for key in ("waypoints_reached", "waypoints_total", "steps", "near_miss_steps"):
             self.ints[key] += int(getattr(r, key).sum())
         self.ints["steps_success"] += int(r.steps[success].sum())
-        with np.errstate(divide="ignore", invalid="ignore"):
-            self.sums["path_over_optimal"].add(r.path_length[success] /
-                                               r.optimal_length[success])
+        self.sums["path_over_optimal"].add(r.path_length[success] / r.optimal_length[success])
         self.sums["spl"].add(spl_terms(r))
         self.sums["min_clearance"].add(r.min_clearance)
         self.sums["total_reward"].add(r.total_reward)

@@ -175,8 +175,7 @@ def evaluate_summary(world: World, policy, name: str, episodes: int, seed: int =
         if csv is not None:
             csv.write_cases(name, run.mission_names, records)
 
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        run.run(on_cases, progress)
+    run.run(on_cases, progress)
     if csv is not None:
         csv.flush()
     _check_outcomes(summary.outcomes, run.n)
@@ -204,8 +203,7 @@ def summarize_eval(result: EvalResult) -> dict:
     undefined means (e.g. no success) and values that are not finite (path over an optimal
     length of 0) are None."""
     summary = EvalSummary(result.policy, result.seed)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        summary.add(result.records)
+    summary.add(result.records)
     return summary.result(result.elapsed_s)
 
 

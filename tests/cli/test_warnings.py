@@ -29,7 +29,7 @@ def overflow_then(exc):
 
 @pytest.mark.parametrize("module, name, argv", [
     (train_module.Trainer, "run", ["train", TINY, "--episodes", "2", "-q", "--out", "{tmp}"]),
-    (evaluate_module, "evaluate", ["eval", TINY, "--policy", "goal", "--episodes", "2"]),
+    (evaluate_module.CaseRun, "run", ["eval", TINY, "--policy", "goal", "--episodes", "2"]),
 ], ids=["train", "eval"])
 def test_a_failing_command_prints_its_line_and_no_warning(tmp_path, capsys, monkeypatch,
                                                           module, name, argv):
@@ -51,7 +51,7 @@ def test_through_the_console_script_stderr_is_one_line(tmp_path):
         "def run(*a, **k):\n"
         "    np.array([1e308]) * 10\n"
         "    raise TrainingDiverged('training diverged in episode 3')\n"
-        "evaluate.evaluate = run\n"
+        "evaluate.CaseRun.run = run\n"
         "from navrl.cli import main\n"
         f"main(['eval', {TINY!r}, '--policy', 'goal', '--episodes', '2'])\n")
     res = subprocess.run([sys.executable, "-c", script], check=False, capture_output=True,
@@ -65,11 +65,11 @@ def test_a_command_that_succeeds_shows_its_warnings_after_it(tmp_path):
     script = (
         "import numpy as np, warnings\n"
         "from navrl.run import evaluate\n"
-        "real = evaluate.evaluate\n"
+        "real = evaluate.CaseRun.run\n"
         "def run(*a, **k):\n"
         "    np.array([1e308]) * 10\n"
         "    return real(*a, **k)\n"
-        "evaluate.evaluate = run\n"
+        "evaluate.CaseRun.run = run\n"
         "from navrl.cli import main\n"
         f"main(['eval', {TINY!r}, '--policy', 'goal', '--episodes', '2', '--json'])\n")
     res = subprocess.run([sys.executable, "-c", script], check=False, capture_output=True,
