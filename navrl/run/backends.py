@@ -201,9 +201,22 @@ def _on_ray(specs: list[TrialSpec], address: str, jobs: int | None,
             raise NavrlError(f"--ray {address}: cannot reach a Ray cluster ({e}); start one "
                              "with `ray start --head`, or use --ray local") from None
     remote = ray.remote(num_cpus=1, max_retries=0)(_ray_trial)
-    pending = {remote.remote(spec): spec for spec in specs}
+    # a window of tasks in flight, two per CPU of the cluster, topped up as they finish: each
+    # wait looks at the window, not at every trial of the sweep
+    window = 2 * max(1, int(ray.cluster_resources().get("CPU", 1)))
+    queued = iter(specs)
+    pending: dict = {}
     cancelled = False
+
+    def top_up() -> None:
+        while len(pending) < window and not cancelled:
+            spec = next(queued, None)
+            if spec is None:
+                return
+            pending[remote.remote(spec)] = spec
+
     try:
+        top_up()
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1, timeout=POLL_S)
             if should_stop() and not cancelled:
@@ -218,6 +231,7 @@ def _on_ray(specs: list[TrialSpec], address: str, jobs: int | None,
                     # cancelled, or the worker or its node was lost: not the trial's result
                     why = "" if cancelled else f"lost on Ray ({type(e).__name__})"
                     yield TrialOutcome(spec.key, "interrupted", why)
+            top_up()
     finally:
         for ref in pending:
             ray.cancel(ref)

@@ -109,3 +109,40 @@ def test_the_bookkeeping_of_n_trials_visits_them_o_n_times(tmp_path, monkeypatch
     # TABLES_MARKS + 2 times); one rewrite per trial would make it 16 times, and a pass over
     # every trial per variant (each trial here is a variant of its own) 64 times
     assert b / a <= 4 * 1.1, (a, b)
+
+
+def test_on_ray_each_wait_looks_at_a_window_not_at_every_trial(monkeypatch):
+    """A fake Ray (the real one starts a runtime): 200 trials on a 3-CPU cluster are all
+    yielded, in flight at most two per CPU at once, so each wait costs the window."""
+    import sys
+    import types
+
+    from navrl.run import backends
+    from navrl.run.trial import TrialOutcome
+
+    widest = []
+    fake = types.ModuleType("ray")
+    fake.is_initialized = lambda: True
+    fake.cluster_resources = lambda: {"CPU": 3.0}
+    fake.cancel = lambda ref: None
+    fake.exceptions = types.SimpleNamespace(RayError=RuntimeError)
+
+    class Ref:
+        def __init__(self, spec):
+            self.spec = spec
+
+    def remote(**options):
+        return lambda fn: types.SimpleNamespace(remote=Ref)
+
+    def wait(refs, num_returns, timeout):
+        widest.append(len(refs))
+        return refs[:num_returns], refs[num_returns:]
+
+    fake.remote = remote
+    fake.wait = wait
+    fake.get = lambda ref: TrialOutcome(ref.spec.key, "ok")
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    specs = [types.SimpleNamespace(key=f"t{i}") for i in range(200)]
+    got = [o.key for o in backends.run_trials(specs, ray="auto")]
+    assert sorted(got) == sorted(s.key for s in specs)
+    assert max(widest) == 6 and len(widest) == 200
