@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from navrl.engine.behaviours import without_one_world_form
 from navrl.engine.perception import (
     danger,
     distance_levels,
@@ -74,6 +75,29 @@ class StepResult:
 ENGINES = ("auto", "batched", "single")
 
 
+def _check_engine(engine: str, num_worlds: int) -> None:
+    """ValueError for an unknown engine, or 'single' where it cannot run."""
+    if not isinstance(engine, str) or engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)} (got {engine!r})")
+    if engine == "single" and num_worlds != 1:
+        raise ValueError(f"engine 'single' steps one world (got num_worlds={num_worlds})")
+    if engine == "single" and not trig_agrees():
+        raise ValueError("engine 'single' needs math.cos / math.sin to give NumPy's bits, "
+                         "which they do not on this platform; use engine='batched'")
+
+
+def _one_world_engine(engine: str, num_worlds: int, layout: Layout) -> bool:
+    """Whether one world steps on the scalar engine: asked for, or ``auto`` at B = 1 where
+    math.cos agrees with np.cos (else bit-identity breaks) and every obstacle behaviour of
+    ``layout`` has a one-world form (else it cannot)."""
+    lacking = without_one_world_form(layout.motion.tolist())
+    if engine == "single" and lacking:
+        raise ValueError(f"engine 'single' needs every obstacle behaviour's one-world form; "
+                         f"{', '.join(map(repr, lacking))} has none: use engine='batched'")
+    return engine == "single" or (engine == "auto" and num_worlds == 1 and trig_agrees()
+                                  and not lacking)
+
+
 class VecEnv:
     """B worlds of one world file.
 
@@ -86,13 +110,7 @@ class VecEnv:
                  mission: str | None = None, schedule: list[tuple[int, str]] | None = None,
                  episode_limit: int | None = None, autoreset: bool = True,
                  engine: str = "auto"):
-        if not isinstance(engine, str) or engine not in ENGINES:
-            raise ValueError(f"engine must be one of {', '.join(ENGINES)} (got {engine!r})")
-        if engine == "single" and num_worlds != 1:
-            raise ValueError(f"engine 'single' steps one world (got num_worlds={num_worlds})")
-        if engine == "single" and not trig_agrees():
-            raise ValueError("engine 'single' needs math.cos / math.sin to give NumPy's bits, "
-                             "which they do not on this platform; use engine='batched'")
+        _check_engine(engine, num_worlds)
         self.world = world
         self.num_worlds = b = _count(num_worlds, "num_worlds", 1)
         self.seed = _count(seed, "seed", 0)
@@ -163,9 +181,7 @@ class VecEnv:
         self.episode_terms = np.zeros((len(TERMS), b))  # rows in TERMS order
         self.episode_min_clearance = np.zeros(b)  # [m]
         self.episode_near_misses = np.zeros(b, np.int64)  # steps with clearance < d_warn
-        # one world: the scalar engine, unless asked for the batched one (or where math.cos
-        # and np.cos disagree, which would break bit-identity)
-        use_single = engine == "single" or (engine == "auto" and b == 1 and trig_agrees())
+        use_single = _one_world_engine(engine, b, self.layout)
         self.engine = "single" if use_single else "batched"
         self._single = OneWorld(self) if use_single else None
 

@@ -13,23 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from navrl.engine.behaviours.motion import ObstacleMotion
 from navrl.engine.placement import place_random
 from navrl.kernels import geometry as geo
-from navrl.kernels import rng as crng
 from navrl.kernels.folds import min_last
 from navrl.spaces import ACTION_TRAVEL, ACTION_TURN_DEG, GOAL
 from navrl.world.layout import static_layout
 from navrl.world.schema import World
-
-STATIC, BOUNCE, WANDER, PATROL = 0, 1, 2, 3
-_MOTION_IDS = {"static": STATIC, "bounce": BOUNCE, "wander": WANDER, "patrol": PATROL}
-# Skipping tests that cannot come true (ObstacleMotion here, and navrl.engine.single): a gap is
-# trusted less SKIP_MARGIN [m] (far more than rounding, far less than any distance that
-# matters), and a move's nominal length is widened to STRIDE_WIDEN x it + STRIDE_PAD [m].
-SKIP_MARGIN = 1e-9
-STRIDE_WIDEN, STRIDE_PAD = 1.0 + 1e-9, 1e-12
-_NEVER = 1 << 62  # the step a slot's test with itself is due
-
 
 @dataclass(frozen=True)
 class Layout:
@@ -41,7 +31,7 @@ class Layout:
     inner_b: np.ndarray
     arena: tuple[float, float]  # (width, height) [m]
     is_circle: np.ndarray  # (M,) bool, slot shape
-    motion: np.ndarray  # (M,) int, STATIC / BOUNCE / WANDER / PATROL
+    motion: np.ndarray  # (M,) str, each slot's behaviour (navrl.engine.behaviours)
     random: np.ndarray  # (M,) bool, drawn anew each episode
     center0: np.ndarray  # (M, 2) start centres of the non-random slots
     radius0: np.ndarray  # (M,) cylinder radii of the non-random slots
@@ -77,7 +67,7 @@ def build_layout(world: World) -> Layout:
     n_fixed, n_rand = len(listed), rnd.count
     m = n_fixed + n_rand
     is_circle = np.zeros(m, bool)
-    motion = np.zeros(m, int)
+    motion = np.full(m, "static", object)
     center0 = np.zeros((m, 2))
     radius0 = np.zeros(m)
     half0 = np.zeros((m, 2))
@@ -89,7 +79,7 @@ def build_layout(world: World) -> Layout:
     patrol_count = np.zeros(m, int)
     for i, o in enumerate(listed):
         is_circle[i] = o.shape == "cylinder"
-        motion[i] = _MOTION_IDS[o.motion.kind]
+        motion[i] = o.motion.kind
         center0[i] = o.center
         radius0[i] = o.radius
         half0[i] = (o.size[0] / 2, o.size[1] / 2)
@@ -103,7 +93,7 @@ def build_layout(world: World) -> Layout:
     for j in range(n_rand):
         i = n_fixed + j
         is_circle[i] = rnd.shapes[j % len(rnd.shapes)] == "cylinder"
-        motion[i] = _MOTION_IDS[rnd.motion]
+        motion[i] = rnd.motion
     random = np.arange(m) >= n_fixed
     # circles first: the circle and box sets become slices (views, never copies)
     perm = np.argsort(~is_circle, kind="stable")
@@ -111,6 +101,7 @@ def build_layout(world: World) -> Layout:
         patrol_points, patrol_count = (a[perm] for a in (
             is_circle, motion, random, center0, radius0, half0, heading0, speed0, bounce0,
             patrol_points, patrol_count))
+    motion = motion.astype(str)
     s = world.robot.start
     start = np.array([s.x, s.y, math.radians(s.heading_deg)])
     keep = [start[:2]] + [np.asarray(p, float) for ms in world.missions for p in ms.waypoints]
@@ -191,18 +182,12 @@ class Sim:
             place_random(self.world, lay, st, keys)
         bound = np.where(lay.is_circle, st["radius"], np.hypot(*np.moveaxis(st["half"], -1, 0)))
         st["bound"] = bound
-        # initial velocities and goals
-        u = crng.uniform(keys, crng.HEADING, np.arange(lay.motion.size)[None])
-        direction = np.where(np.isnan(lay.bounce_heading0), 2 * np.pi * u, lay.bounce_heading0)
-        vel = st["speed"][..., None] * np.stack([np.cos(direction), np.sin(direction)], -1)
-        vel[:, lay.motion != BOUNCE] = 0.0
-        st["velocity"] = vel
-        goal = np.broadcast_to(lay.patrol_points[:, 0], (r,) + lay.patrol_points[:, 0].shape).copy()
-        wander = lay.motion == WANDER
-        if wander.any():
-            goal[:, wander] = wander_goals(lay, keys, np.zeros((r, wander.sum()), np.int64),
-                                           np.flatnonzero(wander), bound[:, wander])
-        st["goal"] = goal
+        # velocities and goals: zero and each slot's first listed point, unless its behaviour
+        # starts them otherwise
+        st["velocity"] = np.zeros((r,) + lay.center0.shape)
+        st["goal"] = np.broadcast_to(lay.patrol_points[:, 0],
+                                     (r,) + lay.patrol_points[:, 0].shape).copy()
+        self.obstacles.start(keys, st)
         return st
 
     def invalidate_caches(self) -> None:
@@ -316,276 +301,3 @@ class ActionMoves:
         if m is None:
             return turn
         return -m if turn < -m else (m if turn > m else turn)
-
-
-def wander_goals(lay: Layout, keys: np.ndarray, counts: np.ndarray, slots: np.ndarray,
-                 bound: np.ndarray) -> np.ndarray:
-    """A fresh random-waypoint target per (world, slot): keys (R,), goal counts (R, n), slots
-    (n,) or (R, n), bounding radii (R, n) -> (R, n, 2), inside the arena by the bound."""
-    w, h = lay.arena
-    ctr = (counts.astype(np.uint64) << np.uint64(20)) + slots.astype(np.uint64)
-    ux = crng.uniform(keys, crng.WANDER, ctr * np.uint64(2))
-    uy = crng.uniform(keys, crng.WANDER, ctr * np.uint64(2) + np.uint64(1))
-    return np.stack([bound + ux * (w - 2 * bound), bound + uy * (h - 2 * bound)], -1)
-
-
-def wander_goal1(arena: tuple[float, float], key: int, count: int, slot: int, bound: float
-                 ) -> tuple[float, float]:
-    """``wander_goals`` for one world and slot, by ``rng.uniform1``."""
-    w, h = arena
-    ctr = (count << 20) + slot
-    ux = crng.uniform1(key, crng.WANDER, ctr * 2)
-    uy = crng.uniform1(key, crng.WANDER, ctr * 2 + 1)
-    return bound + ux * (w - 2 * bound), bound + uy * (h - 2 * bound)
-
-
-class ObstacleMotion:
-    """Moves the obstacles of B worlds one step, and keeps the agendas of the tests that can
-    refuse a move (wall tests of each moving slot, pair tests of each pair with a mover).
-
-    An agenda entry is the step (``tick``) from which a test could come true: the wall tests of
-    moving slot i in world b (M_i, B), the pair test (j, i) (M_j, M_i, B). None: test
-    everything at the next step.
-    """
-
-    def __init__(self, layout: Layout, inner_walls: geo.SegmentSet, num_worlds: int):
-        self.layout = layout
-        self.inner_walls = inner_walls
-        self.num_worlds = num_worlds
-        self.moving = layout.motion != STATIC
-        self.any_moving = bool(self.moving.any())
-        self._any_bounce = bool((layout.motion == BOUNCE).any())
-        self._seek = (layout.motion == WANDER) | (layout.motion == PATROL)
-        self._patrol = layout.motion == PATROL
-        self._any_patrol = bool(self._patrol.any())
-        # the moving slots are the i of the wall and pair tests (static slots are never
-        # blocked): slot of each, and the (j, i) of each slot with itself (never a contact)
-        self._mv = np.flatnonzero(self.moving)
-        self._self_pair = (self._mv, np.arange(self._mv.size))
-        self.tick = 0
-        self._wall_due: np.ndarray | None = None
-        self._pair_due: np.ndarray | None = None
-
-    @property
-    def has_agenda(self) -> bool:
-        """Whether any test's next step is known (False: every test runs at the next step)."""
-        return self._wall_due is not None or self._pair_due is not None
-
-    def forget(self) -> None:
-        """Every test runs at the next step."""
-        self._wall_due = self._pair_due = None
-
-    def restart(self, rows: np.ndarray) -> None:
-        """Worlds ``rows`` start new episodes: all their tests run at the next step."""
-        if self._wall_due is not None:
-            self._wall_due[:, rows] = 0
-        if self._pair_due is not None:
-            self._pair_due[..., rows] = 0
-            j, i = self._self_pair
-            self._pair_due[j[:, None], i[:, None], rows] = _NEVER
-
-    def step(self, sim: Sim) -> None:
-        """Advance every moving obstacle of ``sim`` by dt; a move that would overlap the
-        arena's edge, a wall or another obstacle (by bounding circles) is not made: bounce
-        reflects, wander redraws its goal, patrol waits. Only moves that close in are refused,
-        so obstacles that start touching can always part. Of two obstacles, one of them a
-        patrol, whose proposed centres close in below their bounding distance, each is held
-        only if its own move also closes in on the other's present centre: the one moving
-        away goes (a patrol behind a slower wanderer follows it instead of holding both for
-        good; without a patrol both are held, and turn away or redraw). So a patrol
-        waits for good only where its way stays barred: a static shape on its route, or
-        another patrol coming head-on along the same line."""
-        if not self.any_moving:
-            return
-        lay, dt = self.layout, sim.dt
-        c, g = sim.center, sim.goal
-        seek = self._seek
-        to_goal = g - c
-        dist = geo.norm2(to_goal[..., 0], to_goal[..., 1])
-        arrive = seek & (dist <= sim.speed * dt)
-        # static slots have speed 0 and velocity 0: they stay where they are
-        vel = to_goal * (sim.speed / np.maximum(dist, 1e-12))[..., None]
-        if self._any_bounce:  # static slots: speed 0, so vel 0 either way
-            vel = np.where(seek[..., None], vel, sim.velocity)
-        new = c + vel * dt
-        new[arrive] = g[arrive]
-        bound = sim.bound
-
-        # the arena's edge (always a wall for obstacles)
-        w, h = lay.arena
-        nx, ny = new[..., 0], new[..., 1]
-        # below the bounding radius from an edge and closer to it than before (x < a and
-        # x < b is x < min(a, b), exactly)
-        cx, cy = c[..., 0], c[..., 1]
-        out_lo_x = nx < np.minimum(bound, cx)
-        out_hi_x = nx > np.maximum(w - bound, cx)
-        out_lo_y = ny < np.minimum(bound, cy)
-        out_hi_y = ny > np.maximum(h - bound, cy)
-        edge = out_lo_x | out_hi_x | out_lo_y | out_hi_y
-        # Interior walls: blocked when the new clearance is below the bounding radius and
-        # shrinking; other obstacles: when the bounding circles overlap and close in. Each
-        # test runs only when due: after a test at gap g it cannot come true for the next
-        # g / (the strides) steps (the centre kept after a step is within a stride of the
-        # one proposed, each later proposal within a stride of the last).
-        stride = np.maximum(sim.speed, geo.norm2(sim.velocity[..., 0], sim.velocity[..., 1]))
-        stride *= dt * STRIDE_WIDEN
-        stride += STRIDE_PAD
-        blocked = edge & self.moving
-        self.tick += 1
-        if lay.inner_a.size:
-            self._test_walls(c, new, bound, stride, blocked)
-        self._test_pairs(c, new, bound, stride, blocked)
-
-        if blocked.any():
-            bw, bm = np.nonzero(blocked & (lay.motion == BOUNCE))
-            if bw.size:
-                self._reflect(sim, bw, bm, c, new, out_lo_x | out_hi_x, out_lo_y | out_hi_y)
-            new = np.where(blocked[..., None], c, new)
-            arrive |= blocked & (lay.motion == WANDER)  # a blocked wanderer picks a new goal
-        sim.center = new
-        if arrive.any():
-            self._next_goals(sim, arrive, blocked)
-
-    def _next_goals(self, sim: Sim, arrive: np.ndarray, blocked: np.ndarray) -> None:
-        """Obstacles that reached their goal (or, wandering, were blocked) take the next."""
-        lay = self.layout
-        wander = arrive & (lay.motion == WANDER)
-        if wander.any():
-            bi, mi = np.nonzero(wander)
-            sim.goal_count[bi, mi] += 1
-            sim.goal[bi, mi] = wander_goals(
-                lay, sim.keys[bi], sim.goal_count[bi, mi][:, None], mi[:, None],
-                sim.bound[bi, mi][:, None])[:, 0]
-        patrol = arrive & (lay.motion == PATROL) & ~blocked
-        if patrol.any():
-            bi, mi = np.nonzero(patrol)
-            nxt = (sim.patrol_index[bi, mi] + 1) % lay.patrol_count[mi]
-            sim.patrol_index[bi, mi] = nxt
-            sim.goal[bi, mi] = lay.patrol_points[mi, nxt]
-
-    def _next_due(self, gap: np.ndarray, run: np.ndarray) -> np.ndarray:
-        """The step a test that measured ``gap`` [m] (already less the kept centre's stride)
-        must run again, when both sides move at most ``run`` [m] a step."""
-        wait = np.floor(np.minimum(np.maximum(gap, 0.0) / run, 1e15)).astype(np.int64)
-        wait += self.tick + 1
-        return wait
-
-    def _wall_clearance(self, p: np.ndarray) -> np.ndarray:
-        """Clearance of centres p (K, 2) from each interior wall: (S', K)."""
-        return self.inner_walls.to_columns(p)
-
-    def _test_walls(self, c, new, bound, stride, blocked) -> None:
-        """The interior-wall tests due now (``step``); marks ``blocked``."""
-        m, nb = self.moving.size, self.num_worlds
-        if self._wall_due is None:
-            self._wall_due = np.zeros((self._mv.size, nb), np.int64)
-        due = self._wall_due
-        f = np.flatnonzero(due <= self.tick)  # (K,) into (M_i, B)
-        if not f.size:
-            return
-        bi = f % nb
-        at = bi * m + self._mv[f // nb]  # into (B, M), flat
-        b = bound.take(at)
-        p = new.reshape(-1, 2).take(at, 0)
-        wd = self._wall_clearance(p)  # (S', K)
-        below = wd < b
-        close = below.any(0)
-        if close.any():
-            k = np.flatnonzero(close)
-            hit = below[:, k] & (wd[:, k] < self._wall_clearance(c.reshape(-1, 2).take(at[k], 0)))
-            blocked.reshape(-1)[at[k[hit.any(0)]]] = True
-        st = stride.take(at)
-        due.reshape(-1)[f] = self._next_due(wd.min(0) - b - SKIP_MARGIN - st, st)
-
-    def _test_pairs(self, c, new, bound, stride, blocked) -> None:
-        """The obstacle-pair tests due now (``step``), by bounding circles: squared distances
-        (x_i - x_j)^2 + (y_i - y_j)^2; marks ``blocked``."""
-        m, mi_n, nb = self.moving.size, self._mv.size, self.num_worlds
-        if self._pair_due is None:
-            self._pair_due = np.zeros((m, mi_n, nb), np.int64)
-            self._pair_due[self._self_pair] = _NEVER
-        due = self._pair_due
-        f = np.flatnonzero(due <= self.tick)  # (K,) into (M_j, M_i, B)
-        if not f.size:
-            return
-        j, rest = np.divmod(f, mi_n * nb)
-        mi, bi = np.divmod(rest, nb)
-        at_i = bi * m + self._mv[mi]  # into (B, M), flat
-        at_j = bi * m + j
-        x, y = new[..., 0].ravel(), new[..., 1].ravel()
-        dx = x.take(at_i) - x.take(at_j)
-        dy = y.take(at_i) - y.take(at_j)
-        dx *= dx
-        dy *= dy
-        dx += dy  # (K,)
-        bb = bound.take(at_i) + bound.take(at_j)
-        close = dx < bb * bb
-        if close.any():
-            k = np.flatnonzero(close)
-            x, y = c[..., 0].ravel(), c[..., 1].ravel()
-            ox = x.take(at_i[k]) - x.take(at_j[k])
-            oy = y.take(at_i[k]) - y.take(at_j[k])
-            ox *= ox
-            oy *= oy
-            ox += oy
-            hold = dx[k] < ox
-            if self._any_patrol:
-                # with a patrol in the pair, i is held only when its own move closes in on j
-                # where j stands now, too: the one moving away goes (else a patrol pushing a
-                # slower wanderer from behind held both for good, as a patrol never turns)
-                patrol = self._patrol
-                with_patrol = patrol[j[k]] | patrol[self._mv[mi[k]]]
-                ux = new[..., 0].ravel().take(at_i[k]) - x.take(at_j[k])
-                uy = new[..., 1].ravel().take(at_i[k]) - y.take(at_j[k])
-                ux *= ux
-                uy *= uy
-                ux += uy
-                hold &= (ux < ox) | ~with_patrol
-            blocked.reshape(-1)[at_i[k[hold]]] = True
-        run = stride.take(at_i) + stride.take(at_j)
-        due.reshape(-1)[f] = self._next_due(np.sqrt(dx) - bb - SKIP_MARGIN - run, run)
-
-    def _reflect(self, sim: Sim, bw: np.ndarray, bm: np.ndarray, c: np.ndarray,
-                 new: np.ndarray, edge_x: np.ndarray, edge_y: np.ndarray) -> None:
-        """Bouncing obstacles (worlds bw, slots bm) that were blocked at their proposed
-        centres ``new``: mirror the velocity off the arena's edge, or off the nearest
-        blocking wall or obstacle (about the contact normal). The blocking walls and
-        obstacles are those of the tests in ``step``, computed again for these few."""
-        lay, bound = self.layout, sim.bound
-        p = new[bw, bm]  # (K, 2)
-        b = bound[bw, bm]
-        normal = np.zeros_like(p)
-        gap = np.full(b.shape, np.inf)
-        if lay.inner_a.size:
-            wd = self._wall_clearance(p)  # (S', K)
-            w_hit = (wd < b) & (wd < self._wall_clearance(c[bw, bm]))
-            wgap = np.where(w_hit, wd - b, np.inf)
-            wi = wgap.argmin(0)
-            gap = wgap[wi, np.arange(b.size)]
-            # the nearest blocking wall's normal; none where no wall blocks (an edge or an
-            # obstacle did)
-            normal = np.where(np.isfinite(gap)[:, None],
-                              p - geo.closest_on_segments(p, lay.inner_a[wi], lay.inner_b[wi]),
-                              0.0)
-        diff = p[:, None] - new[bw]  # (K, M, 2): to every slot of the same world
-        og2 = (diff * diff).sum(-1)
-        was = c[bw, bm][:, None] - c[bw]  # the same at the old centres
-        reach = b[:, None] + bound[bw]
-        was2 = (was * was).sum(-1)
-        o_hit = (og2 < reach * reach) & (og2 < was2)
-        if self._any_patrol:  # a patrol holds it only if it closes in on the patrol's centre
-            own = p[:, None] - c[bw]  # the proposed centre to the others' old ones
-            o_hit &= ((own * own).sum(-1) < was2) | ~self._patrol
-        o_hit[np.arange(b.size), bm] = False  # a slot and itself
-        og2 = np.where(o_hit, og2, np.inf)
-        oi = og2.argmin(-1)
-        ogap = np.sqrt(og2[np.arange(b.size), oi]) - b - bound[bw, oi]
-        n_obst = p - new[bw, oi]
-        normal = np.where((ogap < gap)[:, None], n_obst, normal)
-        normal /= np.maximum(np.hypot(normal[:, 0], normal[:, 1]), 1e-12)[:, None]
-        v = sim.velocity[bw, bm]
-        vn = (v * normal).sum(-1)
-        refl = v - 2 * np.minimum(vn, 0.0)[:, None] * normal
-        refl[:, 0] = np.where(edge_x[bw, bm], -v[:, 0], refl[:, 0])  # the arena edge wins
-        refl[:, 1] = np.where(edge_y[bw, bm], -v[:, 1], refl[:, 1])
-        sim.velocity[bw, bm] = refl

@@ -41,7 +41,7 @@ from navrl.engine.perception import (
 )
 from navrl.engine.reward import Table1, reward_sum1, reward_terms1
 from navrl.engine.sensors import Scan
-from navrl.engine.sim import STATIC, STRIDE_PAD, STRIDE_WIDEN
+from navrl.engine.behaviours.base import STRIDE_PAD, STRIDE_WIDEN
 from navrl.engine.single_motion import OneMotion
 from navrl.engine.single_sensing import OneSensing
 from navrl.kernels.geometry import BOX_WIDEN
@@ -95,10 +95,13 @@ class OneWorld(OneMotion, OneSensing):
         # obstacle slots
         self.m = lay.is_circle.size
         self.nc = int(lay.is_circle.sum())
-        self.motion = lay.motion.tolist()
-        self.moving = [i for i, k in enumerate(self.motion) if k != STATIC]
+        # the behaviours' one-world forms (VecEnv picks this engine only where each has one)
+        self.movers = sim.obstacles.movers
+        self.is_moving = moves = sim.obstacles.moving.tolist()
+        self.keeps = sim.obstacles.keeps.tolist()
+        self.moving = [i for i in range(self.m) if moves[i]]
         self.pairs = [(i, j) for i in range(self.m) for j in range(i + 1, self.m)
-                      if self.motion[i] != STATIC or self.motion[j] != STATIC]
+                      if moves[i] or moves[j]]
         self.all_walls, self.all_circles = range(len(self.walls)), range(self.nc)
         self.all_boxes = range(self.nc, self.m)
         self.patrol_points = lay.patrol_points.tolist()

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from navrl.engine.sim import SKIP_MARGIN
+from navrl.engine.behaviours.base import SKIP_MARGIN
 from navrl.kernels import rng as crng
 from navrl.kernels.geometry import TINY, U_TOL, segment_distance1
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from navrl.errors import WorldError
 from navrl.kernels import geometry
+from navrl.world import motions
 from navrl.world.layout import StaticLayout, static_layout
 from navrl.world.quote import fmt, show
 from navrl.world.schema import Obstacle, Point, World
@@ -116,11 +117,11 @@ def check_walls(world: World, file: str, arena: _Arena) -> None:
 
 def check_obstacles(world: World, file: str, arena: _Arena) -> None:
     """Listed obstacles: inside the arena with a real size; the static ones static, the dynamic
-    ones moving at a speed, a patrol along at least two points inside the arena."""
+    ones moving at a speed, with the points their motion needs inside the arena."""
     for i, o in enumerate(world.obstacles):
         key = f"obstacles[{i}]"
         _check_placed(o, key, file, arena)
-        if o.motion.kind != "static":
+        if motions.rule(o.motion.kind).moving:
             raise WorldError(file, f"{key}.motion.kind",
                              f"must be static here; list moving obstacles under "
                              f"dynamic.obstacles (got {o.motion.kind!r})")
@@ -128,17 +129,20 @@ def check_obstacles(world: World, file: str, arena: _Arena) -> None:
         key = f"dynamic.obstacles[{i}]"
         _check_placed(o, key, file, arena)
         m = o.motion
-        if m.kind == "static":
+        rule = motions.rule(m.kind)
+        if not rule.moving:
+            moving = ", ".join(n for n in motions.names() if motions.rule(n).moving)
             raise WorldError(file, f"{key}.motion.kind",
-                             "must be bounce, wander or patrol for a dynamic obstacle; list "
-                             "static ones under obstacles (got 'static')")
+                             f"must be one of {moving} for a dynamic obstacle; list static "
+                             f"ones under obstacles (got {m.kind!r})")
         if m.speed <= 0:
             raise WorldError(file, f"{key}.motion.speed",
                              f"must be > 0 for a {m.kind} obstacle (got {fmt(m.speed)})")
-        if m.kind == "patrol":
-            if len(m.points) < 2:
+        if rule.min_points:
+            if len(m.points) < rule.min_points:
                 raise WorldError(file, f"{key}.motion.points",
-                                 f"patrol needs at least 2 points (got {len(m.points)})")
+                                 f"{m.kind} needs at least {rule.min_points} points "
+                                 f"(got {len(m.points)})")
             for j, p in enumerate(m.points):
                 if not arena.holds(p):
                     raise WorldError(file, f"{key}.motion.points[{j}]",
@@ -171,7 +175,7 @@ def check_random_obstacles(world: World, file: str) -> None:
                                         f"(got {show((low, high))})")
     if rnd.count == 0:
         return
-    if rnd.motion != "static" and rnd.speed[0] <= 0:
+    if motions.rule(rnd.motion).moving and rnd.speed[0] <= 0:
         raise WorldError(file, "dynamic.random.speed", f"low must be > 0 for {rnd.motion} "
                                                        f"obstacles (got {show(rnd.speed)})")
     bound = max(rnd.radius[1] if "cylinder" in rnd.shapes else 0.0,
@@ -200,7 +204,7 @@ def check_no_tunnelling(world: World, file: str) -> None:
     robot, rnd, th = world.robot, world.dynamic.random, world.thresholds
     speeds = [(o.motion.speed, f"dynamic.obstacles[{i}].motion.speed")
               for i, o in enumerate(world.dynamic.obstacles)]
-    if rnd.count > 0 and rnd.motion != "static":
+    if rnd.count > 0 and motions.rule(rnd.motion).moving:
         speeds.append((rnd.speed[1], "dynamic.random.speed"))
     vmax, vkey = max(speeds, default=(0.0, ""))
     dt = world.episode.dt

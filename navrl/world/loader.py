@@ -419,13 +419,17 @@ def _check_bounds(value: float | int, meta: Any, key: str, file: str) -> float |
 
 def _convert_str(value: Any, meta: Any, key: str, file: str) -> str:
     choices = meta.get("choices")
+    if callable(choices):  # a registry's names (the obstacle behaviours'), read when used
+        choices = choices()
     if not isinstance(value, str):
         if choices:
             raise WorldError(file, key, f"must be one of {', '.join(choices)} "
                                         f"(got {show(value)})")
         raise WorldError(file, key, f"must be a string (got {show(value)})")
     if choices and value not in choices:
-        raise WorldError(file, key, f"must be one of {', '.join(choices)} (got {value!r})")
+        close = difflib.get_close_matches(value, choices, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise WorldError(file, key, f"must be one of {', '.join(choices)} (got {value!r}{hint})")
     return value
 
 

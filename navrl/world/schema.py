@@ -12,6 +12,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from navrl.world import motions
+
 Point = tuple[float, float]
 
 
@@ -53,8 +55,9 @@ class Wall:
 
 @dataclass(frozen=True)
 class Motion:
-    kind: str = f("static", "How the obstacle moves.",
-                  choices=("static", "bounce", "wander", "patrol"))
+    kind: str = f("static", "How the obstacle moves: a registered behaviour "
+                            "(navrl.world.motions; built in: static, bounce, wander, patrol).",
+                  choices=motions.names)
     speed: float = f(0.0, "Speed along its path [m/s].", ge=0, le=50)
     heading_deg: float | None = f(None, "bounce: initial direction of travel [deg]; "
                                         "null = drawn at random each episode.")
@@ -82,8 +85,9 @@ class RandomObstacles:
     length: Point = f((0.4, 1.0), "box length range (low, high) [m].")
     width: Point = f((0.3, 0.6), "box width range (low, high) [m].")
     speed: Point = f((0.1, 0.4), "speed range (low, high) [m/s].")
-    motion: str = f("wander", "Motion model of every drawn obstacle.",
-                    choices=("static", "bounce", "wander"))
+    motion: str = f("wander", "Motion model of every drawn obstacle: a registered behaviour "
+                              "that needs no points (built in: static, bounce, wander).",
+                    choices=motions.drawn_names)
     clearance: float = f(0.5, "Minimum free gap to other obstacles, walls, the robot's start "
                               "and every waypoint when placed [m].", ge=0)
 

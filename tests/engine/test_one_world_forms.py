@@ -13,6 +13,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from navrl.engine import perception as per
+from navrl.engine.behaviours.wander import wander_goal1, wander_goals
 from navrl.engine.reward import (
     TERMS,
     Table1,
@@ -21,7 +22,7 @@ from navrl.engine.reward import (
     reward_table,
     reward_terms1,
 )
-from navrl.engine.sim import ActionMoves, wander_goal1, wander_goals
+from navrl.engine.sim import ActionMoves
 from navrl.engine.single import trig_agrees
 from navrl.kernels import geometry as geo
 from navrl.kernels.folds import pairwise_sum1

@@ -10,7 +10,6 @@ import pytest
 import yaml
 
 from navrl.engine.env import VecEnv
-from navrl.engine.sim import STATIC
 from navrl.errors import WorldError
 from navrl.world import tour
 from navrl.world.layout import BOUNDARY_KEY, static_layout
@@ -81,7 +80,7 @@ def test_the_simulator_reads_the_layouts_walls_in_its_order():
     assert env.layout.inner_a.tolist() == lay.wall_a[lay.interior].tolist()
     # the static obstacle slots hold the layout's shapes; the moving one is not in the layout
     sim = env.layout
-    static = (sim.motion == STATIC) & ~sim.random
+    static = (sim.motion == "static") & ~sim.random
     circles, boxes = static & sim.is_circle, static & ~sim.is_circle
     assert sim.center0[circles].tolist() == lay.circle_centers.tolist()
     assert sim.radius0[circles].tolist() == lay.circle_radii.tolist()
