@@ -25,6 +25,10 @@ def format_summary(s: dict[str, Any]) -> str:
         f"  dynamic obstacles: {dyn['listed'] + dyn['random']} "
         f"({dyn['listed']} listed, {dyn['random']} random)",
     ]
+    if s["batched_only_motions"]:
+        lacking = ", ".join(s["batched_only_motions"])
+        lines.append(f"  engine: one world runs on the batched engine (no one-world form for "
+                     f"motion {lacking})")
     for m in s["missions"]:
         lines.append(f"  mission {m['name']}: {m['waypoints']} waypoints, optimal tour "
                      f"{m['optimal_length_m']:.2f} m, step cap {m['step_cap']}")

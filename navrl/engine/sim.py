@@ -38,8 +38,8 @@ class Layout:
     half0: np.ndarray  # (M, 2) box half extents of the non-random slots
     heading0: np.ndarray  # (M,) box headings [rad]
     speed0: np.ndarray  # (M,) speeds [m/s]
-    bounce_heading0: np.ndarray  # (M,) bounce direction [rad]; nan = draw at random
-    patrol_points: np.ndarray  # (M, P, 2) patrol loops, padded
+    travel_heading0: np.ndarray  # (M,) motion.heading_deg [rad]; nan where not given
+    patrol_points: np.ndarray  # (M, P, 2) motion.points (patrol: its loop), padded
     patrol_count: np.ndarray  # (M,) points per loop (0 = none)
     start: np.ndarray  # (3,) robot start pose x, y, heading [m, m, rad]
     keepout: np.ndarray  # (Q, 2) points random obstacles keep clear of (start, waypoints)
@@ -73,7 +73,7 @@ def build_layout(world: World) -> Layout:
     half0 = np.zeros((m, 2))
     heading0 = np.zeros(m)
     speed0 = np.zeros(m)
-    bounce0 = np.full(m, np.nan)
+    travel0 = np.full(m, np.nan)
     p_max = max([len(o.motion.points) for o in listed] + [1])
     patrol_points = np.zeros((m, p_max, 2))
     patrol_count = np.zeros(m, int)
@@ -86,7 +86,7 @@ def build_layout(world: World) -> Layout:
         heading0[i] = math.radians(o.heading_deg)
         speed0[i] = o.motion.speed
         if o.motion.heading_deg is not None:
-            bounce0[i] = math.radians(o.motion.heading_deg)
+            travel0[i] = math.radians(o.motion.heading_deg)
         if o.motion.points:
             patrol_count[i] = len(o.motion.points)
             patrol_points[i, : len(o.motion.points)] = o.motion.points
@@ -97,16 +97,16 @@ def build_layout(world: World) -> Layout:
     random = np.arange(m) >= n_fixed
     # circles first: the circle and box sets become slices (views, never copies)
     perm = np.argsort(~is_circle, kind="stable")
-    is_circle, motion, random, center0, radius0, half0, heading0, speed0, bounce0, \
+    is_circle, motion, random, center0, radius0, half0, heading0, speed0, travel0, \
         patrol_points, patrol_count = (a[perm] for a in (
-            is_circle, motion, random, center0, radius0, half0, heading0, speed0, bounce0,
+            is_circle, motion, random, center0, radius0, half0, heading0, speed0, travel0,
             patrol_points, patrol_count))
     motion = motion.astype(str)
     s = world.robot.start
     start = np.array([s.x, s.y, math.radians(s.heading_deg)])
     keep = [start[:2]] + [np.asarray(p, float) for ms in world.missions for p in ms.waypoints]
     return Layout(wall_a, wall_b, inner_a, inner_b, (w, h), is_circle, motion, random, center0,
-                  radius0, half0, heading0, speed0, bounce0, patrol_points, patrol_count, start,
+                  radius0, half0, heading0, speed0, travel0, patrol_points, patrol_count, start,
                   np.array(keep).reshape(-1, 2))
 
 

@@ -1,7 +1,7 @@
 """What a world file and a weights file hold, as plain data: `navrl check` and `navrl worlds`.
 
-``world_summary`` is a valid world's arena, walls, obstacles and missions with their optimal
-tour lengths; ``weights_summary`` is what a weights file's metadata says (the preset it was
+``world_summary`` is a valid world's arena, walls, obstacles (and the behaviours they use, with
+the engine one world runs on) and missions with their optimal tour lengths; ``weights_summary`` is what a weights file's metadata says (the preset it was
 trained with, state encoding, hidden size, seed, the world it was trained on); ``catalog`` is
 both for everything bundled (``navrl.world.bundled``).
 """
@@ -14,6 +14,7 @@ from typing import Any
 import yaml
 
 from navrl.agent.weights import load_weights
+from navrl.engine.behaviours import without_one_world_form
 from navrl.errors import NavrlError
 from navrl.world import bundled, tour
 from navrl.world.loader import load_world
@@ -32,6 +33,11 @@ def world_summary(world: World) -> dict[str, Any]:
         missions.append({"name": m.name, "waypoints": len(m.waypoints),
                          "optimal_length_m": round(length, 6), "step_cap": cap})
     boundary = 4 if world.arena.boundary_walls else 0
+    # the obstacle behaviours the world uses; one without a one-world form makes a single
+    # world run on the batched engine
+    motions = sorted({o.motion.kind for o in (*obstacles, *world.dynamic.obstacles)}
+                     | ({rnd.motion} if rnd.count else set()))
+    batched_only = without_one_world_form(motions)
     return {
         "file": world.source,
         "valid": True,
@@ -42,6 +48,9 @@ def world_summary(world: World) -> dict[str, Any]:
                              "boxes": sum(o.shape == "box" for o in obstacles)},
         "dynamic_obstacles": {"listed": len(world.dynamic.obstacles), "random": rnd.count},
         "missions": missions,
+        "motions": motions,
+        "one_world_engine": not batched_only,
+        "batched_only_motions": batched_only,
     }
 
 

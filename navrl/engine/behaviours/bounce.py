@@ -23,7 +23,7 @@ class Bounce(Behaviour):
     def start(self, keys, st) -> None:
         cols = self.cols
         u = crng.uniform(keys, crng.HEADING, self.slots[None])
-        fixed = self.layout.bounce_heading0[cols]
+        fixed = self.layout.travel_heading0[cols]
         direction = np.where(np.isnan(fixed), 2 * np.pi * u, fixed)
         st["velocity"][:, cols] = st["speed"][:, cols][..., None] * np.stack(
             [np.cos(direction), np.sin(direction)], -1)
