@@ -1,9 +1,10 @@
 """What a world file and a weights file hold, as plain data: `navrl check` and `navrl worlds`.
 
 ``world_summary`` is a valid world's arena, walls, obstacles (and the behaviours they use, with
-the engine one world runs on) and missions with their optimal tour lengths; ``weights_summary`` is what a weights file's metadata says (the preset it was
-trained with, state encoding, hidden size, seed, the world it was trained on); ``catalog`` is
-both for everything bundled (``navrl.world.bundled``).
+whether one world can run on the one-world engine) and missions with their optimal tour
+lengths; ``weights_summary`` is what a weights file's metadata says (the preset it was trained
+with, state encoding, hidden size, seed, the world it was trained on); ``catalog`` is both for
+everything bundled (``navrl.world.bundled``).
 """
 
 from __future__ import annotations
