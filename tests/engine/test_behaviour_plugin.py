@@ -39,15 +39,14 @@ class Orbit(Behaviour):
         st["velocity"][:, self.cols] = st["speed"][:, self.cols][..., None] * np.stack(
             [np.cos(h), np.sin(h)], -1)
 
-    def propose(self, sim, new, arrive):
-        cols = self.cols
+    def propose(self, sim, cols):
         turn = sim.speed[:, cols] * (sim.dt / RADIUS)
         c, s = np.cos(turn), np.sin(turn)
         v = sim.velocity[:, cols]
         vx, vy = v[..., 0], v[..., 1]
         v = np.stack([c * vx - s * vy, s * vx + c * vy], -1)
         sim.velocity[:, cols] = v
-        new[:, cols] = sim.center[:, cols] + v * sim.dt
+        return sim.center[:, cols] + v * sim.dt, None  # no goal, no arrivals
 
     def propose1(self, w, nx, ny, arrive):
         k = w.dt / RADIUS

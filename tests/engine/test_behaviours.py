@@ -34,7 +34,7 @@ def test_register_refuses_what_would_break_an_engine():
     class HalfOneWorld(Behaviour):
         rule = MotionRule("test-half")
 
-        def propose(self, sim, new, arrive):
+        def propose(self, sim, cols):
             pass
 
         def propose1(self, w, nx, ny, arrive):
@@ -46,7 +46,7 @@ def test_register_refuses_what_would_break_an_engine():
     class Taken(Behaviour):
         rule = MotionRule("bounce")
 
-        def propose(self, sim, new, arrive):
+        def propose(self, sim, cols):
             pass
 
     with pytest.raises(TypeError, match="rule must be"):

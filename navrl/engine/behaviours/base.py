@@ -50,6 +50,9 @@ class Behaviour:
     #: never turns away when held (a patrol): of a pair with such a slot whose proposals close
     #: in, only one whose own move also closes in on the other's present centre is held
     keeps_course: ClassVar[bool] = False
+    #: ``propose`` leaves a slot of zero speed and velocity where it is: the only moving
+    #: behaviour of a world then proposes over every slot at once (no gathers)
+    rest_stays: ClassVar[bool] = False
     propose1: ClassVar[Any] = None
 
     def __init__(self, layout: Any, slots: np.ndarray):
@@ -76,9 +79,9 @@ class Behaviour:
         episodes ``keys`` (E,): ``st["velocity"]`` is zero and ``st["goal"]`` each slot's
         first listed point (zero without one) unless written here."""
 
-    def propose(self, sim: Any, new: np.ndarray, arrive: np.ndarray) -> None:
-        """Write its slots' proposed centres into ``new[:, self.cols]`` (B, n, 2) (``new``
-        holds the present ones) and mark arrivals in ``arrive[:, self.cols]`` (B, n)."""
+    def propose(self, sim: Any, cols: Any) -> tuple[np.ndarray, np.ndarray | None]:
+        """The proposed centres (B, n, 2) of slots ``cols`` (``self.cols``, or every slot
+        where ``rest_stays``) and which of them reach a goal (B, n) (None: none does)."""
         raise NotImplementedError
 
     def settle(self, sim: Any, step: Any) -> None:
@@ -91,17 +94,22 @@ class Behaviour:
         ``single_motion.Step1``)."""
 
 
-def seek_goals(sim: Any, cols: Any, new: np.ndarray, arrive: np.ndarray) -> None:
+def columns(a: np.ndarray, cols: Any) -> np.ndarray:
+    """``a[:, cols]``: a view for a slice, else ``take`` (several times faster than fancy
+    indexing on the second axis)."""
+    return a[:, cols] if isinstance(cols, slice) else a.take(cols, 1)
+
+
+def seek_goals(sim: Any, cols: Any) -> tuple[np.ndarray, np.ndarray]:
     """Propose a step of ``speed x dt`` toward each goal for slots ``cols``, onto the goal
     where it is within reach (wander, patrol)."""
-    c, g, speed = sim.center[:, cols], sim.goal[:, cols], sim.speed[:, cols]
+    c, g, speed = columns(sim.center, cols), columns(sim.goal, cols), columns(sim.speed, cols)
     to_goal = g - c
     dist = geo.norm2(to_goal[..., 0], to_goal[..., 1])
     reach = dist <= speed * sim.dt
-    step = c + to_goal * (speed / np.maximum(dist, 1e-12))[..., None] * sim.dt
-    step[reach] = g[reach]
-    new[:, cols] = step
-    arrive[:, cols] = reach
+    new = c + to_goal * (speed / np.maximum(dist, 1e-12))[..., None] * sim.dt
+    new[reach] = g[reach]
+    return new, reach
 
 
 def seek_goals1(w: Any, slots: list, nx: list, ny: list, arrive: list) -> None:
@@ -136,5 +144,5 @@ def held1(closing: bool, own_closing: bool, keeps: bool) -> bool:
     return closing and (own_closing or not keeps)
 
 
-__all__ = ["Behaviour", "SKIP_MARGIN", "STRIDE_WIDEN", "STRIDE_PAD", "seek_goals",
+__all__ = ["Behaviour", "SKIP_MARGIN", "STRIDE_WIDEN", "STRIDE_PAD", "columns", "seek_goals",
            "seek_goals1", "held", "held1"]

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from navrl.engine.behaviours.base import Behaviour
+from navrl.engine.behaviours.base import Behaviour, columns
 from navrl.kernels import rng as crng
 from navrl.world import motions
 
@@ -19,6 +19,7 @@ class Bounce(Behaviour):
     """Velocity: ``motion.heading_deg`` at the obstacle's speed (drawn per episode when null)."""
 
     rule = motions.BOUNCE
+    rest_stays = True
 
     def start(self, keys, st) -> None:
         cols = self.cols
@@ -28,9 +29,8 @@ class Bounce(Behaviour):
         st["velocity"][:, cols] = st["speed"][:, cols][..., None] * np.stack(
             [np.cos(direction), np.sin(direction)], -1)
 
-    def propose(self, sim, new, arrive) -> None:
-        cols = self.cols
-        new[:, cols] = sim.center[:, cols] + sim.velocity[:, cols] * sim.dt
+    def propose(self, sim, cols):
+        return columns(sim.center, cols) + columns(sim.velocity, cols) * sim.dt, None
 
     def settle(self, sim, step) -> None:
         """Reflect the velocity of its refused slots (their proposed centres in ``step``)."""

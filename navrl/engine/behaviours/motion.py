@@ -75,6 +75,10 @@ class ObstacleMotion:
             self.moving[b.slots] = True
             self.keeps[b.slots] = b.keeps_course
         self.any_moving = bool(self.moving.any())
+        self._any_static = not self.moving.all()
+        # a sole moving behaviour that leaves slots at rest in place proposes for all slots
+        sole = len(self.movers) == 1 and self.movers[0].rest_stays
+        self._sole = self.movers[0] if sole else None
         self._any_keeps = bool(self.keeps.any())
         # the moving slots are the i of the wall and pair tests (static slots are never
         # blocked): slot of each, and the (j, i) of each slot with itself (never a contact)
@@ -117,10 +121,7 @@ class ObstacleMotion:
             return
         lay = self.layout
         c = sim.center
-        new = c.copy()
-        arrive = np.zeros(c.shape[:2], bool)
-        for b in self.movers:
-            b.propose(sim, new, arrive)
+        new, arrive = self._propose(sim)
         bound = sim.bound
 
         # the arena's edge (always a wall for obstacles): below the bounding radius from an
@@ -152,6 +153,23 @@ class ObstacleMotion:
         step = Step(self, bound, c, new, arrive, blocked, refused, edge_x, edge_y)
         for b in self.movers:
             b.settle(sim, step)
+
+    def _propose(self, sim: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Every slot's proposed centre (B, M, 2) (static ones: where they are) and arrival
+        (B, M)."""
+        c = sim.center
+        if self._sole is not None:  # one behaviour moves: it proposes for every slot at once
+            new, arrive = self._sole.propose(sim, slice(None))
+            if arrive is None:
+                return new, np.zeros(c.shape[:2], bool)
+            return new, (arrive & self.moving if self._any_static else arrive)
+        new, arrive = c.copy(), np.zeros(c.shape[:2], bool)
+        for b in self.movers:
+            mine, reach = b.propose(sim, b.cols)
+            new[:, b.cols] = mine
+            if reach is not None:
+                arrive[:, b.cols] = reach
+        return new, arrive
 
     def _next_due(self, gap: np.ndarray, run: np.ndarray) -> np.ndarray:
         """The step a test that measured ``gap`` [m] (already less the kept centre's stride)

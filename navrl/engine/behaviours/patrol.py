@@ -15,9 +15,10 @@ class Patrol(Behaviour):
 
     rule = motions.PATROL
     keeps_course = True
+    rest_stays = True
 
-    def propose(self, sim, new, arrive) -> None:
-        seek_goals(sim, self.cols, new, arrive)
+    def propose(self, sim, cols):
+        return seek_goals(sim, cols)
 
     def settle(self, sim, step) -> None:
         nxt = step.arrive & self.mask

@@ -36,14 +36,15 @@ class Wander(Behaviour):
     """Random waypoints, each drawn from (episode key, the slot's goal count, slot)."""
 
     rule = motions.WANDER
+    rest_stays = True
 
     def start(self, keys, st) -> None:
         r, n = keys.size, self.slots.size
         st["goal"][:, self.cols] = wander_goals(self.layout, keys, np.zeros((r, n), np.int64),
                                                 self.slots, st["bound"][:, self.cols])
 
-    def propose(self, sim, new, arrive) -> None:
-        seek_goals(sim, self.cols, new, arrive)
+    def propose(self, sim, cols):
+        return seek_goals(sim, cols)
 
     def settle(self, sim, step) -> None:
         again = step.arrive | step.blocked if step.refused else step.arrive
