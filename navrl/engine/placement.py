@@ -14,6 +14,7 @@ import numpy as np
 from navrl.errors import WorldError
 from navrl.kernels import geometry as geo
 from navrl.kernels import rng as crng
+from navrl.world import motions
 from navrl.world.schema import World
 
 if TYPE_CHECKING:
@@ -38,7 +39,7 @@ def place_random(world: World, lay: Layout, st: dict[str, np.ndarray], keys: np.
     u = lo + u * (hi - lo)  # (R, n, 5)
     radius, heading = u[..., 0], u[..., 3]
     half = u[..., 1:3] / 2
-    speed = u[..., 4] if cfg.motion != "static" else np.zeros((r, n))
+    speed = u[..., 4] if motions.rule(cfg.motion).moving else np.zeros((r, n))
     bound = np.where(circ, radius, np.hypot(half[..., 0], half[..., 1]))  # (R, n)
 
     fixed = ~lay.random

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,7 +23,7 @@ from navrl.cli import cli
 from navrl.engine.behaviours import Behaviour, lookup, names, register
 from navrl.engine.env import VecEnv
 from navrl.engine.single import OneWorld
-from navrl.world.loader import load_world
+from navrl.world.loader import load_world, parse_world
 from navrl.world.motions import MotionRule
 
 RADIUS = 1.0  # [m] the circle an orbit runs along
@@ -99,9 +100,9 @@ def test_registered_names_are_world_file_motions(tmp_path):
 
 
 def test_a_misspelt_motion_gets_a_did_you_mean(tmp_path):
-    path = world_file(tmp_path).replace("orbit.yaml", "orbt.yaml")
-    text = open(world_file(tmp_path)).read().replace("kind: orbit", "kind: orbt")
-    open(path, "w").write(text)
+    good = Path(world_file(tmp_path))
+    path = str(tmp_path / "orbt.yaml")
+    Path(path).write_text(good.read_text().replace("kind: orbit", "kind: orbt"))
     result = CliRunner().invoke(cli, ["check", path])
     assert result.exit_code == 2
     assert "dynamic.obstacles[0].motion.kind" in result.output
@@ -113,13 +114,13 @@ def test_a_misspelt_motion_gets_a_did_you_mean(tmp_path):
 def test_an_unhindered_orbit_follows_the_closed_form_polygon():
     # far from everything: centre after k steps = start + dt * sum_t R(t theta) v0, a geometric
     # series in the complex plane
-    world = load_world_data({
+    world = parse_world({
         "arena": {"width": 40, "height": 40},
         "dynamic": {"obstacles": [{"shape": "cylinder", "center": [20, 20], "radius": 0.3,
                                    "motion": {"kind": "orbit", "speed": 0.3,
                                               "heading_deg": 90}}]},
         "robot": {"start": {"x": 2, "y": 2, "heading_deg": 0}},
-        "missions": {"A": [[3, 2]]}})
+        "missions": {"A": [[3, 2]]}}, "<test>")
     env = VecEnv(world, 1, engine="batched")
     env.reset()
     dt, speed = world.episode.dt, 0.3
@@ -130,12 +131,6 @@ def test_an_unhindered_orbit_follows_the_closed_form_polygon():
         env.sim.move_obstacles()
         expect = 20 + 20j + b * (1 - z ** k)
         assert env.sim.center[0, 0] == pytest.approx([expect.real, expect.imag], abs=1e-9), k
-
-
-def load_world_data(data):
-    from navrl.world.loader import parse_world
-
-    return parse_world(data, "<test>")
 
 
 def test_both_engines_give_the_same_bits(tmp_path):

@@ -13,7 +13,8 @@ Each step (``ObstacleMotion.step``; ``single_motion.OneMotion`` for one world):
    (bounce reflects, wander redraws its goal, patrol waits), as it does to an arrival.
 
 A slot never moves more than ``max(speed, |velocity|) x dt`` in a step (its stride): the
-agenda of the tests depends on it. A one-world form that changes a slot's velocity calls
+agenda of the tests depends on it. A one-world form that changes a slot's speed (the length
+of its velocity; a turn keeps it up to rounding, which the strides' widening covers) calls
 ``w.velocity_changed(i)``, so that the one-world engine's bounds follow.
 
 The one-world form is optional: a behaviour without ``propose1`` runs a world that uses it on
@@ -85,7 +86,7 @@ class Behaviour:
         raise NotImplementedError
 
     def settle(self, sim: Any, step: Any) -> None:
-        """After the move (``step``: an ``obstacles.Step``, the refused slots back at their
+        """After the move (``step``: a ``motion.Step``, the refused slots back at their
         centres): react to its slots' refusals and arrivals."""
 
     # ------------------------------------------------------------------ one world
