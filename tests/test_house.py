@@ -37,6 +37,28 @@ def test_imports_within_a_layer_and_downward_are_allowed():
                                                                        "navrl.engine.env")) == []
 
 
+def test_no_modules_import_each_other_round_a_circle():
+    graph = {name: imported for name, (_, imported) in layers.modules().items()}
+    assert layers.import_cycles(graph) == []
+
+
+@pytest.mark.parametrize("graph, expected", [
+    ({"a": {"b"}, "b": {"a"}}, [["a", "b"]]),
+    ({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}, [["a", "b", "c"]]),
+    ({"a": {"b"}, "b": {"c"}, "c": set(), "d": {"c"}}, []),
+    ({"a": {"b"}, "b": {"a"}, "c": {"d"}, "d": {"c", "e"}, "e": set()}, [["a", "b"], ["c", "d"]]),
+], ids=["two", "three-and-a-tail", "a-tree", "two-circles"])
+def test_a_planted_circle_is_found(graph, expected):
+    assert layers.import_cycles(graph) == expected
+
+
+def test_a_circle_through_an_import_inside_a_function_is_found():
+    a = layers.imports_of("def f():\n    from navrl.engine import sim\n", "navrl.engine.placement")
+    b = layers.imports_of("from navrl.engine.placement import place\n", "navrl.engine.sim")
+    assert layers.import_cycles({"navrl.engine.placement": a, "navrl.engine.sim": b}) == [
+        ["navrl.engine.placement", "navrl.engine.sim"]]
+
+
 def test_every_module_is_in_a_layer():
     for name in layers.modules():
         layers.layer_of(name)  # raises for a module no layer owns

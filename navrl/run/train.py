@@ -34,15 +34,9 @@ from navrl.errors import FileChanged, RunDirError, TrainingDiverged, WeightsErro
 from navrl.kernels import rng as crng
 from navrl.run.chart import trend
 from navrl.run.evaluate import VALIDATION_FIELDS, validation_rows, validation_score
+from navrl.run.checkpoint_checks import check_state_arrays
 from navrl.run.ranges import Ranges
-from navrl.run.rundir import (
-    CHECKPOINT_FORMAT,
-    RunDir,
-    check_state_arrays,
-    next_free_dir,
-    notice,
-    world_diff,
-)
+from navrl.run.rundir import CHECKPOINT_FORMAT, RunDir, next_free_dir, notice, world_diff
 from navrl.spaces import ACTION_NAMES, GOAL, OUTCOME_NAMES, nearest_forward_action
 from navrl.world.loader import world_to_dict
 from navrl.world.schema import World
