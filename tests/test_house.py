@@ -147,3 +147,15 @@ def test_no_module_reaches_into_another_objects_private_attributes():
 ], ids=["read", "write", "through-self"])
 def test_a_planted_private_read_is_caught(source):
     assert private_reads(source)
+
+
+def test_every_package_folder_is_in_the_wheel():
+    # pyproject.toml lists the packages (the bundled worlds are mapped in as navrl.bundled): a
+    # folder missing there installs without its modules
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11 on
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+                 ["packages"])
+    folders = {".".join(p.parent.relative_to(ROOT).parts)
+               for p in (ROOT / "navrl").rglob("__init__.py")}
+    assert folders - listed == set()

@@ -47,8 +47,12 @@ from navrl.world.schema import World
 
 PROGRESS_EVERY = 100  # batched steps per progress.csv row
 PROGRESS_WRITES = 10  # rows between rewrites of progress.csv
-PROGRESS_FIELDS = ["env_steps", "updates", "tours", "successes", "collisions", "timeouts",
-                   "waypoints", "collisions_per_waypoint", "epsilon", "teacher", "loss"]
+#: The navigator's reward, term by term (``NavTrainer._reward_terms``); progress.csv sums each
+#: over its rows' steps and worlds, as episodes.csv sums Table 1's terms over an episode.
+REWARD_TERMS = ("waypoint", "collision", "progress", "step", "discomfort")
+PROGRESS_FIELDS = (["env_steps", "updates", "tours", "successes", "collisions", "timeouts",
+                    "waypoints", "collisions_per_waypoint", "epsilon", "teacher", "loss"]
+                   + [f"r_{t}" for t in REWARD_TERMS])
 ENV_SEED = 1000  # training worlds' seeds start here: never an evaluation seed
 ENV_SEED_STRIDE = 97  # between run seeds
 GEN_SEED_STRIDE = 100_000  # generator seeds per run seed
@@ -186,7 +190,8 @@ class NavTrainer:
     def _loop(self) -> TrainResult:
         t0 = time.perf_counter()
         t = self.world.train
-        tally = dict.fromkeys(("tours", "successes", "collisions", "timeouts", "waypoints"), 0)
+        tally = dict.fromkeys(("tours", "successes", "collisions", "timeouts", "waypoints")
+                              + tuple(f"r_{t}" for t in REWARD_TERMS), 0)
         loss_sum = loss_n = 0
         progress_rows: list[dict] = []
         next_val = None
@@ -256,7 +261,10 @@ class NavTrainer:
             g.sensor.record(act[lo:hi])
             res = g.env.step(g.sensor.executed(act[lo:hi]))
             g.obs = g.sensor.observe(g.env)  # the state reached (a new episode's, where reset)
-            reward[lo:hi] = self._reward(g, res, dist_before)
+            terms = self._reward_terms(g, res, dist_before)
+            reward[lo:hi] = self._reward(terms)
+            for name, term in terms.items():
+                tally[f"r_{name}"] += float(np.sum(term)) * (1 if np.ndim(term) else hi - lo)
             done[lo:hi] = res.terminated
             cut[lo:hi] = res.truncated & ~res.terminated
             tally["waypoints"] += int((res.state_class == WS).sum())
@@ -280,10 +288,12 @@ class NavTrainer:
                   for _ in range(self.agent.updates_per_step)]
         return float(np.mean(losses))
 
-    def _reward(self, g: Group, res, dist_before: np.ndarray) -> np.ndarray:
-        """The navigator's reward: waypoints, collisions, progress, a step cost, discomfort
-        by the nearest sensed range of the state reached (front sectors and, where the
-        episode goes on, the rear rays too)."""
+    def _reward_terms(self, g: Group, res, dist_before: np.ndarray) -> dict[str, np.ndarray]:
+        """The navigator's reward as named terms (REWARD_TERMS), each (B,) or a scalar for
+        every world: the waypoint reached, the collision, the progress along the way to go
+        (none on a collision), the step cost, and the discomfort by the nearest sensed range
+        of the state reached (front sectors and, where the episode goes on, the rear rays
+        too; none on a collision)."""
         nav, th = self.nav, g.world.thresholds
         scan = g.env.last_scan
         win, col = res.state_class == WS, res.state_class == FS
@@ -298,9 +308,17 @@ class NavTrainer:
         nearest = np.where(going, np.minimum(nearest, g.sensor.rays.min(1)), nearest)
         discomfort = np.clip((nav.discomfort_range - nearest)
                              / (nav.discomfort_range - th.d_col), 0.0, 1.0)
-        return (nav.reward_waypoint * win + nav.reward_collision * col
-                + nav.reward_progress * progress * ~col - nav.reward_step
-                - nav.reward_discomfort * discomfort * ~col)
+        return {"waypoint": nav.reward_waypoint * win, "collision": nav.reward_collision * col,
+                "progress": nav.reward_progress * progress * ~col, "step": -nav.reward_step,
+                "discomfort": -(nav.reward_discomfort * discomfort * ~col)}
+
+    @staticmethod
+    def _reward(terms: dict[str, np.ndarray]) -> np.ndarray:
+        """The terms' sum, in REWARD_TERMS' order (a - b is a + (-b) to the bit)."""
+        total = terms[REWARD_TERMS[0]]
+        for name in REWARD_TERMS[1:]:
+            total = total + terms[name]
+        return total
 
     # ------------------------------------------------------------------ logging
     def _progress_row(self, tally: dict, loss: float) -> dict:

@@ -29,9 +29,9 @@ NAV = Navigator()
 D_COL = 0.25  # the thresholds' default; discomfort falls from 1 at d_col to 0 at 0.8 m
 
 
-def reward(nav=NAV, *, reached=False, collided=False, terminated=False, truncated=False,
-           before, after, sectors=5.0, rays=5.0, guide_to_go=None):
-    """The trainer's reward of one world's step, from what that step's scan and sensor say:
+def terms(nav=NAV, *, reached=False, collided=False, terminated=False, truncated=False,
+          before, after, sectors=5.0, rays=5.0, guide_to_go=None) -> dict:
+    """The trainer's reward terms of one world's step, from what that step's scan and sensor say:
     distance to go ``before`` / ``after`` the step (the scan's waypoint distance, or with
     ``guide_to_go`` the guide's way to go after it), the nearest sector range and the nearest
     of the navigator's rays."""
@@ -48,7 +48,12 @@ def reward(nav=NAV, *, reached=False, collided=False, terminated=False, truncate
                             env=SimpleNamespace(last_scan=scan), sensor=sensor)
     trainer = SimpleNamespace(nav=nav)
     # the reward is the trainer's method; it reads nothing of the trainer but its settings
-    return float(NavTrainer._reward(trainer, group, res, np.array([before]))[0])
+    return NavTrainer._reward_terms(trainer, group, res, np.array([before]))
+
+
+def reward(nav=NAV, **case) -> float:
+    """The trainer's reward of one world's step: its terms' sum."""
+    return float(NavTrainer._reward(terms(nav, **case))[0])
 
 
 STEP = 0.02  # reward_step's default
@@ -125,9 +130,54 @@ def test_a_step_the_cap_cuts_is_rewarded_as_the_same_step_uncut():
             group.sensor.record(act)
             res = group.env.step(group.sensor.executed(act))
             group.obs = group.sensor.observe(group.env)
-            r = NavTrainer._reward(trainer, group, res, before)
+            r = NavTrainer._reward(NavTrainer._reward_terms(trainer, group, res, before))
         assert bool(res.truncated[0]) == (cap == 3)
         rewards.append(float(r[0]))
     step_length = world.robot.step_length
     # straight at the waypoint in open space: each step gains one step length, no discomfort
     assert rewards[0] == rewards[1] == pytest.approx(step_length - world.navigator.reward_step)
+
+
+@pytest.mark.parametrize("case, want", [
+    (dict(before=3.0, after=2.85), {"progress": 0.15, "step": -STEP}),
+    (dict(reached=True, before=0.3, after=6.0), {"waypoint": 10.0, "progress": 0.3,
+                                                   "step": -STEP}),
+    (dict(collided=True, terminated=True, before=3.0, after=2.9, sectors=0.2),
+     {"collision": NAV.reward_collision, "step": -STEP}),
+    # discomfort at 0.525 m: halfway from 0.8 m down to d_col = 0.25 m
+    (dict(before=3.0, after=3.0, rays=0.525), {"step": -STEP,
+                                                "discomfort": -0.5 * NAV.reward_discomfort}),
+], ids=["progress", "waypoint", "collision", "discomfort"])
+def test_each_term_is_its_rule_alone_and_the_rest_are_zero(case, want):
+    from navrl.run.navtrain import REWARD_TERMS
+
+    got = {name: float(np.sum(v)) for name, v in terms(**case).items()}
+    assert list(got) == list(REWARD_TERMS)
+    for name in REWARD_TERMS:
+        assert got[name] == pytest.approx(want.get(name, 0.0), abs=1e-12), name
+
+
+def test_progress_csv_sums_each_term_over_its_steps_and_worlds(tmp_path):
+    """The r_ columns add up what the run's steps earned: their sum over the rows is the sum
+    of every step's reward, which the replay grid keeps."""
+    import csv
+
+    from navrl.run.navtrain import REWARD_TERMS
+    from navrl.world.profiles import apply_preset
+
+    room = {"arena": {"width": 10, "height": 10}, "dynamic": {"random": {"count": 2}},
+            "robot": {"start": {"x": 1.5, "y": 1.5, "heading_deg": 45}},
+            "missions": {"hop": [[8.5, 8.5], [1.5, 8.5]]}}
+    world = apply_preset(make_world({}, base=room), "navigator", [
+        "train.steps=800", "navigator.slot_worlds=2", "navigator.slots_generated=0",
+        "navigator.slots_room=0", "agent.hidden=8", "agent.batch_size=8",
+        "agent.learning_starts=100000", "train.validate_every=null"])
+    trainer = NavTrainer(world, tmp_path / "run", background=False)
+    trainer.run()
+    with (tmp_path / "run" / "progress.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    logged = sum(float(r[f"r_{t}"]) for r in rows for t in REWARD_TERMS)
+    steps = int(rows[-1]["env_steps"]) // trainer.n_worlds
+    stored = float(np.sum(trainer.replay.rew[:steps], dtype=np.float64))
+    assert logged == pytest.approx(stored, rel=1e-5)
+    assert any(float(r["r_step"]) < 0 for r in rows)

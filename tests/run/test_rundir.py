@@ -106,10 +106,10 @@ def test_resume_takes_the_settings_from_the_folder_and_names_a_differing_one(tmp
     code, _, err = run_navrl(["train", "--out", str(out), "--resume", "--seed", "3", "-q"],
                              capsys)
     assert code == 2 and "train.seed" in err and err.count("\n") == 1
+    # WORLD given again sets nothing: the world file says 100 episodes, the run's 6 stand
     code, _, err = run_navrl(["train", world, "--out", str(out), "--resume", "-q"], capsys)
-    assert code == 2 and "train.episodes" in err  # the file says 100 episodes, the run 6
-    code, _, err = run_navrl(["train", "--out", str(out), "--resume", "-q"], capsys)
     assert code == 0, err
+    assert sum(1 for _ in (out / "episodes.csv").open()) == 1 + 6
 
 
 @pytest.mark.slow
