@@ -49,6 +49,32 @@ def room_file(tmp_path) -> str:
     return str(path)
 
 
+# a 6 m room with two slow wanderers, six short episodes: runs that take a second or two
+SMALL_ROOM = {
+    "arena": {"width": 6, "height": 6},
+    "dynamic": {"random": {"count": 2, "speed": [0.1, 0.2]}},
+    "robot": {"start": {"x": 1, "y": 1, "heading_deg": 45}},
+    "missions": {"hop": [[5, 5], [1, 5]]},
+    "episode": {"step_cap": 40},
+    "train": {"episodes": 6, "checkpoint_every": 2},
+}
+
+
+def small_room(**over):
+    return make_world(over, base=SMALL_ROOM)
+
+
+class StopAfter:
+    """should_stop that says yes on its n-th call (one call per environment step)."""
+
+    def __init__(self, n: int):
+        self.n, self.calls = n, 0
+
+    def __call__(self) -> bool:
+        self.calls += 1
+        return self.calls > self.n
+
+
 def run_navrl(argv, capsys):
     """Run the console entry point in-process: (exit code, stdout, stderr)."""
     from navrl.cli import main

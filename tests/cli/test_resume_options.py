@@ -5,7 +5,7 @@ stopped; an option, --set or --profile given and differing is refused by name.""
 from __future__ import annotations
 
 import pytest
-from support import WORLDS, run_navrl
+from support import StopAfter, WORLDS, run_navrl
 
 from navrl.cli import common
 from navrl.cli.common import resolve_world
@@ -16,16 +16,6 @@ TINY = str(WORLDS / "tiny.yaml")
 STARTED = ["--episodes", "30", "--seed", "6", "--checkpoint-every", "5"]
 FILES = ("weights.npz", "episodes.csv", "summary.json", "config.yaml")
 
-
-class StopAfter:
-    """should_stop that says yes on its n-th call (one call per environment step)."""
-
-    def __init__(self, n: int):
-        self.n, self.calls = n, 0
-
-    def __call__(self) -> bool:
-        self.calls += 1
-        return self.calls > self.n
 
 
 def interrupted(out):

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support import make_world
+from support import StopAfter, make_world
 
 from navrl.errors import RunDirError
 from navrl.run.ranges import Ranges
@@ -25,14 +25,6 @@ WORLD = {
     "train": {"episodes": 14, "checkpoint_every": 4, "worlds": 3},
 }
 
-
-class StopAfter:
-    def __init__(self, n: int):
-        self.n, self.calls = n, 0
-
-    def __call__(self) -> bool:
-        self.calls += 1
-        return self.calls > self.n
 
 
 def read_checkpoint(path: Path) -> tuple[dict, dict]:

@@ -11,21 +11,13 @@ import time
 from pathlib import Path
 
 import pytest
-from support import WORLDS, make_world, run_navrl
+from support import WORLDS, run_navrl, small_room
 
 from navrl.errors import RunDirError
 from navrl.run.folderlock import LOCK, remove_if_unused
 from navrl.run.train import Trainer
 
 TINY_FILE = str(WORLDS / "tiny.yaml")
-TINY = {
-    "arena": {"width": 6, "height": 6},
-    "dynamic": {"random": {"count": 2, "speed": [0.1, 0.2]}},
-    "robot": {"start": {"x": 1, "y": 1, "heading_deg": 45}},
-    "missions": {"hop": [[5, 5], [1, 5]]},
-    "episode": {"step_cap": 40},
-    "train": {"episodes": 4, "checkpoint_every": 2},
-}
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
 # holds an exclusive flock on the lock file it is given, as a navrl run does, until killed
 HOLDER = ("import fcntl, os, sys, time\n"
@@ -38,7 +30,7 @@ RUN_FILES = {"checkpoint.npz", "config.yaml", "episodes.csv", "summary.json", "t
 
 
 def tiny(**over):
-    return make_world(over, base=TINY)
+    return small_room(**{"train.episodes": 4, **over})
 
 
 def holding(lock: Path) -> subprocess.Popen:

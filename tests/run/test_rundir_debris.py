@@ -10,25 +10,17 @@ import subprocess
 import sys
 
 import pytest
-from support import WORLDS, make_world, run_navrl
+from support import WORLDS, run_navrl, small_room
 
 from navrl.atomic import temporary_of
 from navrl.run.train import Trainer
 
 TINY_FILE = str(WORLDS / "tiny.yaml")
 ENV = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
-TINY = {
-    "arena": {"width": 6, "height": 6},
-    "dynamic": {"random": {"count": 2, "speed": [0.1, 0.2]}},
-    "robot": {"start": {"x": 1, "y": 1, "heading_deg": 45}},
-    "missions": {"hop": [[5, 5], [1, 5]]},
-    "episode": {"step_cap": 40},
-    "train": {"episodes": 6, "checkpoint_every": 2},
-}
 
 
 def tiny(**over):
-    return make_world(over, base=TINY)
+    return small_room(**over)
 
 
 # --------------------------------------------------------------------------- episodes.csv

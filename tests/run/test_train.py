@@ -6,7 +6,7 @@ import csv
 
 import numpy as np
 import pytest
-from support import make_world
+from support import StopAfter, make_world
 
 from navrl.agent.weights import load_weights
 from navrl.engine.shards import can_fork
@@ -27,16 +27,6 @@ SMALL = {
 def small(**over):
     return make_world(over, base=SMALL)
 
-
-class StopAfter:
-    """should_stop that says yes on its n-th call (one call per environment step)."""
-
-    def __init__(self, n: int):
-        self.n, self.calls = n, 0
-
-    def __call__(self) -> bool:
-        self.calls += 1
-        return self.calls > self.n
 
 
 def files(run):
