@@ -108,6 +108,7 @@ class OneWorld(OneMotion, OneSensing):
         # sensors
         sc = env.scanner
         self.ray_cs = list(zip(sc.offset_cos.tolist(), sc.offset_sin.tolist()))
+        self.caster = sc.caster
         self.k = sc.n_rays
         self.misses = [_INF] * (self.k + 1)
         self.sectors, self.per = sc.cfg.sectors, sc.cfg.rays_per_sector

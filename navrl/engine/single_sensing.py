@@ -1,5 +1,6 @@
 """One world's sensing in Python floats: contact and the sensor rays, with the batched
-engine's bits (``Sim.contact``, ``Scanner.scan`` and the geometry kernels' arithmetic).
+engine's bits (``Sim.contact``, ``Scanner.scan`` and the geometry kernels' arithmetic); the
+rays are cast by the ray caster's one-world form (``rays.RayCaster.cast1``).
 
 ``OneSensing`` is the sensing half of ``single.OneWorld`` and acts on its state (declared and
 read in ``OneWorld``). It keeps, per shape, a lower bound on the shape's distance that lets it
@@ -12,14 +13,14 @@ import math
 
 import numpy as np
 
+from navrl.engine.rays import fan_directions1, range_noise
 from navrl.engine.sim import SKIP_MARGIN
-from navrl.kernels import rng as crng
-from navrl.kernels.geometry import TINY, U_TOL, segment_distance1
+from navrl.kernels.geometry import segment_distance1
 
 _INF = math.inf
 _PI = math.pi
 _TWO_PI = 2 * math.pi
-_cos, _sin, _sqrt, _copysign = math.cos, math.sin, math.sqrt, math.copysign
+_sqrt = math.sqrt
 _arctan2, _hypot = np.arctan2, np.hypot  # NumPy's: math's differ in the last bit at times
 
 
@@ -113,71 +114,10 @@ class OneSensing:
         return _sqrt(ox * ox + oy * oy) + (inside if inside <= 0.0 else 0.0)
 
     def _cast(self, dxs: list, dys: list, walls, circles, boxes) -> tuple[list, list]:
-        """Per ray direction, the nearest wall hit and the nearest obstacle hit (inf: none),
-        by geometry.ray_segments / ray_circles / ray_boxes' arithmetic."""
-        x, y = self.x, self.y
-        nr = len(dxs)
-        wall_hit = [_INF] * nr
-        lo, hi = -U_TOL, 1.0 + U_TOL
-        for s in walls:
-            ax, ay, ex, ey, _ = self.walls[s]
-            wx = ax - x
-            wy = ay - y
-            num = wx * ey - wy * ex
-            for r in range(nr):
-                dx, dy = dxs[r], dys[r]
-                den = dx * ey - dy * ex
-                if den != 0.0:
-                    t = num / den
-                    if t >= 0.0 and t < wall_hit[r]:
-                        u = (wx * dy - wy * dx) / den
-                        if lo <= u <= hi:
-                            wall_hit[r] = t
-        obst_hit = [_INF] * nr
-        cx, cy, radius = self.cx, self.cy, self.radius
-        for i in circles:
-            rx = cx[i] - x
-            ry = cy[i] - y
-            rr = radius[i]
-            c2 = rx * rx + ry * ry - rr * rr
-            for r in range(nr):
-                b = rx * dxs[r] + ry * dys[r]
-                disc = b * b - c2
-                if disc >= 0.0:
-                    root = _sqrt(disc)
-                    if b + root >= 0.0:
-                        t = b - root
-                        t = t if t >= 0.0 else 0.0
-                        if t < obst_hit[r]:
-                            obst_hit[r] = t
-        hcos, hsin, hx, hy = self.hcos, self.hsin, self.hx, self.hy
-        for i in boxes:
-            c, s = hcos[i], hsin[i]
-            rx = x - cx[i]
-            ry = y - cy[i]
-            px = rx * c + ry * s
-            py = ry * c - rx * s
-            ax1, ax2 = -hx[i] - px, hx[i] - px
-            ay1, ay2 = -hy[i] - py, hy[i] - py
-            for r in range(nr):
-                dx, dy = dxs[r], dys[r]
-                lx = dx * c + dy * s
-                ly = dy * c - dx * s
-                lx += _copysign(TINY, lx)
-                ly += _copysign(TINY, ly)
-                t1, t2 = ax1 / lx, ax2 / lx
-                t3, t4 = ay1 / ly, ay2 / ly
-                if t1 > t2:
-                    t1, t2 = t2, t1
-                if t3 > t4:
-                    t3, t4 = t4, t3
-                near = t1 if t1 >= t3 else t3
-                far = t2 if t2 <= t4 else t4
-                if near <= far and far >= 0.0:
-                    near = near if near >= 0.0 else 0.0
-                    if near < obst_hit[r]:
-                        obst_hit[r] = near
-        return wall_hit, obst_hit
+        """Per ray direction, the nearest wall hit and the nearest obstacle hit (inf: none)
+        among the shapes listed: ``RayCaster.cast1`` from the robot."""
+        return self.caster.cast1(self.x, self.y, dxs, dys, walls, circles, boxes, self.cx,
+                                 self.cy, self.radius, self.hcos, self.hsin, self.hx, self.hy)
 
     def _line_of_sight(self) -> tuple[float, float, float, list]:
         """Distance and angle to the target, and the unit direction of the ray toward it."""
@@ -194,9 +134,7 @@ class OneSensing:
         t_dist, t_angle, lx, ly = self._line_of_sight()
         h, rng_, k, per = self.h, self.d_bou, self.k, self.per
         if near_w or near_c or near_b:
-            ch, sh = _cos(h), _sin(h)
-            dxs = [ch * c - sh * s for c, s in self.ray_cs]
-            dys = [sh * c + ch * s for c, s in self.ray_cs]
+            dxs, dys = fan_directions1(h, self.ray_cs)
             dxs.append(lx)
             dys.append(ly)
             wall_hit, obst_hit = self._cast(dxs, dys, near_w, near_c, near_b)
@@ -214,9 +152,8 @@ class OneSensing:
 
         sector, wall = [], []
         if self.noise_std > 0:
-            ctr = np.uint64(self.steps) * np.uint64(k) + np.arange(k, dtype=np.uint64)
-            noise = (self.noise_std * crng.normal(np.array([self.key], np.uint64), crng.NOISE,
-                                                  ctr[None]))[0].tolist()
+            noise = range_noise(np.array([self.key], np.uint64), np.array([self.steps]), k,
+                                self.noise_std)[0].tolist()
             noisy = [min(max(r + e, 0.0), rng_) for r, e in zip(ray_ranges(), noise)]
             for g in range(0, k, per):
                 sector.append(min(noisy[g:g + per]))

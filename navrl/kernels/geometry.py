@@ -18,6 +18,7 @@ import numpy.typing as npt
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 _floor, _sqrt, _cos, _sin = math.floor, math.sqrt, math.cos, math.sin  # the one-point forms'
+_copysign = math.copysign
 
 # Box half extents are widened by this fraction so a ray running exactly along a face, or through
 # a corner, touches the box whichever sign the nudge below gives its zero direction component.
@@ -234,6 +235,89 @@ def ray_boxes(
     hit &= far >= 0.0
     np.maximum(near, 0.0, out=near)  # inside: entered before the origin
     return np.where(hit, near, np.inf)
+
+
+def ray_segments1(x: float, y: float, dxs: list, dys: list, rows: list, ids, hit: list) -> list:
+    """``ray_segments``' arithmetic for one origin (x, y): lowers ``hit[r]`` (the nearest hit of
+    ray r so far) to ray r's distance to each segment ``rows[s]``, s in ``ids``; returns hit.
+
+    rows: the segments' constants (ax, ay, ex, ey, den) from ``SegmentSet.rows``; dxs, dys the
+    rays' unit directions."""
+    nr = len(dxs)
+    lo, hi = -U_TOL, 1.0 + U_TOL
+    for s in ids:
+        ax, ay, ex, ey, _ = rows[s]
+        wx = ax - x
+        wy = ay - y
+        num = wx * ey - wy * ex
+        for r in range(nr):
+            dx, dy = dxs[r], dys[r]
+            den = dx * ey - dy * ex
+            if den != 0.0:
+                t = num / den
+                if t >= 0.0 and t < hit[r]:
+                    u = (wx * dy - wy * dx) / den
+                    if lo <= u <= hi:
+                        hit[r] = t
+    return hit
+
+
+def ray_circles1(x: float, y: float, dxs: list, dys: list, cx: list, cy: list, radius: list,
+                 ids, hit: list) -> list:
+    """``ray_circles``' arithmetic for one origin: lowers ``hit[r]`` to ray r's distance to each
+    circle i in ``ids`` (centre (cx[i], cy[i]), radius[i]); returns hit."""
+    nr = len(dxs)
+    for i in ids:
+        rx = cx[i] - x
+        ry = cy[i] - y
+        rr = radius[i]
+        c2 = rx * rx + ry * ry - rr * rr
+        for r in range(nr):
+            b = rx * dxs[r] + ry * dys[r]
+            disc = b * b - c2
+            if disc >= 0.0:
+                root = _sqrt(disc)
+                if b + root >= 0.0:
+                    t = b - root
+                    t = t if t >= 0.0 else 0.0
+                    if t < hit[r]:
+                        hit[r] = t
+    return hit
+
+
+def ray_boxes1(x: float, y: float, dxs: list, dys: list, cx: list, cy: list, hcos: list,
+               hsin: list, hx: list, hy: list, ids, hit: list) -> list:
+    """``ray_boxes``' arithmetic for one origin: lowers ``hit[r]`` to ray r's distance to each
+    box i in ``ids`` (centre (cx[i], cy[i]), heading's cos and sin (NumPy's), half extents
+    hx[i], hy[i] already widened by ``BOX_WIDEN``); returns hit."""
+    nr = len(dxs)
+    for i in ids:
+        c, s = hcos[i], hsin[i]
+        rx = x - cx[i]
+        ry = y - cy[i]
+        px = rx * c + ry * s
+        py = ry * c - rx * s
+        ax1, ax2 = -hx[i] - px, hx[i] - px
+        ay1, ay2 = -hy[i] - py, hy[i] - py
+        for r in range(nr):
+            dx, dy = dxs[r], dys[r]
+            lx = dx * c + dy * s
+            ly = dy * c - dx * s
+            lx += _copysign(TINY, lx)
+            ly += _copysign(TINY, ly)
+            t1, t2 = ax1 / lx, ax2 / lx
+            t3, t4 = ay1 / ly, ay2 / ly
+            if t1 > t2:
+                t1, t2 = t2, t1
+            if t3 > t4:
+                t3, t4 = t4, t3
+            near = t1 if t1 >= t3 else t3
+            far = t2 if t2 <= t4 else t4
+            if near <= far and far >= 0.0:
+                near = near if near >= 0.0 else 0.0
+                if near < hit[r]:
+                    hit[r] = near
+    return hit
 
 
 def point_circles(

@@ -125,7 +125,9 @@ class Sensors:
     rays_per_sector: int = f(3, "Rays cast per sector, spread evenly across it.", ge=1, le=64)
     range: float = f(2.0, "Sensor range d_bou [m]: the boundary of the Safe State.", gt=0,
                      le=100)
-    noise_std: float = f(0.0, "Standard deviation of Gaussian range noise [m].", ge=0, le=100)
+    noise_std: float = f(0.0, "Standard deviation of Gaussian range noise [m], on every ray: "
+                              "the sensors' and the navigator's rear rays (each set drawn "
+                              "apart).", ge=0, le=100)
 
 
 @dataclass(frozen=True)

@@ -12,8 +12,9 @@ the static map, in the map's frame, from which ``agent/navigator/motion.py`` mea
 surface's motion for the shield (``motion``).
 
 The front fan is the env's own scan (``env.last_scan.ray_range``); the rear rays (the
-``navigator.rear_deg`` angles, behind the +-105 deg fan) are cast here against the same
-geometry. Encoding, in order (D = 2 (K + R) + 7 + 3 + A + 6):
+``navigator.rear_deg`` angles, behind the +-105 deg fan) are cast here by the env's ray caster
+(``navrl.engine.rays``), with the sensors' range noise on a stream of their own. Encoding, in
+order (D = 2 (K + R) + 7 + 3 + A + 6):
 
     closeness 1 - r/d_bou of the K front rays and R rear rays          (K + R)
     clip((r_prev - r) / (2 L), -1, 1): > 0 = closer than last step     (K + R)
@@ -31,9 +32,9 @@ import numpy as np
 from navrl.agent.navigator.subgoals import Guide, align
 from navrl.agent.navigator.motion import surface_motion
 from navrl.agent.policies import PotentialFieldPolicy
+from navrl.engine.rays import add_noise, range_noise
 from navrl.engine.sensors import ray_offsets
-from navrl.kernels import geometry as geo
-from navrl.kernels.folds import min_last
+from navrl.kernels import rng as crng
 from navrl.spaces import NUM_ACTIONS, nearest_forward_action
 from navrl.world.layout import StaticLayout, static_layout
 from navrl.world.schema import Navigator, World
@@ -65,28 +66,28 @@ def obs_size(world: World, cfg: Navigator) -> int:
             + (N_NAV_ACTIONS if cfg.prev_action else 0) + (NUM_ACTIONS if cfg.pf_hint else 0))
 
 
-def cast(env, rows: np.ndarray, angles: np.ndarray) -> np.ndarray:
+def scan_steps(steps: np.ndarray) -> np.ndarray:
+    """The step counter the env's sensors drew their noise with for the observation of worlds
+    that have taken ``steps`` steps: a step senses before counting itself, and the observation
+    after a reset is sensed at 0."""
+    return np.maximum(steps - 1, 0)
+
+
+def cast(env, rows: np.ndarray, angles: np.ndarray, stream: int = crng.NOISE) -> np.ndarray:
     """(R, A) ranges of rays at ``angles`` [rad] from the robots of worlds ``rows``, against the
-    walls and every obstacle, clipped to the sensor range."""
-    s, lay = env.sim, env.layout
+    walls and every obstacle (the env's ``RayCaster``), clipped to the sensor range, with the
+    sensors' noise (``sensors.noise_std``) drawn from ``stream`` of each episode's key,
+    counted as the sensors count theirs: the front fan's own draws on ``crng.NOISE``, and the
+    rear rays' on ``crng.REAR_NOISE``."""
+    s = env.sim
     pose = s.pose[rows]
-    # the scanner's angle-sum identity, so a rear ray is cast as a front one would be
-    ch, sh = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
-    ca, sa = np.cos(angles)[None], np.sin(angles)[None]
-    dirs = np.stack([ch * ca - sh * sa, sh * ca + ch * sa], -1)  # (R, A, 2)
-    origin = pose[:, :2]
-    hit = np.full(dirs.shape[:2], np.inf)
-    if lay.wall_a.size:
-        hit = np.minimum(hit, min_last(geo.ray_segments(origin, dirs, lay.wall_a, lay.wall_b)))
-    ci, bi = lay.circle_slots, lay.box_slots
-    if s.center[:, ci].shape[1]:
-        hit = np.minimum(hit, min_last(geo.ray_circles(origin, dirs, s.center[rows][:, ci],
-                                                       s.radius[rows][:, ci])))
-    if s.center[:, bi].shape[1]:
-        hit = np.minimum(hit, min_last(geo.ray_boxes(origin, dirs, s.center[rows][:, bi],
-                                                     s.half[rows][:, bi],
-                                                     s.heading[rows][:, bi])))
-    return np.minimum(hit, env.world.sensors.range)
+    hit = env.scanner.caster.ranges(pose, np.cos(angles), np.sin(angles), s.center[rows],
+                                    s.radius[rows], s.half[rows], s.heading[rows])
+    std = env.world.sensors.noise_std
+    if std > 0:
+        noise = range_noise(s.keys[rows], scan_steps(env.steps[rows]), angles.size, std, stream)
+        hit = add_noise(hit, noise, env.world.sensors.range)
+    return hit
 
 
 def ray_ends(rays: np.ndarray, angles: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -200,7 +201,8 @@ class NavSensor:
         b = env.num_worlds
         rays = self._front(env)
         if self.rear.size:
-            rays = np.concatenate([rays, cast(env, np.arange(b), self.rear)], 1)
+            rays = np.concatenate([rays, cast(env, np.arange(b), self.rear, crng.REAR_NOISE)],
+                                  1)
         prev, act, prev_hits, known = self._recall(env)
         pose = env.sim.pose
         ends = ray_ends(rays, self.angles, pose) if self.uses_map else None
