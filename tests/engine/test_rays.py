@@ -218,3 +218,20 @@ def test_without_noise_the_rear_rays_are_the_noiseless_cast():
             ref[w, r] = min(min(hits, default=math.inf), world.sensors.range)
     np.testing.assert_allclose(cast(env, np.arange(8), rear, crng.REAR_NOISE), ref,
                                rtol=0, atol=1e-9)
+
+
+def test_navigator_rays_with_noise_are_the_same_on_both_engines():
+    # the one-world engine keeps the keys and step counts the noise is drawn from in the
+    # VecEnv's arrays, so the navigator's noisy rays match the batched engine's bit for bit
+    world = _noisy(load_world(WORLDS / "a.yaml"), 0.05)
+    envs = [VecEnv(world, 1, 4, engine=e) for e in ("single", "batched")]
+    sensors = [NavSensor(world, Navigator()) for _ in envs]
+    rng = np.random.default_rng(1)
+    for env in envs:
+        env.reset()
+    for _ in range(60):
+        a = rng.integers(0, 6, 1)
+        obs = [s.observe(env) for s, env in zip(sensors, envs)]
+        assert obs[0].tobytes() == obs[1].tobytes()
+        for env in envs:
+            env.step(a)
