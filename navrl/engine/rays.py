@@ -153,7 +153,11 @@ class RayCaster:
         lists by slot: centres (cx, cy), radii, and the boxes' heading cos and sin (NumPy's)
         and half extents widened by ``geometry.BOX_WIDEN``."""
         nr = len(dxs)
-        wall_hit = geo.ray_segments1(x, y, dxs, dys, self.wall_rows, walls, [_INF] * nr)
-        obst_hit = geo.ray_circles1(x, y, dxs, dys, cx, cy, radius, circles, [_INF] * nr)
-        geo.ray_boxes1(x, y, dxs, dys, cx, cy, hcos, hsin, hx, hy, boxes, obst_hit)
+        wall_hit, obst_hit = [_INF] * nr, [_INF] * nr
+        if walls:  # (a kernel call saved where no shape of a kind is listed)
+            geo.ray_segments1(x, y, dxs, dys, self.wall_rows, walls, wall_hit)
+        if circles:
+            geo.ray_circles1(x, y, dxs, dys, cx, cy, radius, circles, obst_hit)
+        if boxes:
+            geo.ray_boxes1(x, y, dxs, dys, cx, cy, hcos, hsin, hx, hy, boxes, obst_hit)
         return wall_hit, obst_hit

@@ -137,7 +137,9 @@ class OneSensing:
             dxs, dys = fan_directions1(h, self.ray_cs)
             dxs.append(lx)
             dys.append(ly)
-            wall_hit, obst_hit = self._cast(dxs, dys, near_w, near_c, near_b)
+            wall_hit, obst_hit = self.caster.cast1(self.x, self.y, dxs, dys, near_w, near_c,
+                                                   near_b, self.cx, self.cy, self.radius,
+                                                   self.hcos, self.hsin, self.hx, self.hy)
         else:  # nothing within range: every ray misses (never written to)
             wall_hit = obst_hit = self.misses
         v = wall_hit[k] if wall_hit[k] <= obst_hit[k] else obst_hit[k]
