@@ -35,7 +35,7 @@ def cli() -> None:
     WORLD is a world file or the name of a bundled world (a, b, tiny ...; `navrl worlds`
     lists them); --weights likewise takes a file or a bundled weights name (a-shaped ...).
     A path that exists always wins over a name. Shell completion (bash):
-    eval "$(_NAVRL_COMPLETE=bash_source navrl)"; zsh and fish in README.md.
+    eval "$(_NAVRL_COMPLETE=bash_source navrl)"; zsh and fish in docs/usage.md.
     """
 
 

@@ -20,7 +20,7 @@ memory (``FirstStates``) that every process fills a part of, so drawing is split
 What it costs: a step waits for the slowest shard, new episodes are numbered between the
 step and the restart (a second exchange with a worker whose worlds ended), and the part of a
 step that does not shrink with the worlds is paid by every shard: two processes pay from
-about 2,048 worlds (README, Speed).
+about 2,048 worlds (docs/speed.md, "Training").
 """
 
 from __future__ import annotations
