@@ -1,5 +1,6 @@
-"""The same-bits promises hold under every BLAS kernel: the tests marked ``determinism`` rerun
-with OpenBLAS made to use each CPU kernel that this project's machines have been seen with.
+"""The same-bits promises hold under every BLAS kernel: the tests marked ``determinism`` (the
+promises whose arithmetic goes through a matrix product: the network's forward pass and
+training) rerun with OpenBLAS made to use each CPU kernel this project's machines have shown.
 
 OpenBLAS built with DYNAMIC_ARCH picks its kernel at load time from the CPU, or from
 ``OPENBLAS_CORETYPE``; machines here set that variable, so a promise that held only under

@@ -247,7 +247,6 @@ def row_of(batched: dict, i: int) -> dict:
     return {k: v[i] for k, v in batched.items() if not k.startswith("_")}
 
 
-@pytest.mark.determinism
 def test_vector_env_equals_n_single_envs_up_to_each_first_episode_end():
     world = make_world({"episode.step_cap": 60})
     n = 5

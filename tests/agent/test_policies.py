@@ -96,7 +96,6 @@ def test_random_policy_is_uniform_over_the_six_actions():
     assert GOAL not in counts.nonzero()[0]
 
 
-@pytest.mark.determinism
 def test_random_actions_of_a_case_do_not_depend_on_the_other_worlds():
     keys = np.array([11, 22, 33, 44], np.uint64)
     steps = np.array([0, 5, 9, 2])

@@ -117,7 +117,6 @@ def test_changing_world_0_action_leaves_world_1_untouched(room):
             np.testing.assert_array_equal(u[1], v[1])
 
 
-@pytest.mark.determinism
 def test_episode_depends_only_on_seed_and_episode_index(room):
     # episode 5 run as world 0 of a batch of 1 equals episode 5 run as world 2 of a batch of 4
     one = VecEnv(room, 1, seed=9, autoreset=False)
@@ -176,7 +175,6 @@ def test_final_zone_is_the_zone_of_the_state_reached_before_any_reset(room):
     assert ends > 10  # resets happened, so obs / zone and final_obs / final_zone differed
 
 
-@pytest.mark.determinism
 @pytest.mark.slow
 def test_a_subset_steps_its_worlds_exactly_as_the_whole_batch(room):
     acts = np.random.default_rng(7).integers(0, 7, (160, 6))

@@ -50,7 +50,6 @@ def test_shard_bounds_cover_the_rows_once_in_order():
         assert max(sizes) - min(sizes) <= 1
 
 
-@pytest.mark.determinism
 @pytest.mark.parametrize("worlds, processes, limit, prefetch, steps", [
     (12, 2, None, 256, 300), (7, 3, 24, 4, 160), (5, 2, None, 3, 300)],
     ids=["B12-P2", "B7-P3-episode-limit-ring-wraps", "B5-P2-ring-wraps"])

@@ -74,7 +74,6 @@ def test_this_platform_runs_the_single_engine():
     assert VecEnv(load_world(WORLDS / "tiny.yaml"), 2).engine == "batched"
 
 
-@pytest.mark.determinism
 @pytest.mark.slow
 @pytest.mark.parametrize("name,overrides", CASES)
 def test_single_engine_gives_the_batched_engines_bits(name, overrides):

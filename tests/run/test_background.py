@@ -113,7 +113,6 @@ NAV_ROOM = {"arena": {"width": 10, "height": 10},
             "missions": {"hop": [[8.5, 8.5], [1.5, 8.5]]}}
 
 
-@pytest.mark.determinism
 @pytest.mark.slow
 def test_a_navigator_run_validating_in_the_background_writes_the_bytes_of_one_in_line(
         tmp_path):

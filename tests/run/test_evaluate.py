@@ -116,7 +116,6 @@ def test_potential_field_beats_random_and_go_to_goal_among_obstacles(room):
     assert rate["potential-field"] >= rate["goal"] + 0.3
 
 
-@pytest.mark.determinism
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["random", "potential-field"])
 def test_same_seed_same_cases_for_one_world_and_seven(room, name):
