@@ -75,7 +75,7 @@ def test_the_simulator_reads_the_layouts_walls_in_its_order():
     lay = static_layout(world)
     env = VecEnv(world, 2, engine="batched")
     assert env.layout.wall_a is lay.wall_a and env.layout.wall_b is lay.wall_b
-    assert env.scanner.wall_a is lay.wall_a
+    assert env.scanner.caster.wall_a is lay.wall_a
     assert np.shares_memory(env.layout.inner_a, lay.wall_a)
     assert env.layout.inner_a.tolist() == lay.wall_a[lay.interior].tolist()
     # the static obstacle slots hold the layout's shapes; the moving one is not in the layout
