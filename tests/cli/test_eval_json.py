@@ -53,4 +53,4 @@ def test_eval_table_with_null_fields_prints(tmp_path, capsys, policy):
     code, out, err = run_navrl(["eval", str(path), "--policy", policy, "--episodes", "2"],
                                capsys)
     assert code == 0, err
-    assert "path/opt" in out
+    assert "path/opt" in out, f"stdout:\n{out}\nstderr:\n{err}"
