@@ -25,12 +25,14 @@ about 2,048 worlds (docs/speed.md, "Training").
 
 from __future__ import annotations
 
+import functools
 import mmap
 import multiprocessing
 import os
 import signal
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -155,15 +157,13 @@ def _wait(conn, spin_s: float) -> None:
             return
 
 
-def _serve(conn, env: VecEnv, box: _Exchange, table: FirstStates, spin_s: float,
-           lifeline: Ticket) -> None:
-    """A worker's loop: one request, one reply (``("ok", value)`` or ``("error", text)``);
+def serve(conn, handlers: dict[str, Callable], spin_s: float, lifeline: Ticket) -> None:
+    """A forked worker's loop: one request ``(name, *args)``, one reply (``("ok",
+    handlers[name](*args))`` or ``("error", text)``), until "close" or the end of the pipe;
     it dies with the run (navrl.lifeline), even one killed outright."""
     hold(lifeline)
     for sig in (signal.SIGINT, signal.SIGTERM):  # Ctrl-C reaches the whole process group;
         signal.signal(sig, signal.SIG_IGN)  # the run alone decides what it means
-    handlers = {"step": _step, "draw": _draw, "restart": _restart, "reset": _reset,
-                "load": _load, "state": lambda env, box, table: env.state_dict()}
     while True:
         try:
             _wait(conn, spin_s)
@@ -173,9 +173,16 @@ def _serve(conn, env: VecEnv, box: _Exchange, table: FirstStates, spin_s: float,
         if request == "close":
             return
         try:
-            conn.send(("ok", handlers[request](env, box, table, *args)))
+            conn.send(("ok", handlers[request](*args)))
         except BaseException:  # noqa: BLE001 - the run raises it; the worker stays up
             conn.send(("error", traceback.format_exc()))
+
+
+def _shard_handlers(env: VecEnv, box: _Exchange, table: FirstStates) -> dict[str, Callable]:
+    """A shard worker's requests, each on its env, exchange box and first-state table."""
+    handlers = {"step": _step, "draw": _draw, "restart": _restart, "reset": _reset,
+                "load": _load, "state": lambda env, box, table: env.state_dict()}
+    return {name: functools.partial(fn, env, box, table) for name, fn in handlers.items()}
 
 
 def _step(env: VecEnv, box: _Exchange, table: FirstStates) -> Episodes | None:
@@ -220,16 +227,15 @@ class WorkerError(RuntimeError):
     """A worker raised (its traceback is the message) or ended."""
 
 
-class _Worker:
-    """A forked process stepping one shard."""
+class Worker:
+    """A forked process serving ``handlers`` (``serve``); ``what`` names it in errors."""
 
-    def __init__(self, ctx, env: VecEnv, box: _Exchange, table: FirstStates, spin_s: float):
-        self.box, self.spin_s = box, spin_s
+    def __init__(self, ctx, handlers: dict[str, Callable], spin_s: float,
+                 what: str = "a simulator worker", name: str = "navrl-shard"):
+        self.spin_s, self.what = spin_s, what
         self.conn, theirs = ctx.Pipe()
-        self.proc = ctx.Process(target=_serve, args=(theirs, env, box, table, spin_s,
-                                                     ticket()),
-                                daemon=True,
-                                name="navrl-shard")
+        self.proc = ctx.Process(target=serve, args=(theirs, handlers, spin_s, ticket()),
+                                daemon=True, name=name)
         self.proc.start()
         theirs.close()
 
@@ -246,12 +252,12 @@ class _Worker:
         except (EOFError, OSError):
             raise self._ended() from None
         if status == "error":
-            raise WorkerError(f"a simulator worker failed:\n{value}")
+            raise WorkerError(f"{self.what} failed:\n{value}")
         return value
 
     def _ended(self) -> WorkerError:
         self.proc.join(timeout=1)
-        return WorkerError(f"a simulator worker ended (exit code {self.proc.exitcode})")
+        return WorkerError(f"{self.what} ended (exit code {self.proc.exitcode})")
 
     def call(self, *request):
         self.send(*request)
@@ -296,11 +302,13 @@ class ShardedVecEnv:
         self.drawn_until = 0  # first states of episodes below this are in the table
         spin_s = SPIN_S if processes <= usable_cores() else 0.0
         ctx = multiprocessing.get_context("fork")
-        self.workers: list[_Worker] = []
+        self.workers: list[Worker] = []
+        self.boxes: list[_Exchange] = []  # each worker's shared memory
         try:
             for env, (lo, hi) in zip(shards[1:], self.bounds[1:]):
                 box = _Exchange.allocate(hi - lo, self.obs_size)
-                self.workers.append(_Worker(ctx, env, box, self.table, spin_s))
+                self.workers.append(Worker(ctx, _shard_handlers(env, box, self.table), spin_s))
+                self.boxes.append(box)
         except BaseException:
             self.close()
             raise
@@ -315,7 +323,7 @@ class ShardedVecEnv:
         """Shard 0's array ``mine`` followed by every worker's array ``name``, along B (the
         last axis of the terms (T, B), the first of every other array)."""
         axis = 1 if name == "terms" else 0
-        return np.concatenate([mine] + [getattr(w.box, name) for w in self.workers], axis)
+        return np.concatenate([mine] + [getattr(box, name) for box in self.boxes], axis)
 
     def _gather(self) -> None:
         """This process's copy of what the next step acts on, from every shard."""
@@ -361,8 +369,8 @@ class ShardedVecEnv:
     def step(self, actions: np.ndarray) -> StepResult:
         """``VecEnv.step`` of the whole batch, the same arrays bit for bit."""
         actions = check_actions(actions, self.num_worlds)
-        for w, (lo, hi) in zip(self.workers, self.bounds[1:]):
-            w.box.actions[...] = actions[lo:hi]
+        for w, box, (lo, hi) in zip(self.workers, self.boxes, self.bounds[1:]):
+            box.actions[...] = actions[lo:hi]
             w.send("step")
         lo, hi = self.bounds[0]
         mine = self.local.step(actions[lo:hi])

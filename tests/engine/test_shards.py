@@ -98,7 +98,7 @@ def test_a_failing_worker_is_an_error_naming_it_with_its_traceback(room):
     with ShardedVecEnv(room, 4, seed=0, processes=2) as many:
         many.reset()
         worker = many.workers[0]
-        worker.box.actions[...] = 99  # what a step would never write: the worker's env rejects it
+        many.boxes[0].actions[...] = 99  # what a step would never write: the worker's env rejects it
         with pytest.raises(WorkerError, match="actions must be integers in 0..6"):
             worker.call("step")
         many.step(np.zeros(4, np.int64))  # the worker stays up after a failed request
