@@ -71,7 +71,7 @@ def measure_one(learner: str, b: int, replay_size: int, seconds: float,
 
     tune_malloc()
     if learner == "navigator":
-        return measure_navigator(b, seconds)
+        return measure_navigator(b, seconds, processes)
     preset, sets = _settings(learner, b, replay_size)
     world = apply_preset(load_world(WORLD), preset, sets)
     with tempfile.TemporaryDirectory() as tmp:
@@ -146,12 +146,14 @@ def _pure_sim(world, b: int, seconds: float, processes: int = 1) -> float:
     return rate
 
 
-def measure_navigator(b: int, seconds: float) -> dict:
+def measure_navigator(b: int, seconds: float, processes: int = 1) -> dict:
     """The navigator profile's own loop (run/navtrain.py) with ``b`` worlds in its 8 groups
-    (the profile's 384 = 8 x 48), in this process. ``act`` is sensing (rays, guide, the
-    field's hint), the shield and the network's forward pass; ``swap`` gives a group a new
-    world (generating it, planning its graph); validation is off (train.validate_every=null),
-    and the teacher stays at its starting probability (the budget is endless)."""
+    (the profile's 384 = 8 x 48), the groups dealt out to ``processes`` processes
+    (run/navmix.py). ``act`` is sensing (rays, guide, the field's hint), the shield and the
+    network's forward pass; ``swap`` gives a group a new world (generating it, planning its
+    graph); validation is off (train.validate_every=null), and the teacher stays at its
+    starting probability (the budget is endless). The parts are this process's: with
+    workers, what they do while this process waits for them is in ``other``."""
     from navrl.agent.navigator.learner import GridReplay, NStepDQN
     from navrl.engine.env import VecEnv
     from navrl.run.navtrain import NavTrainer
@@ -173,7 +175,7 @@ def measure_navigator(b: int, seconds: float) -> dict:
                              (NavTrainer, "_write_progress", "log")):
         clock.wrap(cls, name, phase)
     with tempfile.TemporaryDirectory() as tmp:
-        trainer = NavTrainer(world, Path(tmp) / "run")
+        trainer = NavTrainer(world, Path(tmp) / "run", processes=processes)
         agent = world.agent
         window = Window(clock, seconds,
                         lambda: trainer.replay.ready(agent.n_step, agent.learning_starts),
@@ -187,8 +189,10 @@ def measure_navigator(b: int, seconds: float) -> dict:
         env_steps = trainer.env_steps - window.start["steps"]
         updates = (trainer.batched_steps - window.start["batched"]) * agent.updates_per_step
         n = trainer.n_worlds
-    sim_rate = _pure_sim(load_world(WORLD), n, seconds)
-    return {"worlds": n, "learner": "navigator", "replay_size": world.navigator.replay_steps * n,
+    sim_rate = _pure_sim(load_world(WORLD), n, seconds, processes)  # in as many processes
+    return {"worlds": n, "learner": "navigator" if processes == 1 else
+            f"navigator, groups in {processes} processes", "sim_processes": processes,
+            "replay_size": world.navigator.replay_steps * n,
             "batch_size": agent.batch_size,
             **_rates(env_steps, updates, elapsed, sim_rate),
             "samples_per_update": agent.batch_size,
@@ -364,7 +368,7 @@ def main(argv: list[str] | None = None) -> None:
                     "both cores could reach at most)")
     ap.add_argument("--sim-processes", default="1", help="comma separated: each row with the "
                     "worlds stepped in this many processes (navrl train --sim-processes); "
-                    "more than 1 from 256 worlds on")
+                    "more than 1 from 256 worlds on, or the navigator's groups at any size")
     ap.add_argument("--one", nargs=5, metavar=("LEARNER", "B", "REPLAY", "SECONDS", "PROCS"),
                     help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -377,7 +381,7 @@ def main(argv: list[str] | None = None) -> None:
     for learner in args.learner.split(","):
         for b in worlds:
             for procs in (int(p) for p in args.sim_processes.split(",")):
-                if procs > 1 and (b < 256 or learner == "navigator"):
+                if procs > 1 and b < 256 and learner != "navigator":
                     continue
                 rows.append(run_child(learner, b, args.replay_size, args.seconds, procs))
                 if args.json:

@@ -164,10 +164,10 @@ class _TrainDisplay:
               "or in line (the same files either way; default: in the background when this "
               "process may use two or more cores).")
 @click.option("--sim-processes", type=click.IntRange(1, 64), metavar="N",
-              help="Processes the worlds are stepped in: this one and N - 1 workers over "
-              "shared memory (the same files for any N; default: 2 from "
-              f"{AUTO_SHARDED_WORLDS:,} worlds when this process may use two or more cores, "
-              "else 1).")
+              help="Processes the worlds are stepped in: this one and N - 1 workers (the "
+              "same files for any N; default, when this process may use two or more cores: "
+              f"2 from {AUTO_SHARDED_WORLDS:,} worlds, and 2 for the navigator, whose groups "
+              "of worlds are dealt out to them; else 1).")
 @click.option("--progress-every", "progress_every", type=click.FloatRange(0, min_open=True),
               default=PLAIN_EVERY_S, show_default=True, metavar="SECONDS",
               help="When stderr is not a terminal: seconds between plain progress lines "
@@ -235,16 +235,18 @@ def _refuse_contradictions(episodes: int | None, steps: int | None, resume: bool
                                "weights: give one of them")
 
 
-def _sim_processes(asked: int | None, worlds: int) -> int:
-    """--sim-processes, checked against the worlds; by default 2 where it pays (from
-    AUTO_SHARDED_WORLDS worlds on: below, the per-step cost that does not shrink with the
-    worlds eats the gain: benchmarks/train_speed.py --sim-processes 1,2)."""
+def _sim_processes(asked: int | None, worlds: int | None) -> int:
+    """--sim-processes, checked against the worlds; by default 2 where it pays: from
+    AUTO_SHARDED_WORLDS worlds on (below, the per-step cost that does not shrink with the
+    worlds eats the gain: benchmarks/train_speed.py --sim-processes 1,2), and always for a
+    learner that makes its own worlds (``worlds`` None: the navigator's groups of worlds each
+    cost a step's whole overhead, so splitting them pays at any size)."""
     from navrl.engine.shards import can_fork, usable_cores
 
     if asked is None:
-        return 2 if worlds >= AUTO_SHARDED_WORLDS and usable_cores() >= 2 and can_fork() \
-            else 1
-    if asked > worlds:
+        pays = worlds is None or worlds >= AUTO_SHARDED_WORLDS
+        return 2 if pays and usable_cores() >= 2 and can_fork() else 1
+    if worlds is not None and asked > worlds:
         raise click.BadParameter(f"{asked} processes for {worlds} worlds: at most one process "
                                  "per world", param_hint="--sim-processes")
     if asked > 1 and not can_fork():
@@ -280,7 +282,8 @@ def _start(world: World, out: Path, resume: bool, force: bool, init_weights: str
         resume=resume, force=force,
         init_weights=weights_file(init_weights) if init_weights else None,
         callback=display, should_stop=stop,
-        sim_processes=_sim_processes(sim_processes, world.train.worlds)
+        sim_processes=_sim_processes(sim_processes,
+                                     None if entry.own_worlds else world.train.worlds)
         if entry.sim_processes else 1,
         background=bool(background)))
     with display:

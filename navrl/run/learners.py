@@ -131,7 +131,8 @@ def train(world: World, out: Path, options: RunOptions = RunOptions()) -> TrainR
 
 def _navigator_run(world: World, out: Path, o: RunOptions) -> NavTrainer:
     return NavTrainer(world, out, resume=o.resume, force=o.force, callback=o.callback,
-                      should_stop=o.should_stop, background=o.background)
+                      should_stop=o.should_stop, background=o.background,
+                      processes=o.sim_processes)
 
 
 def _crowd_run(world: World, out: Path, o: RunOptions) -> CrowdTrainer:
@@ -142,8 +143,7 @@ def _crowd_run(world: World, out: Path, o: RunOptions) -> CrowdTrainer:
 register_learner("paper", paper_learner, doc=learnernames.doc("paper"))
 register_learner("dqn", dqn_learner, doc=learnernames.doc("dqn"))
 register_learner("navigator", run=_navigator_run, doc=learnernames.doc("navigator"),
-                 initable=False, sim_processes=False, own_worlds=True,
-                 background_validation=True)
+                 initable=False, own_worlds=True, background_validation=True)
 register_learner("crowd", run=_crowd_run, doc=learnernames.doc("crowd"), initable=False,
                  sim_processes=False, own_worlds=True)
 

@@ -16,6 +16,9 @@ default) and when Ctrl-C stops the run, from which ``--resume`` goes on to the s
 a run never stopped. It holds the replay grid, so it is large (about 4 bytes per input per
 stored step of every world), and it goes once the run has finished.
 
+With ``processes`` > 1, the groups are stepped in that many processes at once
+(run/navmix.py), with the same bytes.
+
 With ``background``, each validation runs in a worker process (run/background.py) on a
 snapshot of the network while training goes on, and its rows are taken in order: the same
 validation.csv and best.npz as in line, the validations' time off the run's where a second
@@ -26,43 +29,32 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from navrl.agent.navigator.learner import GridReplay, NStepDQN
+from navrl.agent.navigator.observation import GOAL_OUTPUT, N_NAV_ACTIONS, obs_size
 from navrl.agent.navigator.policy import NavPolicy
-from navrl.agent.navigator.observation import GOAL_OUTPUT, N_NAV_ACTIONS, NavSensor, obs_size
-from navrl.agent.policies import PotentialFieldPolicy
 from navrl.agent.qlearning import linear_schedule
-from navrl.agent.navigator.shield import Shield
-from navrl.engine.env import VecEnv
 from navrl.atomic import atomic_write_text
 from navrl.errors import RunDirError, WeightsError
-from navrl.kernels.folds import min_last
 from navrl.run.checkpoint_checks import (COUNT, MARK, NUMBER, RNG_STATE, ROWS, Free,
                                          check_env_indices)
+from navrl.run.navmix import GROUP_KINDS, REWARD_TERMS, Group, Mix, mix_world
 from navrl.run.rundir import csv_lines
 from navrl.run.runloop import Progress, RunLoop, TrainResult
-from navrl.spaces import COLLISION, FS, SS, SUCCESS, TIMEOUT, WS
-from navrl.world import worldgen
+from navrl.spaces import COLLISION, SUCCESS, TIMEOUT
 from navrl.world.schema import World
 
 PROGRESS_EVERY = 100  # batched steps per progress.csv row
 PROGRESS_WRITES = 10  # rows between rewrites of progress.csv
-#: The navigator's reward, term by term (``NavTrainer._reward_terms``); progress.csv sums each
-#: over its rows' steps and worlds, as episodes.csv sums Table 1's terms over an episode.
-REWARD_TERMS = ("waypoint", "collision", "progress", "step", "discomfort")
 PROGRESS_FIELDS = (["env_steps", "updates", "tours", "successes", "collisions", "timeouts",
                     "waypoints", "collisions_per_waypoint", "epsilon", "teacher", "loss"]
                    + [f"r_{t}" for t in REWARD_TERMS])
 ENV_SEED = 1000  # training worlds' seeds start here: never an evaluation seed
 ENV_SEED_STRIDE = 97  # between run seeds
 GEN_SEED_STRIDE = 100_000  # generator seeds per run seed
-
-
-GROUP_KINDS = ("own", "room", "generated")
 
 
 def _is_group(g) -> bool:
@@ -72,51 +64,14 @@ def _is_group(g) -> bool:
             and (g[3] is None or isinstance(g[3], str)))
 
 
-class Group:
-    """One group of worlds of the mix: its env, sensor, shield and teacher. ``world_seed``
-    made its world (None for the world being trained on), ``seed`` seeds its env."""
-
-    def __init__(self, kind: str, world: World, b: int, seed: int,
-                 mission: str | None = None, world_seed: int | None = None):
-        self.kind, self.world = kind, world
-        self.seed, self.mission, self.world_seed = seed, mission, world_seed
-        self.env = VecEnv(world, b, seed, mission=mission, engine="batched")
-        self.env.reset()
-        self.sensor = NavSensor(world, world.navigator)
-        self.shield = Shield(world, self.sensor.angles, world.navigator)
-        self.teacher = PotentialFieldPolicy.for_world(world)
-        self.obs = self.sensor.observe(self.env)  # of the state the worlds are in
-
-    def describe(self) -> list:
-        """What rebuilds this group's world and env (a checkpoint's ``groups``)."""
-        return [self.kind, self.world_seed, self.seed, self.mission]
-
-    def state_dict(self) -> dict[str, np.ndarray]:
-        d = {f"env.{k}": v for k, v in self.env.state_dict().items()}
-        d.update({f"sensor.{k}": v for k, v in self.sensor.state_dict().items()})
-        d["obs"] = self.obs
-        return d
-
-    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
-        self.env.load_state_dict({k[4:]: v for k, v in state.items() if k.startswith("env.")})
-        self.sensor.load_state_dict({k[7:]: v for k, v in state.items()
-                                     if k.startswith("sensor.")})
-        self.obs = np.array(state["obs"])
-
-    def teacher_actions(self) -> np.ndarray:
-        """The potential field's actions in the current state (the sensor's, when it has
-        them as a feature)."""
-        if self.sensor.pf_action is not None:
-            return self.sensor.pf_action
-        return self.teacher(self.env)
-
-
 class NavTrainer(RunLoop):
     """One navigator run; ``run()`` executes it."""
 
     def __init__(self, world: World, out_dir: Path, *, resume: bool = False,
                  force: bool = False, callback: Callable[[Progress], None] | None = None,
-                 should_stop: Callable[[], bool] = lambda: False, background: bool = False):
+                 should_stop: Callable[[], bool] = lambda: False, background: bool = False,
+                 processes: int = 1):
+        self.processes = processes  # the same bits for any number (run/navmix.py)
         super().__init__(world, out_dir, resume=resume, force=force, callback=callback,
                          should_stop=should_stop, background=background)
 
@@ -124,6 +79,11 @@ class NavTrainer(RunLoop):
         if not world.train.steps:
             raise RunDirError("the navigator trains for train.steps env steps: set --steps N "
                               "(the navigator profile sets it)")
+        nav = world.navigator
+        groups = nav.slots_own + nav.slots_room + nav.slots_generated
+        if self.processes > max(groups, 1):
+            raise RunDirError(f"--sim-processes {self.processes} for a mix of {groups} groups "
+                              "of worlds (navigator.slots_*): at most one process per group")
 
     def _start(self, world: World, resume: bool) -> None:
         if resume:
@@ -134,8 +94,9 @@ class NavTrainer(RunLoop):
         self.budget = int(world.train.steps)
         self.gen_seed = self.seed * GEN_SEED_STRIDE
         self.env_seed = ENV_SEED + ENV_SEED_STRIDE * self.seed
-        self.groups = self._initial_groups()
-        self.n_worlds = sum(g.env.num_worlds for g in self.groups)
+        # the workers are forked here, before the replay grid is allocated: they share none
+        self.mix = Mix(self._initial_groups(), self._make_group, self.nav, self.processes)
+        self.n_worlds = self.mix.num_worlds
         self.d_in = obs_size(world, self.nav)
         self.replay = GridReplay(self.nav.replay_steps, self.n_worlds, self.d_in)
         self.learner = NStepDQN(self.d_in, self.agent.hidden, self.rng, self.agent.lr,
@@ -156,6 +117,11 @@ class NavTrainer(RunLoop):
             self.next_val = int(-(-first // t.validate_every) * t.validate_every)
         self._open(world, resume, self.budget)
 
+    def _close(self) -> None:
+        mix = getattr(self, "mix", None)  # a start refused before the mix was made has none
+        if mix is not None:
+            mix.close()
+
     @property
     def validator(self):
         """Where validations run: in line, or the background worker."""
@@ -167,50 +133,40 @@ class NavTrainer(RunLoop):
         return self.validations.submitted
 
     # ------------------------------------------------------------------ the world mix
-    def _new_group(self, kind: str, b: int) -> Group:
+    def _make_group(self, spec: list) -> Group:
+        """The group ``[kind, world seed, env seed, mission]`` describes."""
+        kind, world_seed, seed, mission = spec
+        world = self.world if kind == "own" else mix_world(self.world, kind, world_seed)
+        return Group(kind, world, self.nav.slot_worlds, seed, mission, world_seed)
+
+    def _new_spec(self, kind: str) -> list:
         """A room or generated group on a new world (the next generator seed)."""
         self.gen_seed += 1
         self.env_seed += 1
-        return Group(kind, self._new_world(kind, self.gen_seed), b, self.env_seed + 50,
-                     world_seed=self.gen_seed)
-
-    def _new_world(self, kind: str, seed: int) -> World:
-        legs = self.nav.legs
-        if kind == "generated":
-            w = worldgen.generate(seed, legs, self.nav.doorways)
-        else:
-            w = worldgen.room_of(self.world, seed, legs)
-        # the robot the network learns to be is the run's, in every world
-        robot = replace(w.robot, radius=self.world.robot.radius,
-                        wheel_base=self.world.robot.wheel_base,
-                        step_length=self.world.robot.step_length,
-                        goal_turn_max_deg=self.world.robot.goal_turn_max_deg)
-        return replace(w, sensors=self.world.sensors, thresholds=self.world.thresholds,
-                       navigator=self.nav, robot=robot)
+        return [kind, self.gen_seed, self.env_seed + 50, None]
 
     def _initial_groups(self) -> list[Group]:
-        nav, b = self.nav, self.nav.slot_worlds
+        nav = self.nav
         names = [m.name for m in self.world.missions]
-        groups = [Group("own", self.world, b, self.env_seed + i, mission=names[i % len(names)])
-                  for i in range(nav.slots_own)]
+        specs = [["own", None, self.env_seed + i, names[i % len(names)]]
+                 for i in range(nav.slots_own)]
         for kind, n in (("room", nav.slots_room), ("generated", nav.slots_generated)):
-            groups += [self._new_group(kind, b) for _ in range(n)]
-        if not groups:
+            specs += [self._new_spec(kind) for _ in range(n)]
+        if not specs:
             raise RunDirError("the navigator needs at least one group of worlds "
                               "(navigator.slots_own, slots_room, slots_generated)")
-        return groups
+        return [self._make_group(spec) for spec in specs]
 
     def _swap(self) -> None:
         """Give one room or generated group a new world; its last stored step leads nowhere."""
-        candidates = [i for i, g in enumerate(self.groups) if g.kind != "own"]
+        candidates = [i for i in range(len(self.mix)) if self.mix.kind(i) != "own"]
         if not candidates:
             return
         i = candidates[self.swaps % len(candidates)]
         self.swaps += 1
-        old = self.groups[i]
-        b = old.env.num_worlds
-        self.groups[i] = self._new_group(old.kind, b)
-        self.replay.cut[self.replay.t % self.replay.T, i * b:(i + 1) * b] = True
+        self.mix.rebuild(i, self._new_spec(self.mix.kind(i)), move=True)
+        lo = sum(self.mix.sizes[:i])
+        self.replay.cut[self.replay.t % self.replay.T, lo:lo + self.mix.sizes[i]] = True
 
     # ------------------------------------------------------------------ schedules
     def fraction(self) -> float:
@@ -221,11 +177,13 @@ class NavTrainer(RunLoop):
         return linear_schedule(self.env_steps, a.explore_start, a.explore_min,
                                a.explore_decay_steps or self.budget)
 
-    def teacher(self) -> float:
+    def teacher(self, env_steps: int | None = None) -> float:
+        """The probability of the teacher's action (at ``env_steps``; default: now)."""
         nav = self.nav
         if nav.teacher_fraction <= 0:
             return 0.0
-        return nav.teacher_start * max(0.0, 1 - self.fraction() / nav.teacher_fraction)
+        fraction = (self.env_steps if env_steps is None else env_steps) / self.budget
+        return nav.teacher_start * max(0.0, 1 - fraction / nav.teacher_fraction)
 
     # ------------------------------------------------------------------ the loop
     def _done(self) -> bool:
@@ -267,45 +225,37 @@ class NavTrainer(RunLoop):
         learn; returns the mean loss of the updates made (None before learning starts)."""
         rng, nav, n = self.rng, self.nav, self.n_worlds
         eps, p_teach = self.epsilon(), self.teacher()
-        groups = self.groups
-        obs = np.concatenate([g.obs for g in groups]).astype(np.float32)
-        mask = np.concatenate([g.shield.mask_for(g.sensor) for g in groups])
-        ss = np.concatenate([g.env.zone == SS for g in groups]) & self.agent.hybrid
+        views = self.mix.look(p_teach > 0)
+        obs = np.concatenate([v.obs for v in views]).astype(np.float32)
+        mask = np.concatenate([v.mask for v in views])
+        ss = np.concatenate([v.ss for v in views]) & self.agent.hybrid
         self.replay.add_state(obs, mask, ss)
         greedy = np.where(mask, self.learner.q(obs), -np.inf).argmax(1)
         random_allowed = (rng.random((n, N_NAV_ACTIONS)) * mask).argmax(1)
         act = np.where(rng.random(n) < eps, random_allowed, greedy)
         demo = np.zeros(n, bool)
         if p_teach > 0:
-            pf = np.concatenate([g.teacher_actions() for g in groups])
+            pf = np.concatenate([v.teacher for v in views])
             use = (rng.random(n) < p_teach) & mask[np.arange(n), pf]
             act = np.where(use, pf, act)
             demo = use & ~ss
         act = np.where(ss & mask[:, GOAL_OUTPUT], GOAL_OUTPUT, act)
-        reward, done, cut = np.zeros(n), np.zeros(n, bool), np.zeros(n, bool)
-        lo = 0
-        for g in groups:
-            hi = lo + g.env.num_worlds
-            dist_before = g.sensor.to_go.copy()
-            g.sensor.record(act[lo:hi])
-            res = g.env.step(g.sensor.executed(act[lo:hi]))
-            g.obs = g.sensor.observe(g.env)  # the state reached (a new episode's, where reset)
-            terms = self._reward_terms(g, res, dist_before)
-            reward[lo:hi] = self._reward(terms)
-            for name, term in terms.items():
-                tally[f"r_{name}"] += float(np.sum(term)) * (1 if np.ndim(term) else hi - lo)
-            done[lo:hi] = res.terminated
-            cut[lo:hi] = res.truncated & ~res.terminated
-            tally["waypoints"] += int((res.state_class == WS).sum())
-            if res.episodes is not None:
-                oc = res.episodes.outcome
-                tally["tours"] += len(oc)
+        edges = np.cumsum([0] + self.mix.sizes)
+        outcomes = self.mix.step([act[lo:hi] for lo, hi in zip(edges[:-1], edges[1:])],
+                                 self.teacher(self.env_steps + n) > 0)
+        for o in outcomes:
+            for name, total in o.term_sums:
+                tally[f"r_{name}"] += total
+            tally["waypoints"] += o.waypoints
+            if o.outcomes is not None:
+                tally["tours"] += len(o.outcomes)
                 for name, code in (("successes", SUCCESS), ("collisions", COLLISION),
                                    ("timeouts", TIMEOUT)):
-                    tally[name] += int((oc == code).sum())
-                self.recent = (self.recent + oc.tolist())[-200:]
-            lo = hi
-        self.replay.add_outcome(act, reward, done, cut, demo)
+                    tally[name] += int((o.outcomes == code).sum())
+                self.recent = (self.recent + o.outcomes.tolist())[-200:]
+        self.replay.add_outcome(act, np.concatenate([o.reward for o in outcomes]),
+                                np.concatenate([o.done for o in outcomes]),
+                                np.concatenate([o.cut for o in outcomes]), demo)
         self.batched_steps += 1
         self.env_steps += n
         if not self.replay.ready(self.agent.n_step, self.agent.learning_starts):
@@ -316,38 +266,6 @@ class NavTrainer(RunLoop):
                                       margin_weight)
                   for _ in range(self.agent.updates_per_step)]
         return float(np.mean(losses))
-
-    def _reward_terms(self, g: Group, res, dist_before: np.ndarray) -> dict[str, np.ndarray]:
-        """The navigator's reward as named terms (REWARD_TERMS), each (B,) or a scalar for
-        every world: the waypoint reached, the collision, the progress along the way to go
-        (none on a collision), the step cost, and the discomfort by the nearest sensed range
-        of the state reached (front sectors and, where the episode goes on, the rear rays
-        too; none on a collision)."""
-        nav, th = self.nav, g.world.thresholds
-        scan = g.env.last_scan
-        win, col = res.state_class == WS, res.state_class == FS
-        if g.sensor.guide is None:
-            progress = np.where(win, dist_before, dist_before - scan.target_distance)
-        else:  # the way to go along the guide's path; an episode's last step ends its way
-            ended = res.terminated | res.truncated
-            progress = np.where(win, dist_before,
-                                np.where(ended, 0.0, dist_before - g.sensor.to_go))
-        nearest = min_last(scan.sector_range)
-        going = ~(res.terminated | res.truncated)
-        nearest = np.where(going, np.minimum(nearest, g.sensor.rays.min(1)), nearest)
-        discomfort = np.clip((nav.discomfort_range - nearest)
-                             / (nav.discomfort_range - th.d_col), 0.0, 1.0)
-        return {"waypoint": nav.reward_waypoint * win, "collision": nav.reward_collision * col,
-                "progress": nav.reward_progress * progress * ~col, "step": -nav.reward_step,
-                "discomfort": -(nav.reward_discomfort * discomfort * ~col)}
-
-    @staticmethod
-    def _reward(terms: dict[str, np.ndarray]) -> np.ndarray:
-        """The terms' sum, in REWARD_TERMS' order (a - b is a + (-b) to the bit)."""
-        total = terms[REWARD_TERMS[0]]
-        for name in REWARD_TERMS[1:]:
-            total = total + terms[name]
-        return total
 
     # ------------------------------------------------------------------ logging
     def _progress_row(self, tally: dict, loss: float) -> dict:
@@ -399,8 +317,8 @@ class NavTrainer(RunLoop):
     def _state_arrays(self) -> dict[str, np.ndarray]:
         d = {f"learner.{k}": v for k, v in self.learner.state_dict().items()}
         d.update({f"replay.{k}": v for k, v in self.replay.state_dict().items()})
-        for i, g in enumerate(self.groups):
-            d.update({f"group{i}.{k}": v for k, v in g.state_dict().items()})
+        for i, state in enumerate(self.mix.state_dicts()):
+            d.update({f"group{i}.{k}": v for k, v in state.items()})
         return d
 
     def _state_template(self, meta: dict) -> dict[str, np.ndarray]:
@@ -408,17 +326,15 @@ class NavTrainer(RunLoop):
         the arrays they save; a path's corners and the replay's rows are of any number."""
         names = [m.name for m in self.world.missions]
         stored = meta["groups"]
-        if len(stored) != len(self.groups) or any(
-                kind != g.kind or (kind == "own") != (world_seed is None)
+        if len(stored) != len(self.mix) or any(
+                kind != self.mix.kind(i) or (kind == "own") != (world_seed is None)
                 or (mission is not None and mission not in names)
-                for (kind, world_seed, _, mission), g in zip(stored, self.groups)):
+                for i, (kind, world_seed, _, mission) in enumerate(stored)):
             raise WeightsError(str(self.dir.file("checkpoint.npz")),
                                "checkpoint metadata groups do not fit this run's mix of "
                                "worlds (navigator.slots_*)")
-        self.groups = [Group(kind, self.world if kind == "own" else
-                             self._new_world(kind, world_seed), self.nav.slot_worlds, seed,
-                             mission, world_seed)
-                       for kind, world_seed, seed, mission in stored]
+        for i, spec in enumerate(stored):
+            self.mix.rebuild(i, spec)
         template: dict = self._state_arrays()
         for name, a in template.items():
             if name.endswith((".guide.corners", ".guide.rest")):
@@ -432,17 +348,18 @@ class NavTrainer(RunLoop):
                 "swaps": self.swaps, "gen_seed": self.gen_seed, "env_seed": self.env_seed,
                 "next_checkpoint": self.next_checkpoint, "next_val": self.next_val,
                 "rng": self.rng.bit_generator.state,
-                "groups": [g.describe() for g in self.groups], "tally": self.tally,
+                "groups": [list(spec) for spec in self.mix.spec], "tally": self.tally,
                 "loss_sum": self.loss_sum, "loss_n": self.loss_n, "recent": self.recent,
                 "progress_rows": self.progress_rows}
 
     def _load_state(self, data: dict[str, np.ndarray], meta: dict) -> None:
         path = str(self.dir.file("checkpoint.npz"))
-        for i, g in enumerate(self.groups):
+        states = []
+        for i, missions in enumerate(self.mix.missions):
             prefix = f"group{i}."
-            check_env_indices(path, data, prefix + "env.", len(g.world.missions))
-            g.load_state_dict({k[len(prefix):]: v for k, v in data.items()
-                               if k.startswith(prefix)})
+            check_env_indices(path, data, prefix + "env.", missions)
+            states.append({k[len(prefix):]: v for k, v in data.items() if k.startswith(prefix)})
+        self.mix.load_state_dicts(states)
         self.learner.load_state_dict({k[8:]: v for k, v in data.items()
                                       if k.startswith("learner.")})
         self.replay.load_state_dict({k[7:]: v for k, v in data.items()

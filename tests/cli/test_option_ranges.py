@@ -49,12 +49,24 @@ def test_the_largest_case_still_renders(capsys):
 @pytest.mark.parametrize("argv, option", [
     (["--worlds", "4", "--sim-processes", "5"], "--sim-processes"),
     (["--sim-processes", "0"], "--sim-processes"),
-    (["--profile", "navigator", "--sim-processes", "2"], "--sim-processes"),
-], ids=["more-processes-than-worlds", "zero", "navigator"])
+    (["--profile", "crowd", "--sim-processes", "2"], "--sim-processes"),
+], ids=["more-processes-than-worlds", "zero", "crowd"])
 def test_sim_processes_that_cannot_run_are_refused_before_any_folder(tmp_path, capsys, argv,
                                                                       option):
     out = tmp_path / "run"
     refused(*run_navrl(["train", "tiny", "--out", str(out), *argv], capsys)[::2], option)
+    assert not out.exists()
+
+
+def test_more_processes_than_the_navigators_groups_are_refused_before_any_folder(tmp_path,
+                                                                                capsys):
+    out = tmp_path / "run"
+    code, _, err = run_navrl(["train", "tiny", "--profile", "navigator", "--out", str(out),
+                              "--sim-processes", "9"], capsys)
+    assert code == 2 and "Traceback" not in err
+    assert err.strip().splitlines() == ["error: --sim-processes 9 for a mix of 8 groups of "
+                                        "worlds (navigator.slots_*): at most one process per "
+                                        "group"]
     assert not out.exists()
 
 
@@ -70,3 +82,5 @@ def test_sim_processes_default_to_two_from_2048_worlds_on_two_cores(monkeypatch,
     monkeypatch.setattr(shards, "can_fork", lambda: True)
     assert train._sim_processes(None, worlds) == expected
     assert train._sim_processes(3, worlds) == 3  # asked for: as asked
+    # a learner making its own worlds (None: the navigator's groups) splits them on two cores
+    assert train._sim_processes(None, None) == (2 if cores >= 2 else 1)

@@ -21,7 +21,8 @@ import numpy as np
 import pytest
 from support import make_world
 
-from navrl.run.navtrain import Group, NavTrainer
+from navrl.run.navmix import Group, reward_sum, reward_terms
+from navrl.run.navtrain import NavTrainer
 from navrl.spaces import CS, FS, WS
 from navrl.world.schema import Navigator
 
@@ -46,14 +47,12 @@ def terms(nav=NAV, *, reached=False, collided=False, terminated=False, truncated
                              rays=np.array([[5.0, rays, 5.0]]))
     group = SimpleNamespace(world=SimpleNamespace(thresholds=SimpleNamespace(d_col=D_COL)),
                             env=SimpleNamespace(last_scan=scan), sensor=sensor)
-    trainer = SimpleNamespace(nav=nav)
-    # the reward is the trainer's method; it reads nothing of the trainer but its settings
-    return NavTrainer._reward_terms(trainer, group, res, np.array([before]))
+    return reward_terms(nav, group, res, np.array([before]))
 
 
 def reward(nav=NAV, **case) -> float:
     """The trainer's reward of one world's step: its terms' sum."""
-    return float(NavTrainer._reward(terms(nav, **case))[0])
+    return float(reward_sum(terms(nav, **case))[0])
 
 
 STEP = 0.02  # reward_step's default
@@ -123,14 +122,13 @@ def test_a_step_the_cap_cuts_is_rewarded_as_the_same_step_uncut():
     for cap in (3, None):
         world = make_world({"episode.step_cap": cap} if cap else {}, base=open_room)
         group = Group("own", world, 1, seed=0, mission="A")
-        trainer = SimpleNamespace(nav=world.navigator)
         for _ in range(3):
             before = group.sensor.to_go.copy()
             act = np.array([0])  # forward, along the line to the waypoint
             group.sensor.record(act)
             res = group.env.step(group.sensor.executed(act))
             group.obs = group.sensor.observe(group.env)
-            r = NavTrainer._reward(NavTrainer._reward_terms(trainer, group, res, before))
+            r = reward_sum(reward_terms(world.navigator, group, res, before))
         assert bool(res.truncated[0]) == (cap == 3)
         rewards.append(float(r[0]))
     step_length = world.robot.step_length
@@ -149,7 +147,7 @@ def test_a_step_the_cap_cuts_is_rewarded_as_the_same_step_uncut():
                                                 "discomfort": -0.5 * NAV.reward_discomfort}),
 ], ids=["progress", "waypoint", "collision", "discomfort"])
 def test_each_term_is_its_rule_alone_and_the_rest_are_zero(case, want):
-    from navrl.run.navtrain import REWARD_TERMS
+    from navrl.run.navmix import REWARD_TERMS
 
     got = {name: float(np.sum(v)) for name, v in terms(**case).items()}
     assert list(got) == list(REWARD_TERMS)
@@ -162,7 +160,7 @@ def test_progress_csv_sums_each_term_over_its_steps_and_worlds(tmp_path):
     of every step's reward, which the replay grid keeps."""
     import csv
 
-    from navrl.run.navtrain import REWARD_TERMS
+    from navrl.run.navmix import REWARD_TERMS
     from navrl.world.profiles import apply_preset
 
     room = {"arena": {"width": 10, "height": 10}, "dynamic": {"random": {"count": 2}},
