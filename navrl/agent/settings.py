@@ -30,7 +30,8 @@ CARRIED: tuple[str, ...] = (
 #: them in its own ``navigator`` metadata (the other navigator keys shape training only).
 NAVIGATOR_ACTING: tuple[str, ...] = (
     "rear_deg", "delta", "prev_action", "dist_clip", "pf_hint", "hint_dynamic", "shield",
-    "margin", "static_margin", "predict", "prefer", "depth", "escape_prefer", "blind_deg", "guide",
+    "margin", "static_margin", "predict", "prefer", "depth", "escape_prefer", "escape_prefer_range",
+    "blind_deg", "guide",
     "guide_clearance",
 )
 _NAVIGATOR_DEFAULTS = {f.name: f.default for f in dataclasses.fields(Navigator)}

@@ -103,6 +103,34 @@ def test_shield_escape_prefer_keeps_the_actions_with_room_two_steps_on():
     assert narrowed >= 3  # the case set exercises the rule
 
 
+def test_shield_escape_prefer_range_prefers_escapes_only_near_hits_off_the_map():
+    """With escape_prefer_range, a row keeps the whole escape preference where a hit the map
+    does not explain is within the range, and is masked as with no preference elsewhere."""
+    world = make_world({"walls": [], "obstacles": [], "dynamic": {}})  # the map 5 m away
+    angles = np.radians(np.concatenate([-105 + 15 * np.arange(15), [150.0, 180.0, 210.0]]))
+    rng = np.random.default_rng(7)
+    n = 200
+    rays = np.where(rng.random((n, angles.size)) < 0.3, rng.uniform(0.4, 1.6, (n, angles.size)),
+                    world.sensors.range)
+    off = rng.random((n, angles.size)) < 0.5
+    bearing = rng.uniform(-math.pi, math.pi, n)
+    pose = np.tile([5.0, 5.0, 0.0], (n, 1))
+
+    def mask(**cfg):
+        nav = Navigator(prefer=0.0, static_margin=0.05, **cfg)
+        return Shield(world, angles, nav).mask(rays, bearing, pose, off)
+
+    everywhere = mask(escape_prefer=0.3)
+    nowhere = mask(escape_prefer=0.0)
+    # 0.7 m: nearer than the hits the preference reads (two steps on, up to about 1.1 m)
+    got = mask(escape_prefer=0.3, escape_prefer_range=0.7)
+    near = (off & (rays < 0.7)).any(1)
+    np.testing.assert_array_equal(got[near], everywhere[near])
+    np.testing.assert_array_equal(got[~near], nowhere[~near])
+    differs = (everywhere != nowhere).any(1)
+    assert (differs & near).sum() >= 3 and (differs & ~near).sum() >= 3  # both sides tested
+
+
 def _map_shield(walls, static_margin):
     """A depth-1 shield without buffer in a 10 m room with ``walls``, one ray at ``angle``."""
     world = make_world({"walls": walls, "obstacles": [], "dynamic": {}})

@@ -358,7 +358,12 @@ class Shield:
             ok = np.where(keep.any(1, keepdims=True), keep, ok)
             if cfg.escape_prefer > 0:  # room to escape two steps on, while some action has it
                 roomy = ok & (esc > self.d_safe + cfg.margin + cfg.escape_prefer)
-                ok = np.where(roomy.any(1, keepdims=True), roomy, ok)
+                prefer = roomy.any(1)
+                if cfg.escape_prefer_range is not None and off is not None:
+                    moving = np.zeros(b, bool)  # only where something that may move is near
+                    moving[near] = (off & (rays[near] < cfg.escape_prefer_range)).any(1)
+                    prefer &= moving
+                ok = np.where(prefer[:, None], roomy, ok)
         if cfg.prefer > 0:
             roomy = ok & (clear > self.d_safe + cfg.prefer)
             ok = np.where(roomy.any(1, keepdims=True), roomy, ok)
