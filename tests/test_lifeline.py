@@ -1,5 +1,5 @@
 """Children die with their parent: a real navrl process that has started a simulator shard, a
-background validator or sweep pool workers is killed with SIGKILL; every process it started
+navigator group worker, a background validator or sweep pool workers is killed with SIGKILL; every process it started
 must be gone within a generous bound, and a pipe reading its stdout must reach its end.
 
 Processes are found through /proc (skipped where there is none)."""
@@ -95,6 +95,12 @@ def _navrl(*args: str, cwd: Path) -> subprocess.Popen:
 def test_a_simulator_shard_dies_with_its_run(tmp_path):
     proc = _navrl("train", "tiny", "--profile", "dqn", "--worlds", "8", "--sim-processes", "2",
                   "--episodes", "1000000", "--out", str(tmp_path / "r"), cwd=tmp_path)
+    _kill_and_check(proc, 1)
+
+
+def test_a_navigator_group_worker_dies_with_its_run(tmp_path):
+    proc = _navrl("train", "tiny", "--profile", "navigator", "--sim-processes", "2",
+                  "--validate-in-line", "--out", str(tmp_path / "r"), cwd=tmp_path)
     _kill_and_check(proc, 1)
 
 
