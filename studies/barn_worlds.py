@@ -1,8 +1,11 @@
 """BARN-like worlds into a folder: per seed a PGM, its ROS map_server YAML and a world file.
 
 Each grid is ``navrl.world.barn.clutter`` (cellular automaton, a free way from the bottom
-strip to the top one); the world file loads it with the ``map:`` key, starts the robot in
-the middle of the bottom strip facing up and sends it to the middle of the top strip.
+strip to the top one) with ``--pad`` free rows beyond each strip, as BARN's robot starts and
+ends outside its obstacle field; the world file loads it with the ``map:`` key, starts the
+robot in the middle of the bottom strip and pad, facing up, and sends it to the middle of the
+top ones. The default pad keeps the start 0.6 m from the clutter and from the map's edge, so
+that no step from it comes within d_col (0.25 m) of either.
 
     python studies/barn_worlds.py OUT --seeds 0-299 --fill 0.5 --smooth 2
     python studies/barn_worlds.py OUT --seeds 5000-5009 --size 40x40 --resolution 0.15
@@ -15,6 +18,8 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from navrl.atomic import atomic_write_text
 from navrl.world.barn import clutter, map_yaml, write_pgm
@@ -30,13 +35,14 @@ def size_of(text: str) -> tuple[int, int]:
     return int(w), int(h or w)
 
 
-def world_yaml(map_name: str, width_m: float, height_m: float, strip_m: float) -> str:
-    """A world on the map: start in the bottom strip's middle facing up, goal in the top's."""
+def world_yaml(map_name: str, width_m: float, height_m: float, end_m: float) -> str:
+    """A world on the map: start in the middle of the bottom ``end_m`` (strip and pad) facing
+    up, goal in the middle of the top one."""
     x = width_m / 2
     return (f"# BARN-like clutter written by studies/barn_worlds.py\n"
             f"map: {map_name}\n"
-            f"robot:\n  start: {{x: {x!r}, y: {strip_m / 2!r}, heading_deg: 90}}\n"
-            f"missions:\n  across: [[{x!r}, {height_m - strip_m / 2!r}]]\n")
+            f"robot:\n  start: {{x: {x!r}, y: {end_m / 2!r}, heading_deg: 90}}\n"
+            f"missions:\n  across: [[{x!r}, {height_m - end_m / 2!r}]]\n")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,22 +58,26 @@ def main(argv: list[str] | None = None) -> int:
                     "the bottom one, must keep d_col from the boundary wall)")
     ap.add_argument("--clearance", type=int, default=2,
                     help="cells the way keeps from clutter")
+    ap.add_argument("--pad", type=int, default=3,
+                    help="free rows added beyond each strip, outside the clutter field")
     args = ap.parse_args(argv)
-    if args.resolution <= 0 or not 0 <= args.fill <= 1 or args.smooth < 0:
-        print("barn_worlds: --resolution must be > 0, --fill in [0, 1], --smooth >= 0",
-              file=sys.stderr)
+    if args.resolution <= 0 or not 0 <= args.fill <= 1 or args.smooth < 0 or args.pad < 0:
+        print("barn_worlds: --resolution must be > 0, --fill in [0, 1], --smooth >= 0, "
+              "--pad >= 0", file=sys.stderr)
         return 2
     w, h = args.size
     args.out.mkdir(parents=True, exist_ok=True)
     for seed in args.seeds:
-        occ = clutter(h, w, args.fill, args.smooth, seed, args.strip, args.clearance)
+        occ = np.pad(clutter(h, w, args.fill, args.smooth, seed, args.strip, args.clearance),
+                     ((args.pad, args.pad), (0, 0)))
         stem = f"barn{seed:04d}"
         write_pgm(args.out / f"{stem}.pgm", occ)
         atomic_write_text(args.out / f"{stem}-map.yaml", map_yaml(f"{stem}.pgm",
                                                                   args.resolution))
         atomic_write_text(args.out / f"{stem}.yaml",
                           world_yaml(f"{stem}-map.yaml", w * args.resolution,
-                                     h * args.resolution, args.strip * args.resolution))
+                                     occ.shape[0] * args.resolution,
+                                     (args.strip + args.pad) * args.resolution))
     print(f"wrote {len(args.seeds)} worlds to {args.out}")
     return 0
 

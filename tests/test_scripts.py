@@ -69,3 +69,31 @@ def test_a_section_a_document_lacks_is_appended_after_a_blank_line(study_common)
 ])
 def test_rates_over_seeds_read_as_mean_and_sample_sd(study_common, rates, text):
     assert study_common.pct_mean_sd(rates) == text
+
+
+def test_barn_worlds_start_where_every_first_step_keeps_d_col(monkeypatch, tmp_path):
+    """studies/barn_worlds.py's worlds (its defaults): the start is at least d_col + a step
+    from the clutter and the map's edge, so a first step of any action stays clear of both
+    (the start strip alone left it 0.375 m from the clutter: a first step could not)."""
+    monkeypatch.syspath_prepend(str(ROOT / "studies"))
+    import barn_worlds
+    import numpy as np
+
+    from navrl.errors import NavrlError
+    from navrl.world.layout import static_layout
+    from navrl.world.loader import load_world
+
+    assert barn_worlds.main([str(tmp_path), "--seeds", "6000-6011"]) == 0
+    loaded = 0
+    for seed in range(6000, 6012):
+        try:
+            world = load_world(tmp_path / f"barn{seed}.yaml")
+        except NavrlError:  # no way across for the robot: refused, as the tables count it
+            continue
+        loaded += 1
+        s = world.robot.start
+        near = float(static_layout(world).distance(np.array([[s.x, s.y]]))[0])
+        arena = min(s.x, s.y, world.arena.width - s.x, world.arena.height - s.y)
+        need = world.thresholds.d_col + world.robot.step_length
+        assert min(near, arena) >= need - 1e-9, (seed, near, arena)
+    assert loaded >= 6
