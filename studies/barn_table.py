@@ -9,7 +9,8 @@ cells of 0.15 m, fill 0.5, two rounds of smoothing: the script's defaults), seed
 trains or tunes on. A world whose way across is too narrow for the robot's radius is refused
 by ``load_world`` and counted apart, for every policy alike. Each world is one case (case
 seed 6000, case 0): the clutter stands still, so a case differs from another only by the
-sensors' noise.
+sensors' noise. The "escape near motion" rows are the same networks with the shield's escape
+preference only within 1 m of a hit off the map (studies/maps_table.py says how).
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ from __future__ import annotations
 import statistics
 import subprocess
 import sys
+from concurrent.futures import ProcessPoolExecutor
 
-from maps_table import networks
+from maps_table import ESCAPE_RANGE, escape_variant, networks
 from study_common import ROOT, pct, section_main
 
 from navrl.agent.registry import make_policy
@@ -69,10 +71,16 @@ def outcome(world_file: str, policy: str, weights: str | None) -> str:
 
 def section() -> str:
     files = worlds()
-    runs = {f"navigator seed {s}": ("learned", w) for s, w in networks().items()}
+    nets = networks()
+    runs = {f"navigator seed {s}": ("learned", w) for s, w in nets.items()}
+    runs.update({f"navigator seed {s}, escape near motion ({ESCAPE_RANGE:g} m)":
+                 ("learned", escape_variant(w, s)) for s, w in nets.items()})
     runs["dwa"] = ("dwa", None)
     ok = [f for f in files if crossable(f)]
-    got = {name: [outcome(f, p, w) for f in ok] for name, (p, w) in runs.items()}
+    with ProcessPoolExecutor(2) as pool:  # one world a core
+        jobs = {name: [pool.submit(outcome, f, p, w) for f in ok]
+                for name, (p, w) in runs.items()}
+        got = {name: [j.result() for j in js] for name, js in jobs.items()}
     n = len(ok)
     lines = [BEGIN, "",
              f"{len(files)} worlds (seeds {SEEDS[0]}-{SEEDS[-1]}), {n} of which have a way "
@@ -88,9 +96,12 @@ def section() -> str:
         r[1] += first
         rates[name] = r
         lines.append(f"| {name} | {pct(r[0])} | {pct(r[1])} | {pct(first)} | {pct(r[2])} |")
-    nav = [rates[k][0] for k in rates if k.startswith("navigator")]
+    nav = [rates[k][0] for k in rates if k.startswith("navigator") and "escape" not in k]
+    near = [rates[k][0] for k in rates if "escape" in k]
     lines += ["", f"The navigator's mean success over its seeds: {pct(statistics.fmean(nav))} "
-              f"(worst seed {pct(min(nav))}); DWA's: {pct(rates['dwa'][0])}.", "",
+              f"(worst seed {pct(min(nav))}); with the escape preference near motion only: "
+              f"{pct(statistics.fmean(near))} (worst seed {pct(min(near))}); DWA's: "
+              f"{pct(rates['dwa'][0])}.", "",
               "    python studies/barn_worlds.py runs/barn-heldout --seeds 6000-6299",
               "    navrl eval runs/barn-heldout/barnSEED.yaml --weights W --policy learned "
               "--episodes 1 --seed 6000", "", END]

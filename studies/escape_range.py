@@ -2,8 +2,8 @@
 (``navigator.escape_prefer_range``), on validation draws alone: the three navigator seeds of
 studies/maps_table.py, each network as trained and the same network with the range set.
 
-    python studies/escape_range.py            # prints the table (--range 1.0 by default)
-    python studies/escape_range.py --range 0.8 --barn 60
+    python studies/escape_range.py            # writes its part of docs/results.md
+    python studies/escape_range.py --print    # prints it instead
 
 Validation only: a.yaml's two missions and the validation worlds (worlds/validation/) on case
 seed 5000, and BARN-like draws 5000-5059 (``studies/barn_worlds.py``, case seed 0). No report
@@ -13,14 +13,13 @@ then be reported on them.
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import subprocess
 import sys
 from concurrent.futures import ProcessPoolExecutor
 
-from maps_table import VARIANTS, escape_variant, networks
-from study_common import ROOT, pct
+from maps_table import ESCAPE_RANGE, VARIANTS, escape_variant, networks
+from study_common import ROOT, pct, section_main
 
 from navrl.agent.registry import make_policy
 from navrl.cli.common import policy_world
@@ -28,7 +27,10 @@ from navrl.errors import NavrlError
 from navrl.run.evaluate import evaluate
 from navrl.spaces import COLLISION, SUCCESS
 
+BEGIN = "<!-- escape-range: written by studies/escape_range.py -->"
+END = "<!-- /escape-range -->"
 CASE_SEED = 5000
+BARN_DRAWS = range(5000, 5060)
 CASES = 300  # a.yaml, a mission
 WORLD_CASES = 100  # a validation world, over its missions
 SETS = [("a.yaml A", "worlds/a.yaml", "A", CASES), ("a.yaml B", "worlds/a.yaml", "B", CASES)] + [
@@ -57,21 +59,16 @@ def barn(files: list[str], weights: str) -> tuple[int, int, int]:
     return s, c, n
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--range", dest="reach", type=float, default=1.0,
-                    help="escape_prefer_range of the variant [m]")
-    ap.add_argument("--barn", type=int, default=60, help="BARN-like draws from 5000")
-    args = ap.parse_args()
+def section() -> str:
     folder = VARIANTS / "barn-validation"
-    last = 5000 + args.barn - 1
+    first, last = BARN_DRAWS[0], BARN_DRAWS[-1]
     subprocess.run([sys.executable, str(ROOT / "studies" / "barn_worlds.py"), str(folder),
-                    "--seeds", f"5000-{last}"], check=True, capture_output=True)
-    files = [str(folder / f"barn{s:04d}.yaml") for s in range(5000, last + 1)]
+                    "--seeds", f"{first}-{last}"], check=True, capture_output=True)
+    files = [str(folder / f"barn{s:04d}.yaml") for s in BARN_DRAWS]
     nets = networks()
     runs = {(seed, label): w for seed, plain in nets.items()
             for label, w in (("as trained", plain),
-                             (f"range {args.reach:g} m", escape_variant(plain, seed, args.reach)))}
+                             (f"range {ESCAPE_RANGE:g} m", escape_variant(plain, seed)))}
     jobs = {}
     with ProcessPoolExecutor(2) as pool:  # one evaluation a core
         for (seed, label), w in runs.items():
@@ -80,10 +77,11 @@ def main() -> None:
                                                       CASE_SEED, w)
             jobs[seed, label, "BARN"] = pool.submit(barn, files, w)
     columns = [name for name, *_ in SETS] + ["BARN"]
-    print(f"validation draws (case seed {CASE_SEED}; BARN draws 5000-{last}, case seed 0): "
-          "success / collisions, mean over the seeds (worst seed's success)\n")
-    print("| shield | " + " | ".join(columns) + " |")
-    print("|---|" + "---|" * len(columns))
+    lines = [BEGIN, "",
+             f"validation draws (case seed {CASE_SEED}; BARN draws {first}-{last}, case seed "
+             "0): success / collisions, mean over the seeds (worst seed's success)", "",
+             "| shield | " + " | ".join(columns) + " |",
+             "|---|" + "---|" * len(columns)]
     for label in dict.fromkeys(label for _, label in runs):
         cells = []
         for name in columns:
@@ -92,7 +90,13 @@ def main() -> None:
             col = [c / n for _, c, n in got]
             cells.append(f"{pct(statistics.mean(succ))} / {pct(statistics.mean(col))} "
                          f"({pct(min(succ))})")
-        print(f"| {label} | " + " | ".join(cells) + " |")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", "    python studies/escape_range.py", "", END]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    section_main(__doc__, section, BEGIN, END, "escape-range")
 
 
 if __name__ == "__main__":

@@ -10,11 +10,18 @@ navigator.npz, the navigator study's seed 0), seeds 1 and 2 are trained here int
 runs/maps-study/seedS unless their best.npz is there already. Every row is
 ``navrl eval WORLD --weights W --policy learned --episodes N --seed 6000 --mission M --json``
 (``--policy dwa`` / ``potential-field`` for the baselines) on report cases no study tunes on.
-The held-out grids (studies/heldout_grids.py) are evaluation only.
+The held-out grids (studies/heldout_grids.py) are evaluation only. worlds/a.yaml's two
+missions stand beside them, on the same report cases, for what the networks were trained on.
+
+The "escape near motion" columns are the same three networks with the shield's escape
+preference only where a hit off the map is within 1 m (``navigator.escape_prefer_range``,
+chosen on validation draws alone: ``python studies/escape_range.py``), written into
+runs/escape-range/ as weights files that carry the setting.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 import statistics
 import subprocess
@@ -34,7 +41,11 @@ WORLDS = [  # (label, world, mission)
     ("offices24 grid (held out)", "worlds/heldout/offices24-grid.yaml", "H"),
     ("maze16 grid (held out)", "worlds/heldout/maze16-grid.yaml", "H"),
     ("walls20 grid (held out)", "worlds/heldout/walls20-grid.yaml", "H"),
+    ("a.yaml A (trained on)", "worlds/a.yaml", "A"),
+    ("a.yaml B (trained on)", "worlds/a.yaml", "B"),
 ]
+ESCAPE_RANGE = 1.0  # [m], the variant's navigator.escape_prefer_range
+VARIANTS = ROOT / "runs" / "escape-range"
 BASELINES = ("dwa", "potential-field")
 
 
@@ -59,6 +70,20 @@ def networks() -> dict[int, str]:
     return found
 
 
+def escape_variant(weights: str, seed: int, reach: float = ESCAPE_RANGE) -> str:
+    """The network of ``weights`` acting with navigator.escape_prefer_range = ``reach``: a
+    copy of the file whose carried shield settings say so."""
+    from navrl.agent.weights import load_weights, save_weights
+
+    params, meta = load_weights(weights)
+    meta = copy.deepcopy(meta)
+    meta["navigator"]["escape_prefer_range"] = reach
+    out = VARIANTS / f"seed{seed}-range{reach:g}.npz"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_weights(out, params, meta)
+    return str(out)
+
+
 def evaluate(world: str, mission: str, policy: str, weights: str | None) -> dict:
     args = ["eval", world, "--policy", policy, "--episodes", str(CASES), "--seed",
             str(CASE_SEED), "--mission", mission, "--json"]
@@ -67,11 +92,14 @@ def evaluate(world: str, mission: str, policy: str, weights: str | None) -> dict
 
 def section() -> str:
     nets = networks()
+    near = {seed: escape_variant(w, seed) for seed, w in nets.items()}
     jobs = {}
     with ThreadPoolExecutor(2) as pool:  # two evaluations at a time: one a core
         for label, world, mission in WORLDS:
             for seed, w in nets.items():
                 jobs[label, seed] = pool.submit(evaluate, world, mission, "learned", w)
+                jobs[label, "near", seed] = pool.submit(evaluate, world, mission, "learned",
+                                                        near[seed])
             for b in BASELINES:
                 jobs[label, b] = pool.submit(evaluate, world, mission, b, None)
         got = {k: f.result() for k, f in jobs.items()}
@@ -80,18 +108,25 @@ def section() -> str:
              "are the mean ± sd over its three training seeds and the worst seed's success; "
              "success / collision for the baselines.", "",
              "| world, mission | navigator success | worst seed | navigator collision "
+             f"| escape near motion ({ESCAPE_RANGE:g} m): success | worst seed | collision "
              "| dwa | potential-field |",
-             "|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|"]
     for label, _, _ in WORLDS:
-        s = [got[label, seed]["success_rate"] for seed in nets]
-        c = [got[label, seed]["collision_rate"] for seed in nets]
+        cells = []
+        for key in ((), ("near",)):
+            s = [got[(label, *key, seed)]["success_rate"] for seed in nets]
+            c = [got[(label, *key, seed)]["collision_rate"] for seed in nets]
+            cells += [pct_mean_sd(s), pct(min(s)), pct_mean_sd(c)]
         base = [f"{pct(got[label, b]['success_rate'])} / {pct(got[label, b]['collision_rate'])}"
                 for b in BASELINES]
-        lines.append(f"| {label} | {pct_mean_sd(s)} | {pct(min(s))} | {pct_mean_sd(c)} | "
-                     + " | ".join(base) + " |")
-    mean_s = statistics.fmean(got[label, seed]["success_rate"]
-                              for label, _, _ in WORLDS for seed in nets)
-    lines += ["", f"Over every row and seed the navigator finishes {pct(mean_s)} of the cases.",
+        lines.append(f"| {label} | " + " | ".join(cells + base) + " |")
+    maps = [label for label, world, _ in WORLDS if "a.yaml" not in world]
+    mean_s, mean_near = (statistics.fmean(got[(label, *key, seed)]["success_rate"]
+                                          for label in maps for seed in nets)
+                         for key in ((), ("near",)))
+    lines += ["", f"Over the map rows and seeds the navigator finishes {pct(mean_s)} of the "
+              f"cases as trained, and {pct(mean_near)} with the escape preference near motion "
+              "only.",
               "", "    navrl eval WORLD --weights W --policy learned --episodes "
               f"{CASES} --seed {CASE_SEED} --mission M --json",
               f"    navrl eval WORLD --policy dwa --episodes {CASES} --seed {CASE_SEED} "
