@@ -1,14 +1,17 @@
 """BARN-like worlds into a folder: per seed a PGM, its ROS map_server YAML and a world file.
 
 Each grid is ``navrl.world.barn.clutter`` (cellular automaton, a free way from the bottom
-strip to the top one) with ``--pad`` free rows beyond each strip, as BARN's robot starts and
-ends outside its obstacle field; the world file loads it with the ``map:`` key, starts the
-robot in the middle of the bottom strip and pad, facing up, and sends it to the middle of the
-top ones. The default pad keeps the start 0.6 m from the clutter and from the map's edge, so
-that no step from it comes within d_col (0.25 m) of either.
+strip to the top one), with ``--pad`` free rows beyond each strip where asked (BARN's robot
+starts and ends outside its obstacle field); the world file loads it with the ``map:`` key,
+starts the robot in the middle of the bottom strip and pad, facing up, and sends it to the
+middle of the top ones. Without a pad the start is 0.375 m from the clutter and from the map's
+edge, and in about one world in eight no first step keeps d_col (0.25 m) from both: the
+held-out worlds of studies/barn_table.py are drawn so, and count those apart. ``--pad 3``
+keeps the start 0.6 m from both.
 
     python studies/barn_worlds.py OUT --seeds 0-299 --fill 0.5 --smooth 2
     python studies/barn_worlds.py OUT --seeds 5000-5009 --size 40x40 --resolution 0.15
+    python studies/barn_worlds.py OUT --seeds 0-299 --pad 3
 
 Seeds name the draws: keep evaluation seeds apart from the ones tuned or trained on.
 """
@@ -58,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
                     "the bottom one, must keep d_col from the boundary wall)")
     ap.add_argument("--clearance", type=int, default=2,
                     help="cells the way keeps from clutter")
-    ap.add_argument("--pad", type=int, default=3,
+    ap.add_argument("--pad", type=int, default=0,
                     help="free rows added beyond each strip, outside the clutter field")
     args = ap.parse_args(argv)
     if args.resolution <= 0 or not 0 <= args.fill <= 1 or args.smooth < 0 or args.pad < 0:

@@ -71,10 +71,12 @@ def test_rates_over_seeds_read_as_mean_and_sample_sd(study_common, rates, text):
     assert study_common.pct_mean_sd(rates) == text
 
 
-def test_barn_worlds_start_where_every_first_step_keeps_d_col(monkeypatch, tmp_path):
-    """studies/barn_worlds.py's worlds (its defaults): the start is at least d_col + a step
-    from the clutter and the map's edge, so a first step of any action stays clear of both
-    (the start strip alone left it 0.375 m from the clutter: a first step could not)."""
+@pytest.mark.parametrize("pad, clear", [(3, True), (0, False)])
+def test_barn_worlds_with_a_pad_start_where_every_first_step_keeps_d_col(monkeypatch, tmp_path,
+                                                                         pad, clear):
+    """studies/barn_worlds.py's worlds with --pad 3: the start is at least d_col + a step from
+    the clutter and the map's edge, so a first step of any action stays clear of both; the
+    start strip alone leaves it 0.375 m from them, where a first step cannot."""
     monkeypatch.syspath_prepend(str(ROOT / "studies"))
     import barn_worlds
     import numpy as np
@@ -83,7 +85,7 @@ def test_barn_worlds_start_where_every_first_step_keeps_d_col(monkeypatch, tmp_p
     from navrl.world.layout import static_layout
     from navrl.world.loader import load_world
 
-    assert barn_worlds.main([str(tmp_path), "--seeds", "6000-6011"]) == 0
+    assert barn_worlds.main([str(tmp_path), "--seeds", "6000-6011", "--pad", str(pad)]) == 0
     loaded = 0
     for seed in range(6000, 6012):
         try:
@@ -95,5 +97,5 @@ def test_barn_worlds_start_where_every_first_step_keeps_d_col(monkeypatch, tmp_p
         near = float(static_layout(world).distance(np.array([[s.x, s.y]]))[0])
         arena = min(s.x, s.y, world.arena.width - s.x, world.arena.height - s.y)
         need = world.thresholds.d_col + world.robot.step_length
-        assert min(near, arena) >= need - 1e-9, (seed, near, arena)
+        assert (min(near, arena) >= need - 1e-9) == clear, (seed, near, arena)
     assert loaded >= 6
