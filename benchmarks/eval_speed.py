@@ -2,15 +2,19 @@
 
     python benchmarks/eval_speed.py [--episodes 1000] [--worlds 64,256,1000] [--json]
         [--policy random --policy goal ...] [--weights PATH] [--world worlds/a.yaml]
+        [--processes 1,2]
 
-Prints a table (or JSON lines with policy, worlds, episodes, seconds, cpu_seconds (this
-process's CPU time: on a shared machine, steadier than the wall's), episodes_per_s,
-env_steps, world_steps_per_s and the outcome rates). The target is 1,000 episodes in <= 10 s.
+Prints a table (or JSON lines with policy, worlds, processes, episodes, seconds, cpu_seconds
+(the CPU time of this process and its evaluation workers: on a shared machine, steadier than
+the wall's), episodes_per_s, env_steps, world_steps_per_s and the outcome rates). The target
+is 1,000 episodes in <= 10 s. ``--processes`` runs each row's cases in that many processes
+(``navrl eval --processes``; B worlds in each), with the same outcomes.
 
 The navigator (``--weights navigator --policy learned``, its world settings taken from the
 weights as ``navrl eval`` takes them) also gets its time split by parts: the simulator's
 step, then rays, sub-goals, the field's hint, measured motion, shield, forward pass and the
-rest of the encoding (``speed_common.wrap_navigator``), as shares of the row's seconds:
+rest of the encoding (``speed_common.wrap_navigator``), as shares of the row's seconds (in
+one process: the clock does not see the workers):
 
     python benchmarks/eval_speed.py --weights navigator --policy learned \
         --policy potential-field --worlds 1000 --mission A --seed 6000
@@ -20,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 
 from navrl.agent.navigator.policy import NavPolicy
@@ -34,6 +39,12 @@ from speed_common import NAV_ACT_PHASES, WORLD, Clock, wrap_navigator
 SPLIT = ("sim",) + NAV_ACT_PHASES
 
 
+def cpu_time() -> float:
+    """CPU seconds of this process and of its children that have ended (the workers)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--world", default=str(WORLD))
@@ -43,6 +54,7 @@ def main() -> None:
     ap.add_argument("--weights", help="weights file for --policy learned")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--mission", default=None)
+    ap.add_argument("--processes", default="1", help="comma-separated process counts")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -55,32 +67,33 @@ def main() -> None:
     rows = []
     for name in names:
         policy = make_policy(name, world, weights)
-        for b in (int(v) for v in args.worlds.split(",")):
+        for b, p in ((int(v), int(q)) for v in args.worlds.split(",")
+                     for q in args.processes.split(",")):
             clock.reset()
-            t0, c0 = time.perf_counter(), time.process_time()
+            t0, c0 = time.perf_counter(), cpu_time()
             res = evaluate(world, policy, args.episodes, seed=args.seed, worlds=b,
-                           mission=args.mission)
+                           mission=args.mission, processes=p)
             seconds = time.perf_counter() - t0
-            cpu = time.process_time() - c0
+            cpu = cpu_time() - c0
             s = summarize_eval(res)
-            row = {"policy": name, "worlds": b, "episodes": args.episodes,
+            row = {"policy": name, "worlds": b, "processes": p, "episodes": args.episodes,
                    "seconds": round(seconds, 3), "cpu_seconds": round(cpu, 3),
                    "episodes_per_s": round(args.episodes / seconds, 1),
                    "env_steps": res.env_steps,
                    "world_steps_per_s": round(res.env_steps / seconds),
                    "success_rate": s["success_rate"], "collision_rate": s["collision_rate"],
                    "timeout_rate": s["timeout_rate"]}
-            if isinstance(policy, NavPolicy):
+            if isinstance(policy, NavPolicy) and p == 1:
                 row["phases"] = clock.shares(seconds)
             rows.append(row)
             if args.json:
                 print(json.dumps(row), flush=True)
     if not args.json:
-        head = (f"{'policy':<16}{'B':>6}{'episodes':>10}{'seconds':>9}{'CPU s':>9}{'ep/s':>9}"
+        head = (f"{'policy':<16}{'B':>6}{'procs':>6}{'episodes':>10}{'seconds':>9}{'CPU s':>9}{'ep/s':>9}"
                 f"{'world-steps/s':>15}{'success':>9}{'collision':>10}{'timeout':>9}")
         print(head)
         for r in rows:
-            print(f"{r['policy']:<16}{r['worlds']:>6}{r['episodes']:>10}{r['seconds']:>9.2f}"
+            print(f"{r['policy']:<16}{r['worlds']:>6}{r['processes']:>6}{r['episodes']:>10}{r['seconds']:>9.2f}"
                   f"{r['cpu_seconds']:>9.2f}"
                   f"{r['episodes_per_s']:>9.1f}{r['world_steps_per_s']:>15}"
                   f"{r['success_rate']:>9.3f}{r['collision_rate']:>10.3f}"

@@ -54,7 +54,7 @@ from navrl.agent.qlearning import hybrid_actions
 from navrl.engine.env import Episodes, StepResult, VecEnv
 from navrl.engine.perception import observation_size
 from navrl.errors import NavrlError
-from navrl.run.evaluate import check_mission
+from navrl.run.cases import check_mission
 from navrl.run.render import render_frame, wheels_text
 from navrl.spaces import CLASS_NAMES, NUM_ACTIONS, OUTCOME_NAMES, action_name
 from navrl.world import bundled

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from contextlib import ExitStack, nullcontext
 
 import click
@@ -28,11 +29,17 @@ def _eval_progress(policy: str):
     from rich.live import Live
     from rich.text import Text
 
+    # refreshed from the callback, not by rich's thread: evaluation workers are forked, and a
+    # fork must not copy a lock that thread holds
     display = Live(Text(f"{policy}: starting ..."), console=console(stderr=True),
-                   refresh_per_second=8, transient=True)
+                   auto_refresh=False, transient=True)
+    shown = [0.0]
 
     def callback(done: int, total: int) -> None:
-        display.update(Text(f"{policy}: {done}/{total} cases"))
+        now = time.monotonic()
+        if now - shown[0] >= 1 / 8 or done == total:
+            display.update(Text(f"{policy}: {done}/{total} cases"), refresh=True)
+            shown[0] = now
 
     return display, callback
 
@@ -75,6 +82,18 @@ def _eval_table(summaries: list[dict], title: str):
     return table
 
 
+def _processes(asked: int | None) -> int:
+    """--processes: as asked (fork needed beyond 1), by default 2 on two or more cores."""
+    from navrl.engine.shards import can_fork, usable_cores
+
+    if asked is None:
+        return 2 if usable_cores() >= 2 and can_fork() else 1
+    if asked > 1 and not can_fork():
+        raise click.BadParameter("cases run in several processes need the fork start method "
+                                 "(Linux, macOS); use 1", param_hint="--processes")
+    return asked
+
+
 @cli.command("eval", context_settings=CONTEXT, epilog=example(
     "navrl eval a --weights a-shaped --policy learned "
     "--policy potential-field --episodes 200 --csv eval.csv",
@@ -99,6 +118,11 @@ def _eval_table(summaries: list[dict], title: str):
 @click.option("--mission", help="Mission for every case (default: the world's train.schedule).")
 @click.option("--worlds", type=click.IntRange(1, 65536), default=1000, show_default=True,
               help="Worlds stepped at once.")
+@click.option("--processes", type=click.IntRange(1, 64), metavar="N",
+              help="Processes the cases run in: this one and N - 1 forked workers, each "
+              "stepping up to --worlds worlds of its slabs of consecutive cases (the same "
+              "cases and results for any N; default: 2 when this process may use two or more "
+              "cores, else 1; fewer than 100 cases run in one).")
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per policy on stdout.")
 @click.option("--csv", "csv_path", type=click.Path(), callback=not_empty,
               help="Write one row per episode here (- for standard output; the table then "
@@ -107,7 +131,8 @@ def _eval_table(summaries: list[dict], title: str):
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE",
               help="Override any config field (repeatable), as for train.")
 def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...], episodes: int,
-                 seed: int, mission: str | None, worlds: int, as_json: bool,
+                 seed: int, mission: str | None, worlds: int, processes: int | None,
+                 as_json: bool,
                  csv_path: str | None, profile: str | None, sets: tuple[str, ...]) -> None:
     """Evaluate policies on the same N cases of WORLD: success, collision and timeout rates
     with 95 % Wilson intervals, SPL, path over the optimal tour, clearance, near misses,
@@ -115,7 +140,8 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     from navrl.agent.registry import baselines, make_policy
     from navrl.atomic import check_writable, is_stdout, open_output
     from navrl.engine.footprint import check_worlds_fit
-    from navrl.run.evaluate import CsvStream, check_mission, evaluate_summary
+    from navrl.run.cases import check_mission
+    from navrl.run.evaluate import CsvStream, evaluate_summary
 
     if weights and policies and "learned" not in policies:
         raise NavrlError(f"--weights: only the learned policy uses weights, and --policy "
@@ -135,6 +161,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     if csv_path:
         check_writable(csv_path)
     check_worlds_fit(world, min(worlds, episodes), "--worlds")
+    processes = _processes(processes)
     summaries = []
     with ExitStack() as files:  # the CSV streams out (a file: to a temporary one, renamed)
         stream = CsvStream(files.enter_context(open_output(csv_path))) if csv_path else None
@@ -142,7 +169,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
             display, callback = _eval_progress(name)
             with display if display is not None else nullcontext():
                 summaries.append(evaluate_summary(world, policy, name, episodes, seed, worlds,
-                                                  mission, stream, callback))
+                                                  mission, stream, callback, processes))
     if as_json:
         for s in summaries:
             click.echo(json.dumps(s, allow_nan=False))

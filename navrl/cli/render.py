@@ -100,7 +100,7 @@ def render_command(world_file: str, weights: str | None, policy: str | None, see
 
     from navrl.agent.registry import make_policy
     from navrl.atomic import check_writable, is_stdout, open_output
-    from navrl.run.evaluate import check_mission
+    from navrl.run.cases import check_mission
     from navrl.run.render import replay
 
     if policy is None:

@@ -1,7 +1,6 @@
-"""Evaluation: run cases 0..N-1 batched across worlds, one record per case, and summarise.
+"""Evaluation: run cases 0..N-1 (run.cases, or its slabs in several processes:
+run.caseslabs), one record per case, and summarise.
 
-Case i is episode i of the run seed's world stream, so it depends on (seed, i) alone: every
-policy, every rerun and every number of worlds B sees the same obstacle layouts and motions.
 ``evaluate`` keeps every record; ``evaluate_summary`` (``navrl eval``) keeps the summary and
 streams the rows to the CSV, in memory that does not grow with the number of cases.
 """
@@ -9,18 +8,17 @@ streams the rows to the CSV, in memory that does not grow with the number of cas
 from __future__ import annotations
 
 import csv
-import difflib
 import io
-import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import IO
 
 import numpy as np
 
-from navrl.engine.env import Episodes, VecEnv
+from navrl.engine.env import Episodes
 from navrl.engine.reward import TERMS
-from navrl.errors import WorldError
+from navrl.run.cases import CaseRun, concat_records
+from navrl.run.caseslabs import SlabRun
 from navrl.run.evalsummary import Z95, EvalSummary, spl_terms, wilson
 from navrl.spaces import COLLISION, OUTCOME_NAMES, SUCCESS, TIMEOUT
 from navrl.world.schema import World
@@ -48,116 +46,26 @@ class EvalResult:
         return len(self.records)
 
 
-def check_mission(world: World, mission: str | None) -> None:
-    """WorldError unless ``mission`` is None or one of the world's missions."""
-    names = [m.name for m in world.missions]
-    if mission is None or mission in names:
-        return
-    close = difflib.get_close_matches(mission, names, n=1)
-    hint = f" (did you mean '{close[0]}'?)" if close else ""
-    raise WorldError(world.source, "missions", f"no mission '{mission}'{hint}; this world has "
-                                               f"{', '.join(names)}")
-
-
-def _concat(chunks: list[Episodes]) -> Episodes:
-    """One Episodes from many, sorted by episode index."""
-    order = np.argsort(np.concatenate([c.episode for c in chunks]), kind="stable")
-
-    def cat(name: str) -> np.ndarray:
-        return np.concatenate([getattr(c, name) for c in chunks])[order]
-
-    terms = {t: np.concatenate([c.terms[t] for c in chunks])[order] for t in chunks[0].terms}
-    return Episodes(**{f.name: terms if f.name == "terms" else cat(f.name)
-                       for f in fields(Episodes)})
-
-
-def _take(records: Episodes, part: slice) -> Episodes:
-    """A copy of ``records[part]`` (a view would keep all of ``records`` alive)."""
-    return Episodes(**{f.name: {t: v[part].copy() for t, v in records.terms.items()}
-                       if f.name == "terms" else getattr(records, f.name)[part].copy()
-                       for f in fields(Episodes)})
-
-
-class EvalStopped(Exception):
-    """``evaluate``'s ``should_stop`` said yes: the evaluation was abandoned, nothing kept."""
-
-
-class CaseRun:
-    """Cases 0..episodes-1 of ``world`` under ``policy``, ``worlds`` at a time, handed on in
-    case order as they finish.
-
-    ``mission`` None follows the world's ``train.schedule`` (case i runs the mission training
-    episode i + 1 would). What is held while running does not grow with ``episodes``: the
-    cases finished ahead of an earlier one still running (at most what B worlds finish while
-    one case runs to its step cap) and up to HANDED cases waiting to be handed on.
-    """
-
-    HANDED = 1024  # cases handed on at a time (the last chunk may be shorter)
-
-    def __init__(self, world: World, policy, episodes: int, seed: int = 0, worlds: int = 64,
-                 mission: str | None = None):
-        check_mission(world, mission)
-        self.t0 = time.perf_counter()
-        self.policy, self.n, self.seed = policy, int(episodes), int(seed)
-        self.env = VecEnv(world, max(1, min(int(worlds), self.n)), seed, mission=mission,
-                          episode_limit=self.n)
-        self.mission_names = list(self.env.mission_names)
-        self.env_steps = 0  # world-steps computed (active or not)
-        self.elapsed_s = 0.0
-
-    def run(self, on_cases: Callable[[Episodes], None],
-            progress: Callable[[int, int], None] | None = None,
-            should_stop: Callable[[], bool] | None = None) -> None:
-        """Step until every case has ended, calling ``on_cases(records)`` with each run of
-        consecutive cases; ``progress(done, total)`` whenever cases finish; ``should_stop()``
-        before every step, raising EvalStopped once it says yes. RuntimeError if the cases
-        do not end exactly once each (a bug, not user input)."""
-        env, n = self.env, self.n
-        env.reset(np.arange(env.num_worlds))
-        ahead: Episodes | None = None  # finished, waiting for an earlier case
-        ready: list[Episodes] = []
-        done = handed = waiting = 0  # cases finished; handed on; in ``ready``
-        while env.active.any():
-            if should_stop is not None and should_stop():
-                raise EvalStopped(f"stopped after {done} of {n} cases")
-            result = env.step(self.policy(env))
-            self.env_steps += env.num_worlds
-            if result.episodes is None or not len(result.episodes):
-                continue
-            done += len(result.episodes)
-            ahead = _concat([result.episodes] if ahead is None else [ahead, result.episodes])
-            gaps = np.flatnonzero(ahead.episode != handed + waiting + np.arange(len(ahead)))
-            k = int(gaps[0]) if gaps.size else len(ahead)
-            if k:
-                ready.append(_take(ahead, slice(0, k)))
-                ahead = _take(ahead, slice(k, None)) if k < len(ahead) else None
-                waiting += k
-            if waiting >= self.HANDED or (waiting and handed + waiting == n):
-                on_cases(_concat(ready) if len(ready) > 1 else ready[0])
-                ready, handed, waiting = [], handed + waiting, 0
-            if progress is not None:
-                progress(done, n)
-            # a world out of cases still costs a full step: once a quarter are idle, the rest
-            # move to a smaller env (bit for bit, through the checkpoint state)
-            idle = ~env.active
-            if idle.sum() * 4 >= env.num_worlds and not idle.all():
-                env = env.subset(np.flatnonzero(env.active))
-        self.elapsed_s = time.perf_counter() - self.t0
-        if handed != n or ahead is not None or ready:
-            raise RuntimeError(f"internal error: evaluation handed on {handed} of {n} cases in "
-                               "order (each case must end exactly once)")
+def case_run(world: World, policy, episodes: int, seed: int, worlds: int,
+             mission: str | None, processes: int = 1):
+    """``CaseRun`` of the cases, or for ``processes`` > 1 its slabs in that many processes
+    (``navrl.run.caseslabs.SlabRun``: the same records)."""
+    if processes == 1:
+        return CaseRun(world, policy, episodes, seed, worlds, mission)
+    return SlabRun(world, policy, episodes, seed, worlds, mission, processes)
 
 
 def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 64,
              mission: str | None = None,
              progress: Callable[[int, int], None] | None = None,
-             should_stop: Callable[[], bool] | None = None) -> EvalResult:
+             should_stop: Callable[[], bool] | None = None, processes: int = 1) -> EvalResult:
     """Every case of ``CaseRun(world, policy, episodes, seed, worlds, mission)`` in memory,
-    one record each (``evaluate_summary`` keeps only the summary, for any number)."""
-    run = CaseRun(world, policy, episodes, seed, worlds, mission)
+    one record each (``evaluate_summary`` keeps only the summary, for any number); run in
+    ``processes`` processes (``case_run``)."""
+    run = case_run(world, policy, episodes, seed, worlds, mission, processes)
     chunks: list[Episodes] = []
     run.run(chunks.append, progress, should_stop)
-    records = _concat(chunks) if chunks else None
+    records = concat_records(chunks) if chunks else None
     _check_one_per_case(records, run.n)
     return EvalResult(getattr(policy, "name", type(policy).__name__), run.seed,
                       run.mission_names, records, run.elapsed_s, run.env_steps,
@@ -167,10 +75,11 @@ def evaluate(world: World, policy, episodes: int, seed: int = 0, worlds: int = 6
 def evaluate_summary(world: World, policy, name: str, episodes: int, seed: int = 0,
                      worlds: int = 64, mission: str | None = None,
                      csv: CsvStream | None = None,
-                     progress: Callable[[int, int], None] | None = None) -> dict:
+                     progress: Callable[[int, int], None] | None = None,
+                     processes: int = 1) -> dict:
     """``summarize_eval(evaluate(...))`` for policy ``name`` kept in a stream, each case's CSV
     row written to ``csv`` as it comes: memory does not grow with ``episodes``."""
-    run = CaseRun(world, policy, episodes, seed, worlds, mission)
+    run = case_run(world, policy, episodes, seed, worlds, mission, processes)
     summary = EvalSummary(name, seed)
 
     def on_cases(records: Episodes) -> None:
@@ -310,7 +219,7 @@ def validation_score(rows: list[dict]) -> tuple[float, float]:
             -float(np.mean([r["collision_rate"] for r in rows])))
 
 
-__all__ = ["evaluate", "evaluate_summary", "CaseRun", "EvalStopped", "check_mission",
-           "EvalResult", "summarize_eval", "wilson", "spl_terms", "eval_rows", "iter_eval_rows",
+__all__ = ["evaluate", "evaluate_summary", "case_run", "EvalResult", "summarize_eval",
+           "wilson", "spl_terms", "eval_rows", "iter_eval_rows",
            "case_rows", "csv_text", "CsvStream", "CSV_FIELDS", "Z95", "VALIDATION_FIELDS",
            "validation_rows", "validation_score"]

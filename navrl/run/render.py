@@ -34,7 +34,7 @@ import numpy as np
 from navrl import spaces
 from navrl.engine.env import VecEnv, check_actions
 from navrl.kernels import geometry as geo
-from navrl.run.evaluate import check_mission
+from navrl.run.cases import check_mission
 from navrl.spaces import CLASS_NAMES, OUTCOME_NAMES, SUCCESS, TIMEOUT, action_name
 from navrl.world import motions
 from navrl.world.schema import World

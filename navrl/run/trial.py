@@ -23,7 +23,8 @@ from navrl.agent.settings import apply_weights_settings
 from navrl.agent.weights import load_weights
 from navrl.engine.reward import TERMS
 from navrl.errors import NavrlError, one_line
-from navrl.run.evaluate import EvalStopped, evaluate, summarize_eval
+from navrl.run.cases import EvalStopped
+from navrl.run.evaluate import evaluate, summarize_eval
 from navrl.run.learners import RunOptions
 from navrl.run.learners import train as train_learner
 from navrl.run.train import summarize

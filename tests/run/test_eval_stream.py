@@ -18,8 +18,10 @@ from support import WORLDS
 from navrl.agent.registry import make_policy
 from navrl.engine.env import Episodes
 from navrl.engine.reward import TERMS
+from navrl.run import caseslabs
 from navrl.run.evalsummary import FAILED_LISTED, ExactSum, wilson
-from navrl.run.evaluate import CaseRun, CsvStream, evaluate
+from navrl.run.cases import CaseRun
+from navrl.run.evaluate import CsvStream, evaluate
 from navrl.world.loader import apply_overrides, load_world
 
 TINY = str(WORLDS / "tiny.yaml")
@@ -42,11 +44,13 @@ print(f"peak {tracemalloc.get_traced_memory()[1]} exit {code}", file=sys.stderr)
 """
 
 
-def traced_eval(tmp_path, episodes: int) -> tuple[int, dict, list[dict]]:
-    """(peak traced bytes, the JSON summary, the CSV's rows) of one `navrl eval` process."""
+def traced_eval(tmp_path, episodes: int, processes: int = 1) -> tuple[int, dict, list[dict]]:
+    """(peak traced bytes, the JSON summary, the CSV's rows) of one `navrl eval` process
+    (with ``processes`` > 1: of the process that hands the cases on, not of its workers)."""
     out = tmp_path / f"e{episodes}.csv"
     proc = subprocess.run([sys.executable, "-c", PEAK, "eval", TINY, *CASES, "--episodes",
-                           str(episodes), "--json", "--csv", str(out)],
+                           str(episodes), "--json", "--csv", str(out), "--processes",
+                           str(processes)],
                           capture_output=True, text=True, timeout=600)
     last = proc.stderr.splitlines()[-1].split()
     assert proc.returncode == 0 and last[0] == "peak" and last[3] == "0", proc.stderr
@@ -95,10 +99,12 @@ def record_bytes() -> float:
     return sum(a.nbytes for a in arrays + list(r.terms.values())) / len(r)
 
 
-@pytest.mark.slow  # two evaluations under tracemalloc, 2,000 and 16,000 cases
-def test_eval_memory_is_flat_in_episodes_and_the_summary_is_the_csvs(tmp_path):
-    small, _, _ = traced_eval(tmp_path, 2_000)
-    large, summary, rows = traced_eval(tmp_path, 16_000)
+@pytest.mark.slow  # two evaluations under tracemalloc, 2,000 and 16,000 or 40,000 cases
+@pytest.mark.parametrize("processes, large_n", [(1, 16_000), (2, 40_000)])
+def test_eval_memory_is_flat_in_episodes_and_the_summary_is_the_csvs(tmp_path, processes,
+                                                                      large_n):
+    small, _, _ = traced_eval(tmp_path, 2_000, processes)
+    large, summary, rows = traced_eval(tmp_path, large_n, processes)
     assert small > 1 << 20  # traced all along: the 256 worlds' state alone is more
     # What a stream holds at once does not depend on the number of cases: the cases finished
     # ahead of an earlier one (each of B = 256 worlds finishes at most step_cap = 5 while one
@@ -106,10 +112,14 @@ def test_eval_memory_is_flat_in_episodes_and_the_summary_is_the_csvs(tmp_path):
     # one; the CSV's buffer (FLUSH characters: 4 bytes each in a StringIO, its value, its
     # encoding). The peak may grow by these at most, where holding the 14,000 more records
     # would take 14,000 x 168 bytes more (2.4 MB; the code before this grew by 6.5 MB).
+    # In several processes this one also holds up to 2 x processes slabs of records, each as
+    # the slab's records, their merged copy and the message that brought them.
     held = (CaseRun.HANDED + 256 * 5) * record_bytes() * 3 + CsvStream.FLUSH * 6
-    assert held < 14_000 * record_bytes()  # so the bound tells a stream from a list
+    if processes > 1:
+        held += 2 * processes * caseslabs.SLAB * record_bytes() * 3
+    assert held < (large_n - 2_000) * record_bytes()  # so the bound tells a stream from a list
     assert large - small < held, (small, large, held)
-    assert len(rows) == 16_000 and [int(r["case"]) for r in rows] == list(range(16_000))
+    assert len(rows) == large_n and [int(r["case"]) for r in rows] == list(range(large_n))
     want = reference(rows)
     got = {k: summary[k] for k in want}
     assert got == want
