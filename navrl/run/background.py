@@ -15,6 +15,7 @@ each job as it is submitted.
 
 from __future__ import annotations
 
+import os
 import queue
 import signal
 import traceback
@@ -24,6 +25,7 @@ from navrl.lifeline import Ticket, hold, ticket
 
 POLL_S = 0.2  # how often a waiting run looks at its stop flag and at the worker
 SIGNALS = (signal.SIGINT, signal.SIGTERM)  # what the worker leaves to the run
+NICE = 10  # the worker's niceness, added to the run's
 
 
 class BackgroundError(RuntimeError):
@@ -36,6 +38,10 @@ class BackgroundStopped(Exception):
 
 def _serve(jobs, results, lifeline: Ticket) -> None:
     hold(lifeline)
+    try:  # the run's own processes first: it waits on them every step, on this only at the end
+        os.nice(NICE)
+    except OSError:
+        pass
     while True:
         job = jobs.get()
         if job is None:

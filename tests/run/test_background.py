@@ -56,6 +56,21 @@ def test_the_worker_leaves_ctrl_c_and_sigterm_to_the_run():
     assert [signal.getsignal(sig) for sig in signals] == ours  # restored after the start
 
 
+def _niceness() -> int:
+    return os.nice(0)
+
+
+def test_the_worker_yields_the_cores_to_the_run():
+    """The run waits on its own processes every step and on the worker only at the end: the
+    worker runs NICE steps nicer than the run (19, the kernel's most, at most)."""
+    from navrl.run import background
+
+    with Background() as bg:
+        bg.submit(_niceness)
+        assert bg.wait() == [min(19, os.nice(0) + background.NICE)]
+    assert background.NICE > 0
+
+
 def test_a_failing_job_raises_with_its_traceback_and_the_worker_goes_on():
     with Background() as bg:
         bg.submit(_fail, "no such room")
