@@ -424,9 +424,10 @@ class Navigator:
                                   "keeps d_col + 2 margin + escape_prefer, only those [m]; 0 = "
                                   "off.", ge=0, le=10, omit_default=True)
     escape_prefer_range: float | None = f(
-        None, "Shield: escape_prefer only where a hit off the static map (what may move) is "
-              "within this range [m]; null = everywhere. Among static shapes alone, the "
-              "preference backs the robot out of every narrow gap.", ge=0, le=100,
+        None, "Shield: escape_prefer only where a hit off the static map (what may move; "
+              "without static_margin, any hit) is within this range [m]; null = everywhere. "
+              "Among static shapes alone, the preference backs the robot out of every narrow "
+              "gap.", ge=0, le=100,
         omit_default=True)
     blind_deg: float = f(20.0, "Shield: an action heading farther than this from every ray "
                                "goes into a blind spot and is refused [deg].", gt=0, le=180)

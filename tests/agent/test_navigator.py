@@ -131,6 +131,27 @@ def test_shield_escape_prefer_range_prefers_escapes_only_near_hits_off_the_map()
     assert (differs & near).sum() >= 3 and (differs & ~near).sum() >= 3  # both sides tested
 
 
+def test_shield_escape_prefer_range_without_the_map_reads_every_hit_as_one_that_may_move():
+    world = make_world({"walls": [], "obstacles": [], "dynamic": {}})
+    angles = np.radians(np.concatenate([-105 + 15 * np.arange(15), [150.0, 180.0, 210.0]]))
+    rng = np.random.default_rng(8)
+    n = 200
+    rays = np.where(rng.random((n, angles.size)) < 0.3, rng.uniform(0.4, 1.6, (n, angles.size)),
+                    world.sensors.range)
+    bearing = rng.uniform(-math.pi, math.pi, n)
+
+    def mask(**cfg):
+        return Shield(world, angles, Navigator(prefer=0.0, **cfg)).mask(rays, bearing)
+
+    everywhere, nowhere = mask(escape_prefer=0.3), mask(escape_prefer=0.0)
+    got = mask(escape_prefer=0.3, escape_prefer_range=0.7)
+    near = (rays < 0.7).any(1)
+    np.testing.assert_array_equal(got[near], everywhere[near])
+    np.testing.assert_array_equal(got[~near], nowhere[~near])
+    differs = (everywhere != nowhere).any(1)
+    assert (differs & near).sum() >= 3 and (differs & ~near).sum() >= 3
+
+
 def _map_shield(walls, static_margin):
     """A depth-1 shield without buffer in a 10 m room with ``walls``, one ray at ``angle``."""
     world = make_world({"walls": walls, "obstacles": [], "dynamic": {}})

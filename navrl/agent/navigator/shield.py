@@ -359,9 +359,12 @@ class Shield:
             if cfg.escape_prefer > 0:  # room to escape two steps on, while some action has it
                 roomy = ok & (esc > self.d_safe + cfg.margin + cfg.escape_prefer)
                 prefer = roomy.any(1)
-                if cfg.escape_prefer_range is not None and off is not None:
-                    moving = np.zeros(b, bool)  # only where something that may move is near
-                    moving[near] = (off & (rays[near] < cfg.escape_prefer_range)).any(1)
+                if cfg.escape_prefer_range is not None:
+                    # only where something that may move is near: without the static map,
+                    # any hit may
+                    close_by = rays[near] < cfg.escape_prefer_range
+                    moving = np.zeros(b, bool)
+                    moving[near] = (close_by if off is None else off & close_by).any(1)
                     prefer &= moving
                 ok = np.where(prefer[:, None], roomy, ok)
         if cfg.prefer > 0:
