@@ -227,6 +227,10 @@ class RayCaster:
                            out=obst_hit)
         if self.grid is not None:
             np.minimum(wall_hit, self._grid_cast(origin, dirs), out=wall_hit)
+        # a ray from a point on two shapes hits both at t = 0.0 and -0.0: the least of them
+        # is either, in either form; + 0.0 makes both 0.0, as cast1 does
+        wall_hit += 0.0
+        obst_hit += 0.0
         return wall_hit, obst_hit
 
     def _grid_cast(self, origin: np.ndarray, dirs: np.ndarray) -> np.ndarray:
@@ -303,4 +307,4 @@ class RayCaster:
             geo.ray_circles1(x, y, dxs, dys, cx, cy, radius, circles, obst_hit)
         if boxes:
             geo.ray_boxes1(x, y, dxs, dys, cx, cy, hcos, hsin, hx, hy, boxes, obst_hit)
-        return wall_hit, obst_hit
+        return [h + 0.0 for h in wall_hit], [h + 0.0 for h in obst_hit]  # -0.0 as cast's 0.0

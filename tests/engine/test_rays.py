@@ -80,6 +80,20 @@ def test_batched_cast_equals_the_per_ray_reference(sc):
             assert min(obst_hit[w, r], far) == pytest.approx(min(ref_o, far), abs=1e-9)
 
 
+def test_a_ray_from_a_point_on_two_walls_hits_at_plus_zero_in_both_forms():
+    """From the origin along +x, the wall (0,0)-(0,1) is hit at 0 / 1 = 0.0 and the wall
+    (1,1)-(0,0) at 0 / -1 = -0.0 (hypothesis found it): the least of the two is 0.0 in both
+    forms, bit for bit."""
+    caster = RayCaster(np.array([[0.0, 0.0], [1.0, 1.0]]), np.array([[0.0, 1.0], [0.0, 0.0]]),
+                       slice(0, 0), slice(0, 0), reach=2.0)
+    empty = np.zeros((1, 0))
+    wall_hit, _ = caster.cast(np.zeros((1, 2)), np.array([[[1.0, 0.0]]]), np.zeros((1, 0, 2)),
+                              empty, np.zeros((1, 0, 2)), empty)
+    one_w, _ = caster.cast1(0.0, 0.0, [1.0], [0.0], range(2), range(0), range(0),
+                            [], [], [], [], [], [], [])
+    assert np.array(one_w).tobytes() == wall_hit[0].tobytes() == np.zeros(1).tobytes()
+
+
 @pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(sc=scenes(), data=st.data())
