@@ -82,16 +82,31 @@ def _eval_table(summaries: list[dict], title: str):
     return table
 
 
-def _processes(asked: int | None) -> int:
-    """--processes: as asked (fork needed beyond 1), by default 2 on two or more cores."""
+def _processes(asked: int | None, world, worlds: int, episodes: int) -> int:
+    """--processes: as asked (fork needed beyond 1), by default 2 on two or more cores;
+    either way only where every process's worlds fit in memory at once (by default, else
+    1; as asked, else one line)."""
+    from navrl.engine.footprint import check_worlds_fit
     from navrl.engine.shards import can_fork, usable_cores
+    from navrl.run.caseslabs import slab_bounds
 
-    if asked is None:
-        return 2 if usable_cores() >= 2 and can_fork() else 1
-    if asked > 1 and not can_fork():
+    if asked is not None and asked > 1 and not can_fork():
         raise click.BadParameter("cases run in several processes need the fork start method "
                                  "(Linux, macOS); use 1", param_hint="--processes")
-    return asked
+    n = asked if asked is not None else (2 if usable_cores() >= 2 and can_fork() else 1)
+    if n == 1:
+        return 1
+    slabs = slab_bounds(episodes, n)
+    at_once = min(n, len(slabs)) * min(worlds, max(hi - lo for lo, hi in slabs))
+    try:
+        check_worlds_fit(world, at_once, "--worlds")
+    except NavrlError:
+        if asked is None:
+            return 1
+        raise NavrlError(f"--processes {n}: {at_once} worlds at once (up to --worlds "
+                         f"{worlds} in each process) would not fit in the available memory; "
+                         "use --processes 1 or fewer --worlds") from None
+    return n
 
 
 @cli.command("eval", context_settings=CONTEXT, epilog=example(
@@ -122,7 +137,8 @@ def _processes(asked: int | None) -> int:
               help="Processes the cases run in: this one and N - 1 forked workers, each "
               "stepping up to --worlds worlds of its slabs of consecutive cases (the same "
               "cases and results for any N; default: 2 when this process may use two or more "
-              "cores, else 1; fewer than 100 cases run in one).")
+              "cores and both processes' worlds fit in memory, else 1; fewer than 100 cases "
+              "run in one).")
 @click.option("--json", "as_json", is_flag=True, help="One JSON object per policy on stdout.")
 @click.option("--csv", "csv_path", type=click.Path(), callback=not_empty,
               help="Write one row per episode here (- for standard output; the table then "
@@ -161,7 +177,7 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     if csv_path:
         check_writable(csv_path)
     check_worlds_fit(world, min(worlds, episodes), "--worlds")
-    processes = _processes(processes)
+    processes = _processes(processes, world, worlds, episodes)
     summaries = []
     with ExitStack() as files:  # the CSV streams out (a file: to a temporary one, renamed)
         stream = CsvStream(files.enter_context(open_output(csv_path))) if csv_path else None

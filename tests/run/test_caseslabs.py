@@ -143,3 +143,36 @@ def test_navrl_eval_in_two_processes_writes_the_csv_and_json_of_one(tmp_path, ca
         out[p] = (csv_path.read_bytes(), summaries)
     assert out[1] == out[2]
     assert len(out[1][0].splitlines()) == 1 + 2 * 240
+
+
+def test_processes_whose_worlds_would_not_fit_in_memory_together(monkeypatch, capsys):
+    """100 worlds fit, 2 x 100 do not: by default the cases run in one process; asked for two,
+    a line naming --processes, exit 2."""
+    from support import run_navrl
+
+    from navrl.engine import footprint
+    from navrl.run import evaluate as evaluate_module
+
+    per_world = 2**20
+    monkeypatch.setattr(footprint, "bytes_per_world", lambda world, probe=0: per_world)
+    monkeypatch.setattr(footprint, "available_bytes",
+                        lambda: int(150 * per_world / footprint.HEADROOM))
+    made = []
+
+    class Spy(SlabRun):
+        def __init__(self, *args, **kwargs):
+            made.append(args)
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(evaluate_module, "SlabRun", Spy)
+    argv = ["eval", "tiny", "--policy", "goal", "--episodes", "400", "--worlds", "100",
+            "--set", "episode.step_cap=5"]
+    code, _, err = run_navrl(argv, capsys)
+    assert code == 0 and made == [], err
+    code, _, err = run_navrl(argv + ["--processes", "2"], capsys)
+    assert code == 2 and made == []
+    assert len(err.strip().splitlines()) == 1 and "--processes 2" in err, err
+    monkeypatch.setattr(footprint, "available_bytes",
+                        lambda: int(250 * per_world / footprint.HEADROOM))
+    code, _, err = run_navrl(argv + ["--processes", "2"], capsys)
+    assert code == 0 and len(made) == 1, err  # 2 x 100 fit in 250
