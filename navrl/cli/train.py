@@ -160,7 +160,8 @@ class _TrainDisplay:
               help="Override any config field, e.g. --set agent.hidden=64 (repeatable).")
 @click.option("--checkpoint-every", type=int, help="Episodes between checkpoints.")
 @click.option("--validate-in-background/--validate-in-line", "background", default=None,
-              help="The navigator's validations in a second process while training goes on, "
+              help="The navigator's and the crowd learner's validations in a second process "
+              "while training goes on, "
               "or in line (the same files either way; default: in the background when this "
               "process may use two or more cores).")
 @click.option("--sim-processes", type=click.IntRange(1, 64), metavar="N",

@@ -60,9 +60,9 @@ class CrowdTrainer(RunLoop):
 
     def __init__(self, world: World, out_dir: Path, *, resume: bool = False,
                  force: bool = False, callback: Callable[[Progress], None] | None = None,
-                 should_stop: Callable[[], bool] = lambda: False):
+                 should_stop: Callable[[], bool] = lambda: False, background: bool = False):
         super().__init__(world, out_dir, resume=resume, force=force, callback=callback,
-                         should_stop=should_stop)
+                         should_stop=should_stop, background=background)
 
     def _refuse(self, world: World) -> None:
         if not world.train.steps:

@@ -137,7 +137,7 @@ def _navigator_run(world: World, out: Path, o: RunOptions) -> NavTrainer:
 
 def _crowd_run(world: World, out: Path, o: RunOptions) -> CrowdTrainer:
     return CrowdTrainer(world, out, resume=o.resume, force=o.force, callback=o.callback,
-                        should_stop=o.should_stop)
+                        should_stop=o.should_stop, background=o.background)
 
 
 register_learner("paper", paper_learner, doc=learnernames.doc("paper"))
@@ -145,7 +145,7 @@ register_learner("dqn", dqn_learner, doc=learnernames.doc("dqn"))
 register_learner("navigator", run=_navigator_run, doc=learnernames.doc("navigator"),
                  initable=False, own_worlds=True, background_validation=True)
 register_learner("crowd", run=_crowd_run, doc=learnernames.doc("crowd"), initable=False,
-                 sim_processes=False, own_worlds=True)
+                 sim_processes=False, own_worlds=True, background_validation=True)
 
 
 __all__ = ["RunOptions", "LearnerEntry", "register_learner", "learner_names", "learner",

@@ -1,5 +1,5 @@
-"""The crowd learner's run (``--profile crowd``): a tiny run is the same bytes twice and writes
-weights ``navrl eval`` reads with no other option; the learners refuse the robots they do not
+"""The crowd learner's run (``--profile crowd``): a tiny run is the same bytes twice, in line or
+validating in the background, and writes weights ``navrl eval`` reads with no other option; the learners refuse the robots they do not
 drive, each naming robot.kinematics."""
 
 from __future__ import annotations
@@ -43,6 +43,31 @@ def test_a_tiny_run_is_the_same_twice_and_eval_reads_its_weights(tmp_path):
     diff = apply_overrides(plain, ["robot.kinematics=diff-drive"])
     with pytest.raises(WorldError, match="drives holonomic robots"):
         make_policy("learned", diff, tmp_path / "one" / "weights.npz")
+
+
+def test_a_crowd_run_validating_in_the_background_writes_the_bytes_of_one_in_line(
+        tmp_path, monkeypatch):
+    from navrl.run import runloop
+    from navrl.run.learners import RunOptions
+
+    sent = []
+
+    class Counted(runloop.Background):  # that the background worker is the one validating
+        def submit(self, fn, *args):
+            sent.append(fn)
+            super().submit(fn, *args)
+
+    monkeypatch.setattr(runloop, "Background", Counted)
+    world = crowd_world()
+    files = {}
+    for background in (False, True):
+        out = tmp_path / str(background)
+        assert not train(world, out, RunOptions(background=background)).interrupted
+        files[background] = {p.name: p.read_bytes() for p in sorted(out.iterdir())
+                             if p.name != "timing.json"}
+    assert files[False]["validation.csv"].count(b"\n") == 1 + 2  # a row per validation
+    assert len(sent) == 2  # both validations of the second run went to the worker
+    assert files[True] == files[False]
 
 
 def test_the_crowd_learner_refuses_a_diff_drive_robot(tmp_path):
