@@ -83,9 +83,9 @@ def _eval_table(summaries: list[dict], title: str):
 
 
 def _processes(asked: int | None, world, worlds: int, episodes: int) -> int:
-    """--processes: as asked (fork needed beyond 1), by default 2 on two or more cores;
-    either way only where every process's worlds fit in memory at once (by default, else
-    1; as asked, else one line)."""
+    """--processes, with the memory check of --worlds: as asked (fork needed beyond 1), by
+    default 2 on two or more cores; either way only where every process's worlds fit in
+    memory at once (by default, else 1; as asked, else one line)."""
     from navrl.engine.footprint import check_worlds_fit
     from navrl.engine.shards import can_fork, usable_cores
     from navrl.run.caseslabs import slab_bounds
@@ -94,19 +94,19 @@ def _processes(asked: int | None, world, worlds: int, episodes: int) -> int:
         raise click.BadParameter("cases run in several processes need the fork start method "
                                  "(Linux, macOS); use 1", param_hint="--processes")
     n = asked if asked is not None else (2 if usable_cores() >= 2 and can_fork() else 1)
-    if n == 1:
-        return 1
-    slabs = slab_bounds(episodes, n)
-    at_once = min(n, len(slabs)) * min(worlds, max(hi - lo for lo, hi in slabs))
-    try:
-        check_worlds_fit(world, at_once, "--worlds")
-    except NavrlError:
-        if asked is None:
-            return 1
-        raise NavrlError(f"--processes {n}: {at_once} worlds at once (up to --worlds "
-                         f"{worlds} in each process) would not fit in the available memory; "
-                         "use --processes 1 or fewer --worlds") from None
-    return n
+    if n > 1:
+        slabs = slab_bounds(episodes, n)
+        at_once = min(n, len(slabs)) * min(worlds, max(hi - lo for lo, hi in slabs))
+        try:
+            check_worlds_fit(world, at_once, "--worlds")
+            return n
+        except NavrlError:
+            if asked is not None:
+                raise NavrlError(f"--processes {n}: {at_once} worlds at once (up to --worlds "
+                                 f"{worlds} in each process) would not fit in the available "
+                                 "memory; use --processes 1 or fewer --worlds") from None
+    check_worlds_fit(world, min(worlds, episodes), "--worlds")  # in this process alone
+    return 1
 
 
 @cli.command("eval", context_settings=CONTEXT, epilog=example(
@@ -155,7 +155,6 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
     reward and the failed case ids (replay one with `navrl render --case N`)."""
     from navrl.agent.registry import baselines, make_policy
     from navrl.atomic import check_writable, is_stdout, open_output
-    from navrl.engine.footprint import check_worlds_fit
     from navrl.run.cases import check_mission
     from navrl.run.evaluate import CsvStream, evaluate_summary
 
@@ -176,7 +175,6 @@ def eval_command(world_file: str, weights: str | None, policies: tuple[str, ...]
                                "--csv a file")
     if csv_path:
         check_writable(csv_path)
-    check_worlds_fit(world, min(worlds, episodes), "--worlds")
     processes = _processes(processes, world, worlds, episodes)
     summaries = []
     with ExitStack() as files:  # the CSV streams out (a file: to a temporary one, renamed)
