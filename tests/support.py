@@ -126,3 +126,9 @@ def passing_by_hand():
         if gap < 0.2:
             gaps[k] = gap
     return gaps
+
+
+def run_files(out) -> dict[str, bytes]:
+    """Every file of run folder ``out`` by name, but timing.json (wall time): what two runs
+    with the same bytes share."""
+    return {p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.name != "timing.json"}

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support import make_world
+from support import make_world, run_files
 
 from navrl.run.background import Background, BackgroundError, BackgroundStopped, InLine
 
@@ -146,8 +146,7 @@ def test_a_navigator_run_validating_in_the_background_writes_the_bytes_of_one_in
         out = tmp_path / str(background)
         result = NavTrainer(world, out, background=background).run()
         assert not result.interrupted
-        files[background] = {p.name: p.read_bytes() for p in sorted(out.iterdir())
-                             if p.name != "timing.json"}
+        files[background] = run_files(out)
     assert files[True].keys() == files[False].keys() >= {"best.npz", "validation.csv"}
     assert files[False]["validation.csv"].count(b"\n") == 1 + 5  # a row per validation
     for name in files[False]:

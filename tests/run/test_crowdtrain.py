@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from support import WORLDS
+from support import WORLDS, run_files
 
 from navrl.agent.registry import make_policy
 from navrl.agent.weights import load_weights
@@ -63,8 +63,7 @@ def test_a_crowd_run_validating_in_the_background_writes_the_bytes_of_one_in_lin
     for background in (False, True):
         out = tmp_path / str(background)
         assert not train(world, out, RunOptions(background=background)).interrupted
-        files[background] = {p.name: p.read_bytes() for p in sorted(out.iterdir())
-                             if p.name != "timing.json"}
+        files[background] = run_files(out)
     assert files[False]["validation.csv"].count(b"\n") == 1 + 2  # a row per validation
     assert len(sent) == 2  # both validations of the second run went to the worker
     assert files[True] == files[False]

@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 import yaml
-from support import StopAfter, make_world
+from support import StopAfter, make_world, run_files
 
 from navrl.errors import NavrlError
 from navrl.run.navtrain import NavTrainer
@@ -37,17 +37,13 @@ def _world():
     return apply_preset(make_world({}, base=NAV_ROOM), "navigator", SETTINGS)
 
 
-def _files(out) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.name != "timing.json"}
-
-
 @pytest.fixture(scope="module")
 def straight(tmp_path_factory):
     """The files of the run never stopped."""
     out = tmp_path_factory.mktemp("straight") / "run"
     result = NavTrainer(_world(), out).run()
     assert not result.interrupted and result.env_steps == 2400
-    return _files(out)
+    return run_files(out)
 
 
 @pytest.mark.slow
@@ -63,7 +59,7 @@ def test_a_stopped_navigator_run_resumes_to_the_bytes_of_one_never_stopped(
     assert (out / "checkpoint.npz").exists() and not (out / "weights.npz").exists()
     resumed = NavTrainer(_world(), out, resume=True, background=background).run()
     assert not resumed.interrupted and resumed.env_steps == 2400
-    files = _files(out)
+    files = run_files(out)
     assert "checkpoint.npz" not in files  # a finished run keeps no checkpoint
     assert files.keys() == straight.keys() >= {"weights.npz", "best.npz", "validation.csv",
                                                "progress.csv", "summary.json"}
@@ -82,7 +78,7 @@ def test_a_navigator_run_killed_after_a_checkpoint_resumes_to_the_same_bytes(tmp
                 *extra] + [a for s in SETTINGS for a in ("--set", s)]  # waits for them
 
     subprocess.run(train(tmp_path / "straight"), check=True, timeout=600)
-    straight = _files(tmp_path / "straight")
+    straight = run_files(tmp_path / "straight")
     out = tmp_path / "run"
     proc = subprocess.Popen(train(out), stderr=subprocess.PIPE, text=True)
     while proc.poll() is None and not (out / "checkpoint.npz").exists():
@@ -94,14 +90,14 @@ def test_a_navigator_run_killed_after_a_checkpoint_resumes_to_the_same_bytes(tmp
     done = subprocess.run([sys.executable, "-m", "navrl.cli", "train", "--out", str(out),
                            "--resume", "-q"], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
-    files = _files(out)
+    files = run_files(out)
     assert files.keys() == straight.keys()
     for name in straight:
         assert files[name] == straight[name], name
     again = subprocess.run([sys.executable, "-m", "navrl.cli", "train", "--out", str(out),
                             "--resume"], capture_output=True, text=True, timeout=60)
     assert again.returncode == 2 and "the run has finished" in again.stderr, again.stderr
-    assert len(again.stderr.strip().splitlines()) == 1 and _files(out) == straight
+    assert len(again.stderr.strip().splitlines()) == 1 and run_files(out) == straight
 
 
 @pytest.mark.slow

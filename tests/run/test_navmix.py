@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from support import StopAfter, make_world
+from support import StopAfter, make_world, run_files
 
 from navrl.engine.shards import WorkerError, can_fork
 from navrl.run import navmix
@@ -34,16 +34,12 @@ def _world():
     return apply_preset(make_world({}, base=ROOM), "navigator", SETTINGS)
 
 
-def _files(out) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(out.iterdir()) if p.name != "timing.json"}
-
-
 @pytest.fixture(scope="module")
 def one_process(tmp_path_factory):
     out = tmp_path_factory.mktemp("one") / "run"
     result = NavTrainer(_world(), out, processes=1).run()
     assert not result.interrupted and result.env_steps == 1920
-    return _files(out)
+    return run_files(out)
 
 
 def _moving(monkeypatch) -> None:
@@ -74,7 +70,7 @@ def test_a_run_split_over_processes_writes_the_bytes_of_one_process(
     if moving:
         assert trainer.mix.where != first  # the run did hand groups over
     assert not trainer.mix.workers  # ended with the run
-    files = _files(out)
+    files = run_files(out)
     assert files.keys() == one_process.keys() >= {"weights.npz", "best.npz", "validation.csv",
                                                   "progress.csv"}
     for name in one_process:
@@ -91,7 +87,7 @@ def test_a_run_stopped_in_one_number_of_processes_resumes_in_another(
     assert stopped.interrupted and (out / "checkpoint.npz").exists()
     resumed = NavTrainer(_world(), out, resume=True, processes=after).run()
     assert not resumed.interrupted
-    files = _files(out)
+    files = run_files(out)
     for name in one_process:
         assert files[name] == one_process[name], name
 
