@@ -94,15 +94,16 @@ def _processes(asked: int | None, world, worlds: int, episodes: int) -> int:
         raise click.BadParameter("cases run in several processes need the fork start method "
                                  "(Linux, macOS); use 1", param_hint="--processes")
     n = asked if asked is not None else (2 if usable_cores() >= 2 and can_fork() else 1)
+    slabs = slab_bounds(episodes, n)
+    n = min(n, len(slabs))  # fewer cases than two slabs' worth run in this process
     if n > 1:
-        slabs = slab_bounds(episodes, n)
-        at_once = min(n, len(slabs)) * min(worlds, max(hi - lo for lo, hi in slabs))
+        at_once = n * min(worlds, max(hi - lo for lo, hi in slabs))
         try:
             check_worlds_fit(world, at_once, "--worlds")
             return n
         except NavrlError:
             if asked is not None:
-                raise NavrlError(f"--processes {n}: {at_once} worlds at once (up to --worlds "
+                raise NavrlError(f"--processes {asked}: {at_once} worlds at once (up to --worlds "
                                  f"{worlds} in each process) would not fit in the available "
                                  "memory; use --processes 1 or fewer --worlds") from None
     check_worlds_fit(world, min(worlds, episodes), "--worlds")  # in this process alone
