@@ -129,6 +129,8 @@ def test_one_world_cast_is_the_batched_cast_bit_for_bit(sc, data):
                                         sc["half"][w:w + 1, keep_b],
                                         sc["heading"][w:w + 1, keep_b]).min(-1, initial=np.inf)[0],
                    out=ref_o)
+        ref_w += 0.0  # the caster's zero is +0.0 (a kernel's t = 0 / -1 is -0.0)
+        ref_o += 0.0
         assert np.array(sub_w).tobytes() == ref_w.tobytes()
         assert np.array(sub_o).tobytes() == ref_o.tobytes()
 
